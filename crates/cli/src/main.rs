@@ -1,0 +1,40 @@
+//! `mann`: the project's command line. Each subcommand lives in its own
+//! module with an `Args` struct (clap derive) and a `run(args)` function.
+
+use clap::{Parser, Subcommand};
+
+mod bench;
+mod model;
+
+#[derive(Parser)]
+#[command(name = "mann", version, about = "Mode-Adaptive Neural Networks for quadruped motion control")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print a model's sizes and metadata.
+    Info(model::InfoArgs),
+    /// Convert an original AI4Animation parameter folder to a project model file.
+    #[command(name = "import-ai4animation")]
+    ImportAi4animation(model::ImportArgs),
+    /// Evaluate a model on raw float32 input rows.
+    Predict(model::PredictArgs),
+    /// Time the per-frame network evaluation.
+    Bench(bench::BenchArgs),
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    match Cli::parse().command {
+        Command::Info(a) => model::info(a),
+        Command::ImportAi4animation(a) => model::import(a),
+        Command::Predict(a) => model::predict(a),
+        Command::Bench(a) => bench::run(a),
+    }
+}

@@ -1,0 +1,48 @@
+//! Model files: the project's safetensors format and the original
+//! AI4Animation parameter folder.
+
+mod ai4animation;
+mod safetensors_file;
+
+use std::path::Path;
+
+pub use ai4animation::{AI4ANIMATION_REQUIRED_FILES, load_ai4animation};
+pub use safetensors_file::{FORMAT_VERSION, load_safetensors, save_safetensors};
+
+use crate::{MannParameters, ModelError};
+
+/// Loads either kind of model: a folder is read as an AI4Animation parameter
+/// folder (gating indices: the paper's when it has 19 gating inputs, else
+/// `gating_indices` must be given), a file as the project's safetensors.
+pub fn load_model(path: &Path, gating_indices: Option<&[usize]>) -> Result<MannParameters, ModelError> {
+    if path.is_dir() { load_ai4animation(path, gating_indices) } else { load_safetensors(path) }
+}
+
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ModelError> {
+    std::fs::read(path).map_err(|source| ModelError::Io { path: path.to_path_buf(), source })
+}
+
+/// Little-endian f32 from raw bytes; `path` names the file in errors.
+pub(crate) fn f32_from_le(path: &Path, bytes: &[u8]) -> Result<Vec<f32>, ModelError> {
+    if bytes.len() % 4 != 0 {
+        return Err(ModelError::Format {
+            path: path.to_path_buf(),
+            message: format!("{} bytes is not a whole number of float32 values", bytes.len()),
+        });
+    }
+    Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder,
+/// then a rename, so an interrupted write never leaves a half model.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ModelError> {
+    let io = |source| ModelError::Io { path: path.to_path_buf(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io(e)
+    })
+}

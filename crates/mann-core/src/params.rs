@@ -1,0 +1,172 @@
+//! The offline, editable form of a model: plain `f32` arrays in the layout
+//! of the original trainer (row-major, `[out][in]` weights). Loaders produce
+//! it, the trainer will write it, and [`crate::Mann`] is built from it.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{MannConfig, ModelError};
+
+/// A fully connected layer: `y = W x + b`, `W` row-major `[outputs][inputs]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DenseParams {
+    pub inputs: usize,
+    pub outputs: usize,
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+}
+
+/// K experts of one layer: `weight` is `[experts][outputs][inputs]`, `bias`
+/// `[experts][outputs]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpertParams {
+    pub experts: usize,
+    pub inputs: usize,
+    pub outputs: usize,
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+}
+
+/// What the model was trained on and for: carried in the model file so that
+/// the controller can check it feeds the network the schema it expects.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModelInfo {
+    /// Feature schema of the input/output vectors, e.g. `mann-2018`.
+    pub schema: String,
+    /// Joint names in the network's order.
+    pub joint_names: Vec<String>,
+    /// Free-form training provenance (data, settings, losses, command).
+    pub provenance: serde_json::Map<String, serde_json::Value>,
+}
+
+/// All parameters of a MANN.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MannParameters {
+    pub config: MannConfig,
+    pub x_mean: Vec<f32>,
+    pub x_std: Vec<f32>,
+    pub y_mean: Vec<f32>,
+    pub y_std: Vec<f32>,
+    pub gating: [DenseParams; 3],
+    pub experts: [ExpertParams; 3],
+    pub info: ModelInfo,
+}
+
+/// Name and flat data of every tensor, with its expected shape.
+pub(crate) struct TensorRef<'a> {
+    pub name: String,
+    pub shape: Vec<usize>,
+    pub data: &'a [f32],
+}
+
+impl MannParameters {
+    /// Parameters of the given sizes, all zero but the standard deviations
+    /// (one): a starting point for initialisers and tests.
+    pub fn zeros(config: MannConfig) -> Self {
+        let dense = |i, o| DenseParams { inputs: i, outputs: o, weight: vec![0.0; i * o], bias: vec![0.0; o] };
+        let expert = |i, o| ExpertParams {
+            experts: config.experts,
+            inputs: i,
+            outputs: o,
+            weight: vec![0.0; config.experts * i * o],
+            bias: vec![0.0; config.experts * o],
+        };
+        let (i, h, o, g, gh, k) = (
+            config.inputs,
+            config.hidden,
+            config.outputs,
+            config.gating_inputs(),
+            config.gating_hidden,
+            config.experts,
+        );
+        Self {
+            x_mean: vec![0.0; i],
+            x_std: vec![1.0; i],
+            y_mean: vec![0.0; o],
+            y_std: vec![1.0; o],
+            gating: [dense(g, gh), dense(gh, gh), dense(gh, k)],
+            experts: [expert(i, h), expert(h, h), expert(h, o)],
+            info: ModelInfo::default(),
+            config,
+        }
+    }
+
+    /// Random parameters (deterministic for a seed), scaled like a trained
+    /// network's, for benchmarks and tests that need no trained model.
+    pub fn random(config: MannConfig, seed: u64) -> Self {
+        let mut p = Self::zeros(config);
+        let mut state = seed ^ 0x9E37_79B9_7F4A_7C15;
+        let mut next = move || {
+            // SplitMix64: tiny, deterministic, good enough for weights.
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            (z >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        for d in &mut p.gating {
+            let scale = (6.0 / (d.inputs + d.outputs) as f32).sqrt();
+            d.weight.iter_mut().for_each(|w| *w = next() * scale);
+            d.bias.iter_mut().for_each(|b| *b = next() * 0.1);
+        }
+        for e in &mut p.experts {
+            let scale = (6.0 / (e.inputs + e.outputs) as f32).sqrt();
+            e.weight.iter_mut().for_each(|w| *w = next() * scale);
+            e.bias.iter_mut().for_each(|b| *b = next() * 0.1);
+        }
+        p.x_mean.iter_mut().for_each(|v| *v = next());
+        p.x_std.iter_mut().for_each(|v| *v = 0.5 + next().abs());
+        p.y_mean.iter_mut().for_each(|v| *v = next());
+        p.y_std.iter_mut().for_each(|v| *v = 0.5 + next().abs());
+        p
+    }
+
+    /// Every tensor with the name it has in the project's model file.
+    pub(crate) fn tensors(&self) -> Vec<TensorRef<'_>> {
+        let mut t = vec![
+            TensorRef { name: "x_mean".into(), shape: vec![self.x_mean.len()], data: &self.x_mean },
+            TensorRef { name: "x_std".into(), shape: vec![self.x_std.len()], data: &self.x_std },
+            TensorRef { name: "y_mean".into(), shape: vec![self.y_mean.len()], data: &self.y_mean },
+            TensorRef { name: "y_std".into(), shape: vec![self.y_std.len()], data: &self.y_std },
+        ];
+        for (l, d) in self.gating.iter().enumerate() {
+            t.push(TensorRef { name: format!("gating.{l}.weight"), shape: vec![d.outputs, d.inputs], data: &d.weight });
+            t.push(TensorRef { name: format!("gating.{l}.bias"), shape: vec![d.outputs], data: &d.bias });
+        }
+        for (l, e) in self.experts.iter().enumerate() {
+            t.push(TensorRef {
+                name: format!("experts.{l}.weight"),
+                shape: vec![e.experts, e.outputs, e.inputs],
+                data: &e.weight,
+            });
+            t.push(TensorRef { name: format!("experts.{l}.bias"), shape: vec![e.experts, e.outputs], data: &e.bias });
+        }
+        t
+    }
+
+    /// Checks that every array has the size the configuration implies and
+    /// holds only finite numbers. `origin` names the file in errors.
+    pub fn validate(&self, origin: &std::path::Path) -> Result<(), ModelError> {
+        self.config.validate()?;
+        let expected = Self::zeros(self.config.clone());
+        for (have, want) in self.tensors().iter().zip(expected.tensors()) {
+            if have.data.len() != want.data.len() || have.shape != want.shape {
+                return Err(ModelError::Shape {
+                    path: origin.to_path_buf(),
+                    tensor: have.name.clone(),
+                    expected: want.shape.clone(),
+                    found: if have.shape == want.shape { vec![have.data.len()] } else { have.shape.clone() },
+                });
+            }
+            if let Some((index, &value)) = have.data.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(ModelError::NotFinite {
+                    path: origin.to_path_buf(),
+                    tensor: have.name.clone(),
+                    index,
+                    value,
+                });
+            }
+        }
+        Ok(())
+    }
+}

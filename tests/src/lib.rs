@@ -1,0 +1,24 @@
+//! Helpers shared by the cross-crate integration tests in `tests/tests/`.
+
+use std::path::PathBuf;
+
+/// The shared real-data folder named by `MANN_SHARED_DATA`, or `None` after
+/// printing that the calling test is skipped. In CI (`CI` set) a missing
+/// folder is an error, so that real-data tests never silently skip there.
+pub fn shared_data(test: &str) -> Option<PathBuf> {
+    match std::env::var_os("MANN_SHARED_DATA") {
+        Some(dir) => {
+            let dir = PathBuf::from(dir);
+            assert!(dir.is_dir(), "MANN_SHARED_DATA={} is not a folder", dir.display());
+            Some(dir)
+        }
+        None => {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "{test}: MANN_SHARED_DATA is not set, but CI must run the real-data tests"
+            );
+            eprintln!("{test}: skipped (set MANN_SHARED_DATA to the shared data folder to run it)");
+            None
+        }
+    }
+}
