@@ -1,46 +1,106 @@
-//! The one hot loop of the runtime: `z[c·rows + r] = dot(x[c], w[r])` for a
-//! row-major weight matrix `w` (rows × cols) and a batch of row-major input
-//! vectors `x` (chars × cols). Every layer of both formulations reduces to it.
+//! The one hot loop of the runtime: `z[c][r] = dot(x[c], w[r])` for a weight
+//! matrix `w` (rows × cols) and a batch of input vectors `x`. Every layer of
+//! the gating and motion prediction networks reduces to it.
 //!
-//! On x86-64 with AVX2/FMA/F16C (checked at run time) the kernel keeps a
-//! block of accumulators in registers and streams each weight row once per
-//! block of characters; half-precision weights are widened in registers, so
-//! they cost half the memory traffic and no extra pass. Elsewhere a portable
-//! loop with eight lanes lets the compiler vectorise.
+//! Weights are packed once, at load time, into panels of 4 rows interleaved
+//! in chunks of 8 columns (zero-padded to whole panels and chunks). A step
+//! then reads the weights as one sequential stream, which the hardware
+//! prefetcher follows at full bandwidth; row-major rows of 480 floats are too
+//! short for that (measured: 2.5× slower for one character). Half-precision
+//! weights are widened in registers, so they cost half the memory traffic and
+//! no extra pass.
+//!
+//! On x86-64 with AVX2/FMA/F16C (detected at run time) the kernels use those
+//! instructions; elsewhere a portable loop over the same layout.
 
 use half::f16;
 
-/// A borrowed weight matrix in its storage precision.
-#[derive(Clone, Copy, Debug)]
-pub(crate) enum Weights<'a> {
-    F32(&'a [f32]),
-    F16(&'a [f16]),
+/// Rows per panel and columns per chunk of the packed layout.
+pub(crate) const PANEL: usize = 4;
+pub(crate) const CHUNK: usize = 8;
+
+#[derive(Debug, Clone)]
+enum Store {
+    F32(Vec<f32>),
+    F16(Vec<f16>),
 }
 
-impl Weights<'_> {
-    pub(crate) fn len(&self) -> usize {
-        match self {
-            Weights::F32(w) => w.len(),
-            Weights::F16(w) => w.len(),
+/// A weight matrix in the packed panel layout, in f32 or f16.
+#[derive(Debug, Clone)]
+pub(crate) struct PackedMatrix {
+    rows: usize,
+    cols: usize,
+    data: Store,
+}
+
+/// `n` rounded up to a multiple of `m`.
+pub(crate) fn round_up(n: usize, m: usize) -> usize {
+    n.div_ceil(m) * m
+}
+
+impl PackedMatrix {
+    /// Packs a row-major `rows × cols` matrix.
+    pub(crate) fn pack(w: &[f32], rows: usize, cols: usize, half: bool) -> Self {
+        assert_eq!(w.len(), rows * cols, "matrix size");
+        let (rp, cp) = (round_up(rows, PANEL), round_up(cols, CHUNK));
+        let mut packed = vec![0.0f32; rp * cp];
+        for r in 0..rows {
+            let (panel, lane_row) = (r / PANEL, r % PANEL);
+            for k in 0..cols {
+                let (chunk, lane) = (k / CHUNK, k % CHUNK);
+                packed[((panel * (cp / CHUNK) + chunk) * PANEL + lane_row) * CHUNK + lane] = w[r * cols + k];
+            }
+        }
+        let data =
+            if half { Store::F16(packed.iter().map(|&v| f16::from_f32(v)).collect()) } else { Store::F32(packed) };
+        Self { rows, cols, data }
+    }
+
+    /// Rows rounded up to whole panels: the minimum output stride.
+    pub(crate) fn padded_rows(&self) -> usize {
+        round_up(self.rows, PANEL)
+    }
+    /// Columns rounded up to whole chunks: the input stride, whose padding
+    /// the caller keeps at zero.
+    pub(crate) fn padded_cols(&self) -> usize {
+        round_up(self.cols, CHUNK)
+    }
+    pub(crate) fn bytes(&self) -> usize {
+        match &self.data {
+            Store::F32(v) => v.len() * 4,
+            Store::F16(v) => v.len() * 2,
+        }
+    }
+
+    /// `z[c * z_stride + r] = dot(x[c * padded_cols ..][..cols], w[r])` for
+    /// `chars` inputs, for every padded row (padding rows give zero).
+    pub(crate) fn multiply(&self, x: &[f32], chars: usize, z: &mut [f32], z_stride: usize) {
+        let (rp, cp) = (self.padded_rows(), self.padded_cols());
+        assert!(x.len() >= chars * cp, "input buffer too small");
+        assert!(z_stride >= rp && z.len() >= (chars.max(1) - 1) * z_stride + rp, "output buffer too small");
+        #[cfg(target_arch = "x86_64")]
+        if x86::available() {
+            // SAFETY: the features were detected and the buffer sizes checked above.
+            unsafe {
+                match &self.data {
+                    Store::F32(w) => {
+                        x86::multiply::<false>(w.as_ptr().cast(), rp, cp, x.as_ptr(), chars, z.as_mut_ptr(), z_stride)
+                    }
+                    Store::F16(w) => {
+                        x86::multiply::<true>(w.as_ptr().cast(), rp, cp, x.as_ptr(), chars, z.as_mut_ptr(), z_stride)
+                    }
+                }
+            }
+            return;
+        }
+        match &self.data {
+            Store::F32(w) => portable::multiply(w, |v| v, rp, cp, x, chars, z, z_stride),
+            Store::F16(w) => portable::multiply(w, f16::to_f32, rp, cp, x, chars, z, z_stride),
         }
     }
 }
 
-/// `z[c * rows + r] = dot(x[c * cols..][..cols], w[r * cols..][..cols])`.
-pub(crate) fn gemm_nt(w: Weights<'_>, rows: usize, cols: usize, x: &[f32], chars: usize, z: &mut [f32]) {
-    assert!(w.len() >= rows * cols, "weight matrix too small");
-    assert!(x.len() >= chars * cols, "input too small");
-    assert!(z.len() >= chars * rows, "output too small");
-    #[cfg(target_arch = "x86_64")]
-    if x86::available() {
-        // SAFETY: the features were detected above and the slice lengths checked.
-        unsafe { x86::gemm_nt(w, rows, cols, x, chars, z) };
-        return;
-    }
-    portable::gemm_nt(w, rows, cols, x, chars, z);
-}
-
-/// Whether the SIMD kernels are in use on this machine (for reports).
+/// Which kernels are in use on this machine (for reports).
 pub fn simd_kernel_name() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     if x86::available() {
@@ -49,61 +109,63 @@ pub fn simd_kernel_name() -> &'static str {
     "portable"
 }
 
-mod portable {
-    use super::Weights;
-
-    pub(super) fn gemm_nt(w: Weights<'_>, rows: usize, cols: usize, x: &[f32], chars: usize, z: &mut [f32]) {
-        for r in 0..rows {
-            for c in 0..chars {
-                let xv = &x[c * cols..(c + 1) * cols];
-                z[c * rows + r] = match w {
-                    Weights::F32(w) => dot(xv, &w[r * cols..(r + 1) * cols], |v| v),
-                    Weights::F16(w) => dot(xv, &w[r * cols..(r + 1) * cols], |v| v.to_f32()),
-                };
-            }
-        }
+/// Sums `v`, reading it once at full speed: the memory-streaming floor that
+/// the single-character evaluation is compared with.
+pub fn stream_sum(v: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    if x86::available() {
+        // SAFETY: features detected above.
+        return unsafe { x86::stream_sum(v) };
     }
+    v.chunks(CHUNK).map(|c| c.iter().sum::<f32>()).sum()
+}
 
-    fn dot<T: Copy>(x: &[f32], w: &[T], widen: impl Fn(T) -> f32) -> f32 {
-        // Eight independent lanes: the compiler vectorises these without
-        // having to reassociate a single running sum.
-        let mut acc = [0.0f32; 8];
-        let (xb, xt) = x.split_at(x.len() / 8 * 8);
-        let (wb, wt) = w.split_at(xb.len());
-        for (xc, wc) in xb.chunks_exact(8).zip(wb.chunks_exact(8)) {
-            for l in 0..8 {
-                acc[l] += xc[l] * widen(wc[l]);
+mod portable {
+    use super::{CHUNK, PANEL};
+
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn multiply<T: Copy>(
+        w: &[T],
+        widen: impl Fn(T) -> f32,
+        rp: usize,
+        cp: usize,
+        x: &[f32],
+        chars: usize,
+        z: &mut [f32],
+        z_stride: usize,
+    ) {
+        let chunks = cp / CHUNK;
+        for c in 0..chars {
+            let xc = &x[c * cp..(c + 1) * cp];
+            for p in 0..rp / PANEL {
+                // Lane-wise accumulators: independent sums the compiler can vectorise.
+                let mut acc = [[0.0f32; CHUNK]; PANEL];
+                for j in 0..chunks {
+                    let block = &w[(p * chunks + j) * PANEL * CHUNK..][..PANEL * CHUNK];
+                    let xv = &xc[j * CHUNK..(j + 1) * CHUNK];
+                    for (r, acc_r) in acc.iter_mut().enumerate() {
+                        for l in 0..CHUNK {
+                            acc_r[l] += xv[l] * widen(block[r * CHUNK + l]);
+                        }
+                    }
+                }
+                for (r, acc_r) in acc.iter().enumerate() {
+                    z[c * z_stride + p * PANEL + r] = acc_r.iter().sum();
+                }
             }
         }
-        let mut sum: f32 = acc.iter().sum();
-        for (a, &b) in xt.iter().zip(wt) {
-            sum += a * widen(b);
-        }
-        sum
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::Weights;
+    use super::{CHUNK, PANEL};
     use std::arch::x86_64::*;
 
     pub(super) fn available() -> bool {
         std::is_x86_feature_detected!("avx2")
             && std::is_x86_feature_detected!("fma")
             && std::is_x86_feature_detected!("f16c")
-    }
-
-    /// # Safety
-    /// AVX2, FMA and F16C must be available and the slices large enough.
-    #[target_feature(enable = "avx2,fma,f16c")]
-    pub(super) unsafe fn gemm_nt(w: Weights<'_>, rows: usize, cols: usize, x: &[f32], chars: usize, z: &mut [f32]) {
-        unsafe {
-            match w {
-                Weights::F32(w) => run::<false>(w.as_ptr().cast(), rows, cols, x.as_ptr(), chars, z.as_mut_ptr()),
-                Weights::F16(w) => run::<true>(w.as_ptr().cast(), rows, cols, x.as_ptr(), chars, z.as_mut_ptr()),
-            }
-        }
     }
 
     /// # Safety
@@ -122,48 +184,40 @@ mod x86 {
         hsum(_mm256_add_ps(_mm256_add_ps(acc[0], acc[1]), _mm256_add_ps(acc[2], acc[3]))) + tail
     }
 
-    /// Tiles the product into register blocks. One character (the per-frame
-    /// case) is a pure weight stream, 4 rows at a time; a batch uses blocks of
-    /// 4 characters × 2 rows, which is bound by FMA throughput rather than
-    /// loads and fits the 16 ymm registers without spilling.
+    /// One character streams the weights panel by panel; a batch takes 3
+    /// characters per panel pass (12 accumulators + 3 inputs + 1 weight
+    /// register = the 16 ymm registers), bound by FMA throughput rather than
+    /// by loads.
+    ///
+    /// # Safety
+    /// AVX2/FMA/F16C available; `w` holds `rp × cp` packed values, `x`
+    /// `chars × cp`, `z` `(chars − 1) × z_stride + rp`.
     #[target_feature(enable = "avx2,fma,f16c")]
-    unsafe fn run<const F16: bool>(w: *const u8, rows: usize, cols: usize, x: *const f32, chars: usize, z: *mut f32) {
+    pub(super) unsafe fn multiply<const F16: bool>(
+        w: *const u8,
+        rp: usize,
+        cp: usize,
+        x: *const f32,
+        chars: usize,
+        z: *mut f32,
+        z_stride: usize,
+    ) {
         let esize = if F16 { 2 } else { 4 };
+        let panel_bytes = PANEL * cp * esize;
         unsafe {
-            if chars == 1 {
-                let mut r = 0;
-                while r + 4 <= rows {
-                    block::<1, 4, F16>(w.add(r * cols * esize), cols, x, z.add(r), rows);
-                    r += 4;
-                }
-                while r < rows {
-                    block::<1, 1, F16>(w.add(r * cols * esize), cols, x, z.add(r), rows);
-                    r += 1;
-                }
-                return;
-            }
-            let mut r = 0;
-            while r < rows {
-                let rr = (rows - r).min(2);
-                let wr = w.add(r * cols * esize);
+            for p in 0..rp / PANEL {
+                let wp = w.add(p * panel_bytes);
                 let mut c = 0;
                 while c < chars {
-                    let cc = (chars - c).min(4);
-                    let xc = x.add(c * cols);
-                    let zc = z.add(c * rows + r);
-                    match (cc, rr) {
-                        (4, 2) => block::<4, 2, F16>(wr, cols, xc, zc, rows),
-                        (3, 2) => block::<3, 2, F16>(wr, cols, xc, zc, rows),
-                        (2, 2) => block::<2, 2, F16>(wr, cols, xc, zc, rows),
-                        (1, 2) => block::<1, 2, F16>(wr, cols, xc, zc, rows),
-                        (4, _) => block::<4, 1, F16>(wr, cols, xc, zc, rows),
-                        (3, _) => block::<3, 1, F16>(wr, cols, xc, zc, rows),
-                        (2, _) => block::<2, 1, F16>(wr, cols, xc, zc, rows),
-                        _ => block::<1, 1, F16>(wr, cols, xc, zc, rows),
+                    let cc = (chars - c).min(3);
+                    let (xc, zc) = (x.add(c * cp), z.add(c * z_stride + p * PANEL));
+                    match cc {
+                        3 => panel::<3, F16>(wp, cp, xc, zc, z_stride),
+                        2 => panel::<2, F16>(wp, cp, xc, zc, z_stride),
+                        _ => panel::<1, F16>(wp, cp, xc, zc, z_stride),
                     }
                     c += cc;
                 }
-                r += rr;
             }
         }
     }
@@ -181,13 +235,6 @@ mod x86 {
     }
 
     #[inline]
-    unsafe fn load1<const F16: bool>(w: *const u8, index: usize) -> f32 {
-        unsafe {
-            if F16 { half::f16::from_bits(*w.cast::<u16>().add(index)).to_f32() } else { *w.cast::<f32>().add(index) }
-        }
-    }
-
-    #[inline]
     #[target_feature(enable = "avx2,fma,f16c")]
     fn hsum(v: __m256) -> f32 {
         let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
@@ -196,41 +243,33 @@ mod x86 {
         _mm_cvtss_f32(s)
     }
 
-    /// C characters × R weight rows; `z` points at (char 0, row 0) of the
-    /// block and advances by `z_stride` per character.
+    /// C characters × one panel of 4 rows over all column chunks.
     #[inline]
     #[target_feature(enable = "avx2,fma,f16c")]
-    unsafe fn block<const C: usize, const R: usize, const F16: bool>(
+    unsafe fn panel<const C: usize, const F16: bool>(
         w: *const u8,
-        cols: usize,
+        cp: usize,
         x: *const f32,
         z: *mut f32,
         z_stride: usize,
     ) {
         unsafe {
-            let mut acc = [[_mm256_setzero_ps(); R]; C];
-            let body = cols & !7;
-            let mut k = 0;
-            while k < body {
-                let mut wv = [_mm256_setzero_ps(); R];
-                for (r, v) in wv.iter_mut().enumerate() {
-                    *v = load8::<F16>(w, r * cols + k);
+            let mut acc = [[_mm256_setzero_ps(); PANEL]; C];
+            for j in 0..cp / CHUNK {
+                let mut xv = [_mm256_setzero_ps(); C];
+                for (c, v) in xv.iter_mut().enumerate() {
+                    *v = _mm256_loadu_ps(x.add(c * cp + j * CHUNK));
                 }
-                for (c, acc_c) in acc.iter_mut().enumerate() {
-                    let xv = _mm256_loadu_ps(x.add(c * cols + k));
-                    for (a, &wr) in acc_c.iter_mut().zip(&wv) {
-                        *a = _mm256_fmadd_ps(xv, wr, *a);
+                for r in 0..PANEL {
+                    let wv = load8::<F16>(w, (j * PANEL + r) * CHUNK);
+                    for c in 0..C {
+                        acc[c][r] = _mm256_fmadd_ps(xv[c], wv, acc[c][r]);
                     }
                 }
-                k += 8;
             }
             for (c, acc_c) in acc.iter().enumerate() {
                 for (r, &a) in acc_c.iter().enumerate() {
-                    let mut s = hsum(a);
-                    for t in body..cols {
-                        s += *x.add(c * cols + t) * load1::<F16>(w, r * cols + t);
-                    }
-                    *z.add(c * z_stride + r) = s;
+                    *z.add(c * z_stride + r) = hsum(a);
                 }
             }
         }
@@ -252,50 +291,58 @@ mod tests {
         z
     }
 
-    #[test]
-    fn kernels_match_reference_for_awkward_sizes() {
-        // Sizes that exercise every remainder path (rows, chars, cols tails).
+    fn check(half: bool, force_portable: bool) {
+        // Sizes that exercise padding of rows, columns and the character blocks.
         for &(rows, cols, chars) in &[(1, 1, 1), (7, 13, 1), (9, 19, 5), (5, 32, 7), (16, 480, 4), (3, 9, 2)] {
             let w: Vec<f32> = (0..rows * cols).map(|i| ((i * 37 % 101) as f32 - 50.0) / 50.0).collect();
             let x: Vec<f32> = (0..chars * cols).map(|i| ((i * 53 % 97) as f32 - 48.0) / 48.0).collect();
-            let expected = reference(&w, rows, cols, &x, chars);
-            let mut z = vec![f32::NAN; rows * chars];
-            gemm_nt(Weights::F32(&w), rows, cols, &x, chars, &mut z);
-            for (a, b) in z.iter().zip(&expected) {
-                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{rows}x{cols}x{chars}: {a} vs {b}");
-            }
-            let wh: Vec<f16> = w.iter().map(|&v| f16::from_f32(v)).collect();
-            let wr: Vec<f32> = wh.iter().map(|v| v.to_f32()).collect();
+            let m = PackedMatrix::pack(&w, rows, cols, half);
+            let wr: Vec<f32> = w.iter().map(|&v| if half { f16::from_f32(v).to_f32() } else { v }).collect();
             let expected = reference(&wr, rows, cols, &x, chars);
-            gemm_nt(Weights::F16(&wh), rows, cols, &x, chars, &mut z);
-            for (a, b) in z.iter().zip(&expected) {
-                assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "f16 {rows}x{cols}x{chars}: {a} vs {b}");
+            let cp = m.padded_cols();
+            let mut xp = vec![0.0; chars * cp];
+            for c in 0..chars {
+                xp[c * cp..c * cp + cols].copy_from_slice(&x[c * cols..(c + 1) * cols]);
+            }
+            let stride = m.padded_rows() + 3;
+            let mut z = vec![f32::NAN; chars * stride];
+            if force_portable {
+                match &m.data {
+                    Store::F32(wp) => portable::multiply(wp, |v| v, m.padded_rows(), cp, &xp, chars, &mut z, stride),
+                    Store::F16(wp) => {
+                        portable::multiply(wp, f16::to_f32, m.padded_rows(), cp, &xp, chars, &mut z, stride)
+                    }
+                }
+            } else {
+                m.multiply(&xp, chars, &mut z, stride);
+            }
+            for c in 0..chars {
+                for r in 0..rows {
+                    let (a, b) = (z[c * stride + r], expected[c * rows + r]);
+                    assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{rows}x{cols}x{chars} half={half}: {a} vs {b}");
+                }
+                for r in rows..m.padded_rows() {
+                    assert_eq!(z[c * stride + r], 0.0, "padding row {r} must be zero");
+                }
             }
         }
     }
 
     #[test]
-    fn portable_path_matches_simd_path() {
-        let (rows, cols, chars) = (11, 37, 6);
-        let w: Vec<f32> = (0..rows * cols).map(|i| (i as f32 * 0.37).sin()).collect();
-        let x: Vec<f32> = (0..chars * cols).map(|i| (i as f32 * 0.11).cos()).collect();
-        let mut a = vec![0.0; rows * chars];
-        let mut b = vec![0.0; rows * chars];
-        gemm_nt(Weights::F32(&w), rows, cols, &x, chars, &mut a);
-        portable::gemm_nt(Weights::F32(&w), rows, cols, &x, chars, &mut b);
-        for (p, q) in a.iter().zip(&b) {
-            assert!((p - q).abs() < 1e-4, "{p} vs {q}");
-        }
+    fn packed_kernels_match_reference_for_awkward_sizes() {
+        check(false, false);
+        check(true, false);
     }
-}
 
-/// Sums `v`, reading it once at full speed: the memory-streaming floor that
-/// the single-character evaluation is compared with.
-pub fn stream_sum(v: &[f32]) -> f32 {
-    #[cfg(target_arch = "x86_64")]
-    if x86::available() {
-        // SAFETY: features detected above.
-        return unsafe { x86::stream_sum(v) };
+    #[test]
+    fn portable_kernels_match_reference() {
+        check(false, true);
+        check(true, true);
     }
-    v.chunks(8).map(|c| c.iter().sum::<f32>()).sum()
+
+    #[test]
+    fn stream_sum_adds_everything() {
+        let v: Vec<f32> = (0..1003).map(|i| i as f32).collect();
+        assert_eq!(stream_sum(&v), (0..1003).sum::<i32>() as f32);
+    }
 }

@@ -12,6 +12,7 @@ pub mod io;
 mod kernels;
 mod network;
 mod params;
+mod pool;
 
 pub use config::{MannConfig, PAPER_GATING_HIDDEN, PAPER_GATING_INDICES};
 pub use error::{ModelError, ShapeError};

@@ -8,9 +8,10 @@
 //! so this equals blending the weights first, which would read the same
 //! weights and additionally write and re-read the blended matrix.
 
-use half::f16;
+use std::sync::Mutex;
 
-use crate::kernels::{Weights, gemm_nt};
+use crate::kernels::{CHUNK, PackedMatrix, round_up};
+use crate::pool::StepPool;
 use crate::{DenseParams, ExpertParams, MannConfig, MannParameters, ModelError, ModelInfo, ShapeError};
 
 /// Storage precision of the expert weights. Arithmetic is always f32.
@@ -38,21 +39,6 @@ impl std::fmt::Display for Precision {
             Self::F32 => "f32",
             Self::F16 => "f16",
         })
-    }
-}
-
-#[derive(Debug, Clone)]
-enum Store {
-    F32(Vec<f32>),
-    F16(Vec<f16>),
-}
-
-impl Store {
-    fn view(&self) -> Weights<'_> {
-        match self {
-            Store::F32(w) => Weights::F32(w),
-            Store::F16(w) => Weights::F16(w),
-        }
     }
 }
 
@@ -89,18 +75,19 @@ fn elu(v: f32) -> f32 {
 
 #[derive(Debug, Clone)]
 struct Dense {
-    inputs: usize,
-    outputs: usize,
-    weight: Vec<f32>,
+    weight: PackedMatrix,
     bias: Vec<f32>,
 }
 
 impl Dense {
     fn new(p: &DenseParams) -> Self {
-        Self { inputs: p.inputs, outputs: p.outputs, weight: p.weight.clone(), bias: p.bias.clone() }
+        Self { weight: PackedMatrix::pack(&p.weight, p.outputs, p.inputs, false), bias: p.bias.clone() }
     }
+    /// `y = W x + b` for one input padded to whole chunks; `y` holds the
+    /// padded rows.
     fn forward(&self, x: &[f32], y: &mut [f32]) {
-        gemm_nt(Weights::F32(&self.weight), self.outputs, self.inputs, x, 1, y);
+        let n = self.weight.padded_rows();
+        self.weight.multiply(x, 1, y, n);
         for (y, b) in y.iter_mut().zip(&self.bias) {
             *y += b;
         }
@@ -110,30 +97,40 @@ impl Dense {
 #[derive(Debug, Clone)]
 struct ExpertLayer {
     experts: usize,
-    inputs: usize,
     outputs: usize,
-    weight: Store,
+    /// The K experts stacked as one `(K·out) × in` matrix.
+    weight: PackedMatrix,
     bias: Vec<f32>,
 }
 
 impl ExpertLayer {
     fn new(p: &ExpertParams, precision: Precision) -> Self {
-        let weight = match precision {
-            Precision::F32 => Store::F32(p.weight.clone()),
-            Precision::F16 => Store::F16(p.weight.iter().map(|&w| f16::from_f32(w)).collect()),
-        };
-        Self { experts: p.experts, inputs: p.inputs, outputs: p.outputs, weight, bias: p.bias.clone() }
+        let weight = PackedMatrix::pack(&p.weight, p.experts * p.outputs, p.inputs, precision == Precision::F16);
+        Self { experts: p.experts, outputs: p.outputs, weight, bias: p.bias.clone() }
+    }
+
+    fn stack_stride(&self) -> usize {
+        self.weight.padded_rows()
     }
 
     /// `y[c] = Σₖ α[c][k]·(Wₖ x[c] + bₖ)`, optionally through ELU, for
-    /// `chars` characters; `stack` holds `chars × K·out` partial outputs.
-    fn forward(&self, x: &[f32], chars: usize, alpha: &[f32], stack: &mut [f32], y: &mut [f32], activate: bool) {
-        let (k, out) = (self.experts, self.outputs);
-        let stacked = k * out;
-        gemm_nt(self.weight.view(), stacked, self.inputs, x, chars, stack);
+    /// `chars` characters; `stack` receives the `K·out` partial outputs.
+    #[allow(clippy::too_many_arguments)]
+    fn forward(
+        &self,
+        x: &[f32],
+        chars: usize,
+        alpha: &[f32],
+        stack: &mut [f32],
+        y: &mut [f32],
+        y_stride: usize,
+        activate: bool,
+    ) {
+        let (k, out, zs) = (self.experts, self.outputs, self.stack_stride());
+        self.weight.multiply(x, chars, stack, zs);
         for c in 0..chars {
-            let yc = &mut y[c * out..(c + 1) * out];
-            let zc = &stack[c * stacked..(c + 1) * stacked];
+            let yc = &mut y[c * y_stride..c * y_stride + out];
+            let zc = &stack[c * zs..c * zs + k * out];
             let ac = &alpha[c * k..(c + 1) * k];
             yc.fill(0.0);
             for (e, &a) in ac.iter().enumerate() {
@@ -146,13 +143,6 @@ impl ExpertLayer {
             if activate {
                 yc.iter_mut().for_each(|v| *v = elu(*v));
             }
-        }
-    }
-
-    fn weight_bytes(&self) -> usize {
-        match &self.weight {
-            Store::F32(w) => w.len() * 4,
-            Store::F16(w) => w.len() * 2,
         }
     }
 }
@@ -174,7 +164,8 @@ impl GatingNetwork {
         s.h0.iter_mut().for_each(|v| *v = elu(*v));
         self.layers[1].forward(&s.h0, &mut s.h1);
         s.h1.iter_mut().for_each(|v| *v = elu(*v));
-        self.layers[2].forward(&s.h1, alpha);
+        self.layers[2].forward(&s.h1, &mut s.logits);
+        alpha.copy_from_slice(&s.logits[..alpha.len()]);
         softmax(alpha);
     }
 }
@@ -189,11 +180,13 @@ fn softmax(v: &mut [f32]) {
     v.iter_mut().for_each(|x| *x /= sum);
 }
 
+/// Gating buffers, padded to whole kernel chunks (padding stays zero).
 #[derive(Debug, Clone)]
 struct GatingScratch {
     input: Vec<f32>,
     h0: Vec<f32>,
     h1: Vec<f32>,
+    logits: Vec<f32>,
 }
 
 /// Working memory for evaluating up to `capacity` characters in one call.
@@ -202,6 +195,8 @@ struct GatingScratch {
 #[derive(Debug, Clone)]
 pub struct Scratch {
     capacity: usize,
+    /// Sizes this scratch was made for, checked on use.
+    config: MannConfig,
     x: Vec<f32>,
     gating: GatingScratch,
     h0: Vec<f32>,
@@ -256,7 +251,7 @@ impl Mann {
     }
     /// Bytes of expert weights streamed per evaluation of one character.
     pub fn expert_weight_bytes(&self) -> usize {
-        self.layers.iter().map(ExpertLayer::weight_bytes).sum()
+        self.layers.iter().map(|l| l.weight.bytes()).sum()
     }
 
     /// Working memory for one character per call.
@@ -268,18 +263,21 @@ impl Mann {
     pub fn batch_scratch(&self, capacity: usize) -> Scratch {
         let c = &self.config;
         let n = capacity.max(1);
-        let widest = c.hidden.max(c.outputs);
+        let pad = |v: usize| round_up(v, CHUNK);
+        let stack = self.layers.iter().map(ExpertLayer::stack_stride).max().unwrap_or(0);
         Scratch {
             capacity: n,
-            x: vec![0.0; n * c.inputs],
+            config: c.clone(),
+            x: vec![0.0; n * pad(c.inputs)],
             gating: GatingScratch {
-                input: vec![0.0; c.gating_inputs()],
-                h0: vec![0.0; c.gating_hidden],
-                h1: vec![0.0; c.gating_hidden],
+                input: vec![0.0; pad(c.gating_inputs())],
+                h0: vec![0.0; pad(c.gating_hidden)],
+                h1: vec![0.0; pad(c.gating_hidden)],
+                logits: vec![0.0; pad(c.experts)],
             },
-            h0: vec![0.0; n * c.hidden],
-            h1: vec![0.0; n * c.hidden],
-            stack: vec![0.0; n * c.experts * widest],
+            h0: vec![0.0; n * pad(c.hidden)],
+            h1: vec![0.0; n * pad(c.hidden)],
+            stack: vec![0.0; n * stack],
         }
     }
 
@@ -292,6 +290,7 @@ impl Mann {
         gating: &mut [f32],
         scratch: &mut Scratch,
     ) -> Result<(), ShapeError> {
+        ShapeError::check("input", self.config.inputs, input.len())?;
         self.evaluate_batch(input, output, gating, scratch)
     }
 
@@ -310,24 +309,29 @@ impl Mann {
         ShapeError::check("input", n * c.inputs, input.len())?;
         ShapeError::check("output", n * c.outputs, output.len())?;
         ShapeError::check("gating", n * c.experts, gating.len())?;
-        if n > scratch.capacity
-            || scratch.x.len() != scratch.capacity * c.inputs
-            || scratch.gating.h0.len() != c.gating_hidden
-        {
+        if scratch.config != *c {
+            return Err(ShapeError {
+                buffer: "scratch (made for another model size)",
+                expected: c.inputs,
+                found: scratch.config.inputs,
+            });
+        }
+        if n > scratch.capacity {
             return Err(ShapeError { buffer: "scratch (characters)", expected: n, found: scratch.capacity });
         }
         let s = scratch;
-        let x = &mut s.x[..n * c.inputs];
-        for (xi, xo) in input.chunks_exact(c.inputs).zip(x.chunks_exact_mut(c.inputs)) {
-            self.x_norm.normalise(xi, xo);
+        let (ip, hp) = (round_up(c.inputs, CHUNK), round_up(c.hidden, CHUNK));
+        let x = &mut s.x[..n * ip];
+        for (xi, xo) in input.chunks_exact(c.inputs).zip(x.chunks_exact_mut(ip)) {
+            self.x_norm.normalise(xi, &mut xo[..c.inputs]);
         }
-        for (xo, alpha) in x.chunks_exact(c.inputs).zip(gating.chunks_exact_mut(c.experts)) {
+        for (xo, alpha) in x.chunks_exact(ip).zip(gating.chunks_exact_mut(c.experts)) {
             self.gating.forward(xo, &mut s.gating, alpha);
         }
-        let (h0, h1) = (&mut s.h0[..n * c.hidden], &mut s.h1[..n * c.hidden]);
-        self.layers[0].forward(x, n, gating, &mut s.stack, h0, true);
-        self.layers[1].forward(h0, n, gating, &mut s.stack, h1, true);
-        self.layers[2].forward(h1, n, gating, &mut s.stack, output, false);
+        let (h0, h1) = (&mut s.h0[..n * hp], &mut s.h1[..n * hp]);
+        self.layers[0].forward(x, n, gating, &mut s.stack, h0, hp, true);
+        self.layers[1].forward(h0, n, gating, &mut s.stack, h1, hp, true);
+        self.layers[2].forward(h1, n, gating, &mut s.stack, output, c.outputs, false);
         for y in output.chunks_exact_mut(c.outputs) {
             self.y_norm.denormalise(y);
         }
@@ -336,31 +340,37 @@ impl Mann {
 }
 
 /// Evaluates batches of characters on several threads: the batch is cut into
-/// one contiguous slice per thread, each with its own [`Scratch`].
+/// one contiguous slice per thread, each with its own [`Scratch`]. The
+/// threads are started once, here; a step allocates nothing.
 pub struct CrowdEvaluator {
-    pool: Option<rayon::ThreadPool>,
-    scratches: Vec<Scratch>,
+    pool: StepPool,
+    scratches: Vec<Mutex<Scratch>>,
     per_thread: usize,
+}
+
+/// Raw base pointer of a buffer split between threads by disjoint ranges.
+#[derive(Clone, Copy)]
+struct SplitPtr(*mut f32);
+// SAFETY: each thread writes only its own range (see `CrowdEvaluator::evaluate`).
+unsafe impl Send for SplitPtr {}
+unsafe impl Sync for SplitPtr {}
+
+impl SplitPtr {
+    /// A method, so closures capture the whole (Sync) wrapper, not the field.
+    fn at(self, offset: usize) -> *mut f32 {
+        self.0.wrapping_add(offset)
+    }
 }
 
 impl CrowdEvaluator {
     /// For up to `capacity` characters on `threads` threads (1: the calling
     /// thread only).
     pub fn new(model: &Mann, capacity: usize, threads: usize) -> Result<Self, ModelError> {
-        let threads = threads.max(1);
+        let pool = StepPool::new(threads.max(1))
+            .map_err(|e| ModelError::Config(format!("cannot start {threads} threads: {e}")))?;
+        let threads = pool.threads();
         let per_thread = capacity.max(1).div_ceil(threads);
-        let pool = if threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .thread_name(|i| format!("mann-crowd-{i}"))
-                    .build()
-                    .map_err(|e| ModelError::Config(format!("cannot start {threads} threads: {e}")))?,
-            )
-        } else {
-            None
-        };
-        let scratches = (0..threads).map(|_| model.batch_scratch(per_thread)).collect();
+        let scratches = (0..threads).map(|_| Mutex::new(model.batch_scratch(per_thread))).collect();
         Ok(Self { pool, scratches, per_thread })
     }
 
@@ -380,39 +390,37 @@ impl CrowdEvaluator {
         ShapeError::check("input", n * c.inputs, input.len())?;
         ShapeError::check("output", n * c.outputs, output.len())?;
         ShapeError::check("gating", n * c.experts, gating.len())?;
-        if n > self.per_thread * self.scratches.len() {
-            return Err(ShapeError {
-                buffer: "crowd (characters)",
-                expected: n,
-                found: self.per_thread * self.scratches.len(),
-            });
+        let capacity = self.per_thread * self.scratches.len();
+        if n > capacity {
+            return Err(ShapeError { buffer: "crowd (characters)", expected: n, found: capacity });
         }
         let per = n.div_ceil(self.scratches.len()).max(1);
-        match &self.pool {
-            None => {
-                let jobs = input
-                    .chunks(per * c.inputs)
-                    .zip(output.chunks_mut(per * c.outputs))
-                    .zip(gating.chunks_mut(per * c.experts))
-                    .zip(self.scratches.iter_mut());
-                for (((x, y), g), s) in jobs {
-                    model.evaluate_batch(x, y, g, s)?;
-                }
-                Ok(())
+        let (out, gate) = (SplitPtr(output.as_mut_ptr()), SplitPtr(gating.as_mut_ptr()));
+        let first_error: Mutex<Option<ShapeError>> = Mutex::new(None);
+        let scratches = &self.scratches;
+        self.pool.run(&|t| {
+            let (lo, hi) = ((t * per).min(n), ((t + 1) * per).min(n));
+            if lo == hi {
+                return;
             }
-            Some(pool) => {
-                use rayon::prelude::*;
-                // Indexed parallel zips split the buffers without collecting
-                // anything, so a crowd step stays allocation-free.
-                pool.install(|| {
-                    input
-                        .par_chunks(per * c.inputs)
-                        .zip(output.par_chunks_mut(per * c.outputs))
-                        .zip(gating.par_chunks_mut(per * c.experts))
-                        .zip(self.scratches.par_iter_mut())
-                        .try_for_each(|(((x, y), g), s)| model.evaluate_batch(x, y, g, s))
-                })
+            let m = hi - lo;
+            // SAFETY: thread `t` alone touches rows lo..hi of both buffers,
+            // which lie inside them (hi ≤ n), while `output`/`gating` stay
+            // mutably borrowed by this call.
+            let (y, g) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(out.at(lo * c.outputs), m * c.outputs),
+                    std::slice::from_raw_parts_mut(gate.at(lo * c.experts), m * c.experts),
+                )
+            };
+            let mut s = scratches[t].lock().unwrap_or_else(|e| e.into_inner());
+            if let Err(e) = model.evaluate_batch(&input[lo * c.inputs..hi * c.inputs], y, g, &mut s) {
+                *first_error.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
             }
+        });
+        match first_error.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            Some(e) => Err(e),
+            None => Ok(()),
         }
     }
 }

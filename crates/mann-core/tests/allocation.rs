@@ -1,0 +1,47 @@
+//! The per-frame evaluation must not allocate: counted with a global allocator.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use mann_core::{CrowdEvaluator, Mann, MannConfig, MannParameters, Precision};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn evaluation_allocates_nothing() {
+    let p = MannParameters::random(MannConfig::paper_io(4, 64), 2);
+    for precision in [Precision::F32, Precision::F16] {
+        let net = Mann::new(&p, precision).unwrap();
+        let (mut s, mut sb) = (net.scratch(), net.batch_scratch(8));
+        let x = vec![0.25f32; 8 * 480];
+        let (mut y, mut g) = (vec![0.0; 8 * 363], vec![0.0; 8 * 4]);
+        let mut crowd = CrowdEvaluator::new(&net, 8, 1).unwrap();
+        let mut crowd2 = CrowdEvaluator::new(&net, 8, 2).unwrap();
+        crowd2.evaluate(&net, &x, &mut y, &mut g).unwrap();
+        // Warm up (lazy feature detection and the like), then count.
+        net.evaluate(&x[..480], &mut y[..363], &mut g[..4], &mut s).unwrap();
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..200 {
+            net.evaluate(&x[..480], &mut y[..363], &mut g[..4], &mut s).unwrap();
+            net.evaluate_batch(&x, &mut y, &mut g, &mut sb).unwrap();
+            crowd.evaluate(&net, &x, &mut y, &mut g).unwrap();
+            crowd2.evaluate(&net, &x, &mut y, &mut g).unwrap();
+        }
+        assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0, "{precision} evaluation allocated");
+        assert!(y.iter().all(|v| v.is_finite()));
+    }
+}

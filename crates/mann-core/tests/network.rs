@@ -1,0 +1,163 @@
+mod common;
+
+use mann_core::{CrowdEvaluator, Mann, MannConfig, MannParameters, Precision};
+
+fn odd_config() -> MannConfig {
+    // Sizes that are not multiples of the kernels' panels or chunks, and a
+    // gating index set that is not the paper's.
+    MannConfig {
+        inputs: 37,
+        outputs: 23,
+        hidden: 19,
+        experts: 3,
+        gating_hidden: 7,
+        gating_indices: vec![36, 0, 5, 11, 12],
+    }
+}
+
+fn assert_close(a: &[f32], b: &[f64], tol: f64, what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    for (i, (&x, &y)) in a.iter().zip(b).enumerate() {
+        assert!((x as f64 - y).abs() <= tol * (1.0 + y.abs()), "{what}[{i}]: {x} vs {y}");
+    }
+}
+
+#[test]
+fn evaluation_equals_blending_the_expert_weights() {
+    for config in [odd_config(), MannConfig::paper_io(4, 64)] {
+        let p = MannParameters::random(config.clone(), 3);
+        let net = Mann::new(&p, Precision::F32).unwrap();
+        let mut s = net.scratch();
+        let x = common::inputs(&p, 5, 1);
+        let (mut y, mut g) = (vec![0.0; config.outputs], vec![0.0; config.experts]);
+        for row in x.chunks(config.inputs) {
+            net.evaluate(row, &mut y, &mut g, &mut s).unwrap();
+            let (ry, rg) = common::reference(&p, row);
+            assert_close(&y, &ry, 1e-4, "output");
+            assert_close(&g, &rg, 1e-5, "gating");
+            assert!((g.iter().sum::<f32>() - 1.0).abs() < 1e-5, "gating weights sum to one");
+        }
+    }
+}
+
+#[test]
+fn gating_reads_the_chosen_normalised_inputs_only() {
+    let config = odd_config();
+    let p = MannParameters::random(config.clone(), 11);
+    let net = Mann::new(&p, Precision::F32).unwrap();
+    let mut s = net.scratch();
+    let mut x = common::inputs(&p, 1, 2);
+    let (mut y, mut g0, mut g1) = (vec![0.0; config.outputs], vec![0.0; 3], vec![0.0; 3]);
+    net.evaluate(&x, &mut y, &mut g0, &mut s).unwrap();
+    x[1] += 10.0; // not a gating input
+    net.evaluate(&x, &mut y, &mut g1, &mut s).unwrap();
+    assert_eq!(g0, g1);
+    x[36] += 1.0; // a gating input
+    net.evaluate(&x, &mut y, &mut g1, &mut s).unwrap();
+    assert_ne!(g0, g1);
+}
+
+#[test]
+fn zero_standard_deviation_counts_as_one() {
+    let mut p = MannParameters::random(odd_config(), 5);
+    p.x_std[3] = 0.0;
+    p.y_std[4] = 0.0;
+    let net = Mann::new(&p, Precision::F32).unwrap();
+    let mut s = net.scratch();
+    let x = common::inputs(&p, 1, 9);
+    let (mut y, mut g) = (vec![0.0; 23], vec![0.0; 3]);
+    net.evaluate(&x, &mut y, &mut g, &mut s).unwrap();
+    assert!(y.iter().all(|v| v.is_finite()));
+    let (ry, _) = common::reference(&p, &x);
+    assert_close(&y, &ry, 1e-4, "output with zero std");
+}
+
+#[test]
+fn batch_and_crowd_equal_one_character_at_a_time() {
+    let p = MannParameters::random(MannConfig::paper_io(4, 64), 8);
+    let net = Mann::new(&p, Precision::F32).unwrap();
+    let c = net.config().clone();
+    let n = 13;
+    let x = common::inputs(&p, n, 4);
+    let (mut y1, mut g1) = (vec![0.0; n * c.outputs], vec![0.0; n * c.experts]);
+    let mut s = net.scratch();
+    for i in 0..n {
+        net.evaluate(
+            &x[i * c.inputs..(i + 1) * c.inputs],
+            &mut y1[i * c.outputs..(i + 1) * c.outputs],
+            &mut g1[i * c.experts..(i + 1) * c.experts],
+            &mut s,
+        )
+        .unwrap();
+    }
+    let (mut yb, mut gb) = (vec![0.0; n * c.outputs], vec![0.0; n * c.experts]);
+    let mut sb = net.batch_scratch(n);
+    net.evaluate_batch(&x, &mut yb, &mut gb, &mut sb).unwrap();
+    for threads in [1, 2, 3] {
+        let mut crowd = CrowdEvaluator::new(&net, n, threads).unwrap();
+        let (mut yc, mut gc) = (vec![0.0; n * c.outputs], vec![0.0; n * c.experts]);
+        crowd.evaluate(&net, &x, &mut yc, &mut gc).unwrap();
+        for (a, b) in yc.iter().zip(&y1) {
+            assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "crowd of {threads}: {a} vs {b}");
+        }
+        assert_eq!(gc, g1);
+    }
+    for (a, b) in yb.iter().zip(&y1) {
+        assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "batch: {a} vs {b}");
+    }
+    assert_eq!(gb, g1);
+}
+
+#[test]
+fn half_precision_weights_stay_close_to_f32() {
+    let p = MannParameters::random(MannConfig::paper_io(8, 128), 21);
+    let (n32, n16) = (Mann::new(&p, Precision::F32).unwrap(), Mann::new(&p, Precision::F16).unwrap());
+    assert_eq!(n16.expert_weight_bytes() * 2, n32.expert_weight_bytes());
+    let (mut s32, mut s16) = (n32.scratch(), n16.scratch());
+    let x = common::inputs(&p, 8, 3);
+    let (mut y32, mut y16, mut g) = (vec![0.0; 363], vec![0.0; 363], vec![0.0; 8]);
+    let mut worst = 0.0f32;
+    for row in x.chunks(480) {
+        n32.evaluate(row, &mut y32, &mut g, &mut s32).unwrap();
+        n16.evaluate(row, &mut y16, &mut g, &mut s16).unwrap();
+        for ((a, b), s) in y32.iter().zip(&y16).zip(&p.y_std) {
+            worst = worst.max((a - b).abs() / s);
+        }
+    }
+    // f16 keeps 11 bits of mantissa: errors of a few 1e-3 of an output's std.
+    assert!(worst > 0.0, "f16 storage must actually round the weights");
+    assert!(worst < 2e-2, "f16 error {worst} of an output std");
+}
+
+#[test]
+fn wrong_buffer_sizes_are_errors_not_panics() {
+    let p = MannParameters::random(odd_config(), 1);
+    let net = Mann::new(&p, Precision::F32).unwrap();
+    let mut s = net.scratch();
+    let (mut y, mut g) = (vec![0.0; 23], vec![0.0; 3]);
+    let e = net.evaluate(&[0.0; 36], &mut y, &mut g, &mut s).unwrap_err();
+    assert_eq!((e.buffer, e.expected, e.found), ("input", 37, 36));
+    assert!(net.evaluate(&[0.0; 37], &mut y[..22], &mut g, &mut s).is_err());
+    assert!(net.evaluate(&[0.0; 37], &mut y, &mut g[..2], &mut s).is_err());
+    // Two characters do not fit a one-character scratch.
+    let (mut y2, mut g2) = (vec![0.0; 46], vec![0.0; 6]);
+    assert!(net.evaluate_batch(&[0.0; 74], &mut y2, &mut g2, &mut s).is_err());
+    // A scratch made for another model is refused.
+    let other = Mann::new(&MannParameters::random(MannConfig::paper_io(2, 16), 1), Precision::F32).unwrap();
+    assert!(net.evaluate(&[0.0; 37], &mut y, &mut g, &mut other.scratch()).is_err());
+}
+
+#[test]
+fn invalid_parameters_are_rejected() {
+    let mut p = MannParameters::random(odd_config(), 1);
+    p.experts[1].weight[7] = f32::NAN;
+    let e = Mann::new(&p, Precision::F32).unwrap_err().to_string();
+    assert!(e.contains("experts.1.weight") && e.contains("element 7"), "{e}");
+    let mut p = MannParameters::random(odd_config(), 1);
+    p.gating[0].bias.pop();
+    let e = Mann::new(&p, Precision::F32).unwrap_err().to_string();
+    assert!(e.contains("gating.0.bias"), "{e}");
+    let mut c = odd_config();
+    c.gating_indices.push(37);
+    assert!(Mann::new(&MannParameters::zeros(c), Precision::F32).is_err());
+}
