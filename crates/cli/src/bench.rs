@@ -97,7 +97,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     }
     let floor_us = median(&mut floor);
     let flops = 2.0 * c.expert_parameter_count() as f64 * n as f64;
-    let report = serde_json::json!({
+    let f16_error = (a.precision == Precision::F16).then(|| half_precision_error(&params, &net)).transpose()?;
+    let mut report = serde_json::json!({
         "median_us_per_step": med,
         "p10_us_per_step": p10,
         "p90_us_per_step": p90,
@@ -118,6 +119,10 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         "stream_gb_per_s": bytes as f64 / floor_us * 1e-3,
         "gflop_per_s": flops / med * 1e-3,
     });
+    if let Some((max, rms)) = f16_error {
+        report["f16_max_error_in_output_std"] = max.into();
+        report["f16_rms_error_in_output_std"] = rms.into();
+    }
     if a.json {
         println!("{report}");
     } else {
@@ -139,6 +144,31 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             bytes as f64 / floor_us * 1e-3,
             med / floor_us
         );
+        if let Some((max, rms)) = f16_error {
+            println!("f16 against f32 weights: max error {max:.2e}, rms {rms:.2e} (in output standard deviations)");
+        }
     }
     Ok(())
+}
+
+/// Output error of f16 weight storage against f32 on 64 inputs, in units of
+/// each output's standard deviation: (max, rms).
+fn half_precision_error(params: &MannParameters, half: &Mann) -> anyhow::Result<(f64, f64)> {
+    let full = Mann::new(params, Precision::F32)?;
+    let c = full.config();
+    let n = 64;
+    let x: Vec<f32> = (0..n * c.inputs)
+        .map(|i| params.x_mean[i % c.inputs] + params.x_std[i % c.inputs] * ((i as f32 * 0.377).fract() * 2.0 - 1.0))
+        .collect();
+    let (mut y32, mut y16, mut g) = (vec![0.0; n * c.outputs], vec![0.0; n * c.outputs], vec![0.0; n * c.experts]);
+    full.evaluate_batch(&x, &mut y32, &mut g, &mut full.batch_scratch(n))?;
+    half.evaluate_batch(&x, &mut y16, &mut g, &mut half.batch_scratch(n))?;
+    let (mut max, mut sq) = (0.0f64, 0.0f64);
+    for (i, (a, b)) in y32.iter().zip(&y16).enumerate() {
+        let s = params.y_std[i % c.outputs];
+        let e = ((a - b) / if s == 0.0 { 1.0 } else { s }).abs() as f64;
+        max = max.max(e);
+        sq += e * e;
+    }
+    Ok((max, (sq / y32.len() as f64).sqrt()))
 }

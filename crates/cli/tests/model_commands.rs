@@ -1,0 +1,112 @@
+//! `mann info`, `import-ai4animation`, `predict` and `bench` end to end.
+
+use std::process::Command;
+
+fn mann() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mann"))
+}
+
+fn read_f32(path: &std::path::Path) -> Vec<f32> {
+    std::fs::read(path).unwrap().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+}
+
+#[test]
+fn import_then_predict_reproduces_the_reference() {
+    let Some(shared) = mann_tests::shared_data("import_then_predict_reproduces_the_reference") else { return };
+    let src = shared.join("mann-reference/ai4animation-k4-h64");
+    let tmp = tempfile::tempdir().unwrap();
+    let model = tmp.path().join("ref.safetensors");
+    let st = mann().args(["import-ai4animation"]).arg(&src).arg("-o").arg(&model).status().unwrap();
+    assert!(st.success());
+
+    let out = mann().arg("info").arg(&model).arg("--json").output().unwrap();
+    assert!(out.status.success());
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["experts"], 4);
+    assert_eq!(info["hidden"], 64);
+    assert_eq!(info["gating_indices"][12], 84);
+
+    for m in [model.as_path(), src.as_path()] {
+        let (y, g) = (tmp.path().join("y.bin"), tmp.path().join("g.bin"));
+        let st = mann()
+            .arg("predict")
+            .arg(m)
+            .arg("--input")
+            .arg(src.join("cases_input.bin"))
+            .arg("--output")
+            .arg(&y)
+            .arg("--gating")
+            .arg(&g)
+            .status()
+            .unwrap();
+        assert!(st.success());
+        for (got, want) in [
+            (read_f32(&y), read_f32(&src.join("cases_output.bin"))),
+            (read_f32(&g), read_f32(&src.join("cases_gating.bin"))),
+        ] {
+            assert_eq!(got.len(), want.len());
+            let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f32::max);
+            assert!(worst < 1e-4, "{}: {worst}", m.display());
+        }
+    }
+}
+
+#[test]
+fn bad_inputs_fail_with_the_file_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bogus = tmp.path().join("bogus.safetensors");
+    std::fs::write(&bogus, b"nope").unwrap();
+    let out = mann().arg("info").arg(&bogus).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bogus.safetensors"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+
+    // A model, then an input file that is not whole rows.
+    let model = tmp.path().join("m.safetensors");
+    let p = mann_core::MannParameters::random(mann_core::MannConfig::paper_io(2, 16), 1);
+    mann_core::io::save_safetensors(&p, &model, mann_core::Precision::F32).unwrap();
+    let x = tmp.path().join("x.bin");
+    std::fs::write(&x, vec![0u8; 480 * 4 + 4]).unwrap();
+    let out = mann()
+        .arg("predict")
+        .arg(&model)
+        .arg("--input")
+        .arg(&x)
+        .arg("--output")
+        .arg(tmp.path().join("y.bin"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("x.bin") && err.contains("rows"), "{err}");
+}
+
+#[test]
+fn bench_reports_json() {
+    let out = mann()
+        .args([
+            "bench",
+            "--experts",
+            "2",
+            "--hidden",
+            "32",
+            "--batch",
+            "3",
+            "--threads",
+            "2",
+            "--steps",
+            "30",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["median_us_per_step", "batch", "experts", "hidden", "threads"] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["batch"], 3);
+    assert_eq!(v["threads"], 2);
+    assert!(v["median_us_per_step"].as_f64().unwrap() > 0.0);
+}
