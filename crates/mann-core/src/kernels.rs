@@ -204,17 +204,32 @@ mod x86 {
     ) {
         let esize = if F16 { 2 } else { 4 };
         let panel_bytes = PANEL * cp * esize;
+        // A batch over f16 weights widens each panel once into this tile and
+        // reuses it for every character block, instead of once per block.
+        const TILE: usize = PANEL * 1024;
+        let mut tile = [0.0f32; TILE];
+        let widen_panel = F16 && chars > 3 && PANEL * cp <= TILE;
         unsafe {
             for p in 0..rp / PANEL {
-                let wp = w.add(p * panel_bytes);
+                let mut wp = w.add(p * panel_bytes);
+                if widen_panel {
+                    let src = wp.cast::<u16>();
+                    for i in (0..PANEL * cp).step_by(CHUNK) {
+                        _mm256_storeu_ps(tile.as_mut_ptr().add(i), _mm256_cvtph_ps(_mm_loadu_si128(src.add(i).cast())));
+                    }
+                    wp = tile.as_ptr().cast();
+                }
                 let mut c = 0;
                 while c < chars {
                     let cc = (chars - c).min(3);
                     let (xc, zc) = (x.add(c * cp), z.add(c * z_stride + p * PANEL));
-                    match cc {
-                        3 => panel::<3, F16>(wp, cp, xc, zc, z_stride),
-                        2 => panel::<2, F16>(wp, cp, xc, zc, z_stride),
-                        _ => panel::<1, F16>(wp, cp, xc, zc, z_stride),
+                    match (cc, F16 && !widen_panel) {
+                        (3, true) => panel::<3, true>(wp, cp, xc, zc, z_stride),
+                        (2, true) => panel::<2, true>(wp, cp, xc, zc, z_stride),
+                        (_, true) => panel::<1, true>(wp, cp, xc, zc, z_stride),
+                        (3, false) => panel::<3, false>(wp, cp, xc, zc, z_stride),
+                        (2, false) => panel::<2, false>(wp, cp, xc, zc, z_stride),
+                        (_, false) => panel::<1, false>(wp, cp, xc, zc, z_stride),
                     }
                     c += cc;
                 }
