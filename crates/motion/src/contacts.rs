@@ -1,0 +1,89 @@
+//! Paw contacts: height and speed thresholds with hysteresis.
+
+use crate::clip::Kinematics;
+use crate::skeleton::mann;
+
+/// The four paws, in the order of [`mann::PAWS`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Paw {
+    LeftHand,
+    RightHand,
+    LeftFoot,
+    RightFoot,
+}
+
+/// When a paw touches the ground. Heights are above the paw's own ground
+/// level (its 5th-percentile height over the clip, so a rig whose paw joint
+/// sits above the sole still works); a paw enters contact below the `on`
+/// thresholds and leaves above the `off` thresholds (hysteresis).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactThresholds {
+    pub height_on_m: f32,
+    pub height_off_m: f32,
+    pub speed_on_mps: f32,
+    pub speed_off_mps: f32,
+}
+
+impl Default for ContactThresholds {
+    fn default() -> Self {
+        ContactThresholds { height_on_m: 0.035, height_off_m: 0.05, speed_on_mps: 0.3, speed_off_mps: 0.5 }
+    }
+}
+
+/// Contact state of the four paws per frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FootContacts {
+    pub frames: Vec<[bool; 4]>,
+}
+
+impl FootContacts {
+    /// Contacts of a MANN-skeleton clip.
+    pub fn detect(kin: &Kinematics, thresholds: &ContactThresholds) -> Self {
+        let n = kin.frames();
+        let mut frames = vec![[false; 4]; n];
+        for (i, &paw) in mann::PAWS.iter().enumerate() {
+            let ground = paw_ground_level(kin, paw);
+            let mut on = false;
+            for (f, state) in frames.iter_mut().enumerate() {
+                let h = kin.position(f, paw).y - ground;
+                // Central difference: a paw at rest between two moving frames is not in contact.
+                let (a, b) = (f.saturating_sub(1), (f + 1).min(n.saturating_sub(1)));
+                let speed = if b > a {
+                    (kin.position(b, paw) - kin.position(a, paw)).length() * kin.fps / (b - a) as f32
+                } else {
+                    0.0
+                };
+                on = if on {
+                    h <= thresholds.height_off_m && speed <= thresholds.speed_off_mps
+                } else {
+                    h < thresholds.height_on_m && speed < thresholds.speed_on_mps
+                };
+                state[i] = on;
+            }
+        }
+        FootContacts { frames }
+    }
+
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    pub fn count(&self, frame: usize) -> usize {
+        self.frames[frame].iter().filter(|c| **c).count()
+    }
+}
+
+/// A paw's ground level: its 5th-percentile height over the clip, clamped
+/// to 0–8 cm (a paw that never comes lower is not on the ground).
+pub fn paw_ground_level(kin: &Kinematics, paw: usize) -> f32 {
+    let mut h: Vec<f32> = (0..kin.frames()).map(|f| kin.position(f, paw).y).collect();
+    if h.is_empty() {
+        return 0.0;
+    }
+    h.sort_by(|a, b| a.total_cmp(b));
+    h[h.len() / 20].clamp(0.0, 0.08)
+}

@@ -1,0 +1,219 @@
+//! Automatic action labels for the paper's six actions, from kinematics
+//! alone: root speed, hips and chest height, paw contacts and torso pitch.
+
+use serde::{Deserialize, Serialize};
+
+use crate::clip::Kinematics;
+use crate::contacts::{ContactThresholds, FootContacts, paw_ground_level};
+use crate::root::RootTrajectory;
+use crate::skeleton::mann;
+
+/// The paper's actions, in the order of the network's action inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Action {
+    Idle,
+    Move,
+    Jump,
+    Sit,
+    /// Rearing up on the hind legs.
+    Stand,
+    Lie,
+}
+
+impl Action {
+    pub const ALL: [Action; 6] = [Action::Idle, Action::Move, Action::Jump, Action::Sit, Action::Stand, Action::Lie];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Action::Idle => "idle",
+            Action::Move => "move",
+            Action::Jump => "jump",
+            Action::Sit => "sit",
+            Action::Stand => "stand",
+            Action::Lie => "lie",
+        }
+    }
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// Soft action weights of one frame (sum 1), in [`Action::ALL`] order.
+pub type ActionWeights = [f32; 6];
+
+/// Thresholds of the labelling rules (metres, m/s, degrees, seconds), tuned
+/// on the shared MANN and Labrador clips for the MANN dog's proportions
+/// (hips about 0.46 m high when standing).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LabelRules {
+    /// Root speed (averaged over `speed_window_s`) above which the dog moves.
+    pub move_speed_mps: f32,
+    pub speed_window_s: f32,
+    /// Hips higher than this: a jump, whatever the paws do.
+    pub jump_hips_m: f32,
+    /// Hips higher than this with no paw on the ground: a jump.
+    pub flight_hips_m: f32,
+    /// Jump labels extend this long before and after (take-off, landing).
+    pub jump_margin_s: f32,
+    /// Rearing: torso pitch above this with both front paws above `rear_paw_m`.
+    pub rear_pitch_deg: f32,
+    pub rear_paw_m: f32,
+    /// Sitting: hips below `sit_hips_m`, chest above `sit_chest_m`, torso pitched up.
+    pub sit_hips_m: f32,
+    pub sit_chest_m: f32,
+    pub sit_pitch_deg: f32,
+    /// Lying: chest below `lie_chest_m` and hips below `lie_hips_m`.
+    pub lie_chest_m: f32,
+    pub lie_hips_m: f32,
+    /// Width of the window that softens label transitions (the original's ≈0.25 s).
+    pub transition_s: f32,
+}
+
+impl Default for LabelRules {
+    fn default() -> Self {
+        LabelRules {
+            move_speed_mps: 0.3,
+            speed_window_s: 0.5,
+            jump_hips_m: 0.58,
+            flight_hips_m: 0.5,
+            jump_margin_s: 0.15,
+            rear_pitch_deg: 40.0,
+            rear_paw_m: 0.15,
+            sit_hips_m: 0.25,
+            sit_chest_m: 0.15,
+            sit_pitch_deg: 20.0,
+            lie_chest_m: 0.15,
+            lie_hips_m: 0.3,
+            transition_s: 0.25,
+        }
+    }
+}
+
+/// Per-frame labels of a clip: the hard action and the softened weights.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActionLabels {
+    pub fps: f32,
+    pub hard: Vec<Action>,
+    pub weights: Vec<ActionWeights>,
+}
+
+/// Frames, seconds and share of one action in a clip (by dominant weight).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ActionShare {
+    pub frames: usize,
+    pub seconds: f32,
+    pub share: f32,
+}
+
+impl ActionLabels {
+    /// Label a MANN-skeleton clip.
+    pub fn detect(kin: &Kinematics, root: &RootTrajectory, rules: &LabelRules) -> Self {
+        let n = kin.frames();
+        let fps = kin.fps;
+        let contacts = FootContacts::detect(kin, &ContactThresholds::default());
+        let ground = mann::PAWS.iter().map(|&p| paw_ground_level(kin, p)).fold(f32::INFINITY, f32::min);
+        let ground = if ground.is_finite() { ground } else { 0.0 };
+        let speed: Vec<f32> = (0..n).map(|f| root.speed_mps(f)).collect();
+        let speed = box_average(&speed, (rules.speed_window_s * fps / 2.0).round() as usize);
+        let mut hard = Vec::with_capacity(n);
+        let mut jump = vec![false; n];
+        for f in 0..n {
+            let h = |j| kin.position(f, j).y - ground;
+            let (hips, chest) = (h(mann::HIPS), h(mann::SPINE1));
+            let spine = kin.position(f, mann::NECK) - kin.position(f, mann::HIPS);
+            let pitch = (spine.y / spine.length().max(1e-6)).clamp(-1.0, 1.0).asin().to_degrees();
+            let front_up = h(mann::LEFT_HAND_SITE) > rules.rear_paw_m && h(mann::RIGHT_HAND_SITE) > rules.rear_paw_m;
+            jump[f] = hips > rules.jump_hips_m || (contacts.count(f) == 0 && hips > rules.flight_hips_m);
+            let action = if pitch > rules.rear_pitch_deg && front_up && hips > rules.sit_hips_m {
+                Action::Stand
+            } else if hips < rules.sit_hips_m && chest > rules.sit_chest_m && pitch > rules.sit_pitch_deg {
+                Action::Sit
+            } else if chest < rules.lie_chest_m && hips < rules.lie_hips_m {
+                Action::Lie
+            } else if speed[f] > rules.move_speed_mps {
+                Action::Move
+            } else {
+                Action::Idle
+            };
+            hard.push(action);
+        }
+        let margin = (rules.jump_margin_s * fps).round() as usize;
+        let jump_near: Vec<bool> =
+            (0..n).map(|f| jump[f.saturating_sub(margin)..(f + margin + 1).min(n)].contains(&true)).collect();
+        for (a, j) in hard.iter_mut().zip(jump_near) {
+            if j && *a != Action::Stand {
+                *a = Action::Jump;
+            }
+        }
+        let weights = soften(&hard, (rules.transition_s * fps / 2.0).round() as usize);
+        ActionLabels { fps, hard, weights }
+    }
+
+    pub fn len(&self) -> usize {
+        self.hard.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.hard.is_empty()
+    }
+
+    /// The action with the largest weight at `frame`.
+    pub fn dominant(&self, frame: usize) -> Action {
+        let w = &self.weights[frame];
+        let mut best = 0;
+        for i in 1..6 {
+            if w[i] > w[best] {
+                best = i;
+            }
+        }
+        Action::ALL[best]
+    }
+
+    /// Frames, seconds and share per action, by dominant weight.
+    pub fn shares(&self) -> Vec<(Action, ActionShare)> {
+        let mut counts = [0usize; 6];
+        for f in 0..self.len() {
+            counts[self.dominant(f).index()] += 1;
+        }
+        let total = self.len().max(1) as f32;
+        Action::ALL
+            .iter()
+            .map(|&a| {
+                let frames = counts[a.index()];
+                (a, ActionShare { frames, seconds: frames as f32 / self.fps, share: frames as f32 / total })
+            })
+            .collect()
+    }
+
+    pub fn share(&self, action: Action) -> f32 {
+        self.shares().into_iter().find(|(a, _)| *a == action).map(|(_, s)| s.share).unwrap_or(0.0)
+    }
+}
+
+fn box_average(v: &[f32], radius: usize) -> Vec<f32> {
+    let n = v.len();
+    (0..n)
+        .map(|i| {
+            let w = &v[i.saturating_sub(radius)..(i + radius + 1).min(n)];
+            w.iter().sum::<f32>() / w.len() as f32
+        })
+        .collect()
+}
+
+/// One-hot labels averaged over a centred window: linear blends of about
+/// `2·radius + 1` frames at every change of action.
+fn soften(hard: &[Action], radius: usize) -> Vec<ActionWeights> {
+    let n = hard.len();
+    (0..n)
+        .map(|i| {
+            let w = &hard[i.saturating_sub(radius)..(i + radius + 1).min(n)];
+            let mut out = [0.0; 6];
+            for a in w {
+                out[a.index()] += 1.0 / w.len() as f32;
+            }
+            out
+        })
+        .collect()
+}
