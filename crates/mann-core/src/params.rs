@@ -121,6 +121,43 @@ impl MannParameters {
         p
     }
 
+    /// The trained tensors (all but the normalisation statistics), in a fixed
+    /// order: gating layers 0–2 (weight, bias), then expert layers 0–2.
+    pub fn trainable_mut(&mut self) -> [&mut Vec<f32>; 12] {
+        let [g0, g1, g2] = &mut self.gating;
+        let [e0, e1, e2] = &mut self.experts;
+        [
+            &mut g0.weight,
+            &mut g0.bias,
+            &mut g1.weight,
+            &mut g1.bias,
+            &mut g2.weight,
+            &mut g2.bias,
+            &mut e0.weight,
+            &mut e0.bias,
+            &mut e1.weight,
+            &mut e1.bias,
+            &mut e2.weight,
+            &mut e2.bias,
+        ]
+    }
+
+    /// Names of the tensors of [`Self::trainable_mut`], in the same order.
+    pub const TRAINABLE_NAMES: [&'static str; 12] = [
+        "gating.0.weight",
+        "gating.0.bias",
+        "gating.1.weight",
+        "gating.1.bias",
+        "gating.2.weight",
+        "gating.2.bias",
+        "experts.0.weight",
+        "experts.0.bias",
+        "experts.1.weight",
+        "experts.1.bias",
+        "experts.2.weight",
+        "experts.2.bias",
+    ];
+
     /// Every tensor with the name it has in the project's model file.
     pub(crate) fn tensors(&self) -> Vec<TensorRef<'_>> {
         let mut t = vec![

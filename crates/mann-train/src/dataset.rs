@@ -1,0 +1,198 @@
+//! Training rows in memory: inputs X (N × I) and outputs Y (N × O), with the
+//! clip each row came from so that validation can hold out whole clips.
+
+use std::ops::Range;
+
+use crate::{Rng, TrainError};
+
+/// Rows `range` of the dataset came from clip `name`.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ClipRows {
+    pub name: String,
+    pub rows: Range<usize>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    pub inputs: usize,
+    pub outputs: usize,
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+    pub clips: Vec<ClipRows>,
+}
+
+/// Which rows train and which validate.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Split {
+    pub train: Vec<usize>,
+    pub validation: Vec<usize>,
+    pub validation_clips: Vec<String>,
+}
+
+impl Dataset {
+    pub fn rows(&self) -> usize {
+        if self.inputs == 0 { 0 } else { self.x.len() / self.inputs }
+    }
+
+    /// Sizes agree, clips tile the rows in order, every value is finite.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let bad = |m: String| Err(TrainError::Dataset(m));
+        if self.inputs == 0 || self.outputs == 0 {
+            return bad("inputs and outputs must be at least 1".into());
+        }
+        let n = self.rows();
+        if self.x.len() != n * self.inputs || self.y.len() != n * self.outputs {
+            return bad(format!(
+                "{} input and {} output values are not the same number of rows of {} and {}",
+                self.x.len(),
+                self.y.len(),
+                self.inputs,
+                self.outputs
+            ));
+        }
+        let mut next = 0;
+        for c in &self.clips {
+            if c.rows.start != next || c.rows.end < c.rows.start {
+                return bad(format!("clip `{}` covers rows {:?}; expected it to start at {next}", c.name, c.rows));
+            }
+            next = c.rows.end;
+        }
+        if next != n {
+            return bad(format!("the clips cover {next} rows but the dataset has {n}"));
+        }
+        if let Some(i) = self.x.iter().position(|v| !v.is_finite()) {
+            return bad(format!("input row {}, column {} is not finite", i / self.inputs, i % self.inputs));
+        }
+        if let Some(i) = self.y.iter().position(|v| !v.is_finite()) {
+            return bad(format!("output row {}, column {} is not finite", i / self.outputs, i % self.outputs));
+        }
+        Ok(())
+    }
+
+    /// Holds out whole clips (chosen by `seed`) until at least `fraction` of
+    /// the rows validate; frames of one clip never land on both sides, since
+    /// neighbouring frames are nearly identical and would flatter the
+    /// validation loss. Mirrored copies count as clips of their own name, so
+    /// callers that mirror should name both halves alike (see `clip_key`).
+    pub fn split(&self, fraction: f64, seed: u64) -> Result<Split, TrainError> {
+        let n = self.rows();
+        if fraction <= 0.0 {
+            return Ok(Split { train: (0..n).collect(), validation: vec![], validation_clips: vec![] });
+        }
+        // Group clips by key so a clip and its mirror stay together.
+        let mut keys: Vec<String> = self.clips.iter().map(|c| clip_key(&c.name).to_string()).collect();
+        keys.sort();
+        keys.dedup();
+        if keys.len() < 2 {
+            return Err(TrainError::Dataset(format!(
+                "validation holds out whole clips, but the dataset has {} clip(s); give more clips or --validation 0",
+                keys.len()
+            )));
+        }
+        let mut rng = Rng::new(seed);
+        rng.shuffle(&mut keys);
+        let mut held = Vec::new();
+        let mut held_rows = 0usize;
+        for k in &keys[..keys.len() - 1] {
+            if held_rows as f64 >= fraction * n as f64 {
+                break;
+            }
+            held_rows += self.clips.iter().filter(|c| clip_key(&c.name) == k).map(|c| c.rows.len()).sum::<usize>();
+            held.push(k.clone());
+        }
+        let (mut train, mut validation) = (Vec::new(), Vec::new());
+        for c in &self.clips {
+            let side = if held.iter().any(|h| h == clip_key(&c.name)) { &mut validation } else { &mut train };
+            side.extend(c.rows.clone());
+        }
+        held.sort();
+        Ok(Split { train, validation, validation_clips: held })
+    }
+}
+
+/// The clip a row group belongs to for splitting: a mirrored copy named
+/// `<clip>#mirror` (or `<clip>.mirror`) shares its original's key.
+pub fn clip_key(name: &str) -> &str {
+    name.strip_suffix("#mirror").or_else(|| name.strip_suffix(".mirror")).unwrap_or(name)
+}
+
+/// Per-dimension mean and standard deviation over the given rows.
+pub fn statistics(values: &[f32], dims: usize, rows: &[usize]) -> (Vec<f32>, Vec<f32>) {
+    let mut mean = vec![0.0f64; dims];
+    let mut sq = vec![0.0f64; dims];
+    for &r in rows {
+        for (d, &v) in values[r * dims..(r + 1) * dims].iter().enumerate() {
+            mean[d] += v as f64;
+            sq[d] += (v as f64) * (v as f64);
+        }
+    }
+    let n = rows.len().max(1) as f64;
+    let mean: Vec<f32> = mean.iter().map(|m| (m / n) as f32).collect();
+    let std = sq
+        .iter()
+        .zip(&mean)
+        .map(|(s, &m)| {
+            let var = (s / n - (m as f64) * (m as f64)).max(0.0);
+            // Constant features: a std of 1 leaves them at zero after
+            // centring instead of amplifying rounding noise.
+            if var.sqrt() < 1e-4 { 1.0 } else { var.sqrt() as f32 }
+        })
+        .collect();
+    (mean, std)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn toy(clips: &[(&str, usize)]) -> Dataset {
+        let n: usize = clips.iter().map(|c| c.1).sum();
+        let mut start = 0;
+        let clips = clips
+            .iter()
+            .map(|&(name, len)| {
+                let c = ClipRows { name: name.into(), rows: start..start + len };
+                start += len;
+                c
+            })
+            .collect();
+        Dataset { inputs: 2, outputs: 1, x: (0..2 * n).map(|v| v as f32).collect(), y: vec![0.5; n], clips }
+    }
+
+    #[test]
+    fn split_holds_out_whole_clips_with_their_mirrors() {
+        let d = toy(&[("a", 10), ("a#mirror", 10), ("b", 30), ("b#mirror", 30), ("c", 20), ("c#mirror", 20)]);
+        d.validate().unwrap();
+        let s = d.split(0.1, 3).unwrap();
+        assert_eq!(s.train.len() + s.validation.len(), 120);
+        assert!(!s.validation.is_empty());
+        for name in ["a", "b", "c"] {
+            let rows: Vec<usize> =
+                d.clips.iter().filter(|c| clip_key(&c.name) == name).flat_map(|c| c.rows.clone()).collect();
+            let in_val = rows.iter().filter(|r| s.validation.contains(r)).count();
+            assert!(in_val == 0 || in_val == rows.len(), "clip {name} split across sides");
+        }
+        assert!(d.split(0.1, 3).unwrap() == s, "deterministic for a seed");
+        assert!(toy(&[("only", 5)]).split(0.1, 1).is_err());
+    }
+
+    #[test]
+    fn invalid_datasets_are_rejected() {
+        let mut d = toy(&[("a", 3), ("b", 2)]);
+        d.clips[1].rows = 4..5;
+        assert!(d.validate().is_err());
+        let mut d = toy(&[("a", 3)]);
+        d.x[1] = f32::NAN;
+        assert!(d.validate().unwrap_err().to_string().contains("row 0, column 1"));
+    }
+
+    #[test]
+    fn statistics_treat_constants_as_unit_spread() {
+        let v = [1.0, 5.0, 3.0, 5.0];
+        let (m, s) = statistics(&v, 2, &[0, 1]);
+        assert_eq!(m, vec![2.0, 5.0]);
+        assert_eq!(s, vec![1.0, 1.0]);
+        let (_, s) = statistics(&[0.0, 4.0], 1, &[0, 1]);
+        assert_eq!(s, vec![2.0]);
+    }
+}

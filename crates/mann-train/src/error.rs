@@ -1,0 +1,21 @@
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("dataset: {0}")]
+    Dataset(String),
+    #[error("{path}: {message}")]
+    File { path: PathBuf, message: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Model(#[from] mann_core::ModelError),
+    #[error("training configuration: {0}")]
+    Config(String),
+    #[error("training diverged at epoch {epoch}, batch {batch}: the loss is {loss}")]
+    Diverged { epoch: usize, batch: usize, loss: f32 },
+}

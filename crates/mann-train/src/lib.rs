@@ -1,0 +1,20 @@
+//! `mann-train`: training Mode-Adaptive Neural Networks on the CPU.
+//!
+//! Hand-derived forward and backward passes ([`network`]), AdamW with warm
+//! restarts ([`optim`]), clip-wise validation splits ([`dataset`]) and a
+//! resumable, interruptible training loop ([`Trainer`]) that writes models
+//! in `mann-core`'s format.
+
+pub mod dataset;
+mod error;
+mod gemm;
+pub mod network;
+pub mod optim;
+mod rng;
+mod train;
+
+pub use dataset::{ClipRows, Dataset, Split};
+pub use error::TrainError;
+pub use optim::AdamWrConfig;
+pub use rng::Rng;
+pub use train::{EpochRecord, Progress, TrainConfig, Trainer, companion};

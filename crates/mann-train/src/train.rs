@@ -1,0 +1,459 @@
+//! The training loop: epochs of shuffled batches with dropout, AdamWR steps,
+//! validation on held-out clips, an atomic checkpoint and model after every
+//! epoch (and on interruption), and a loss curve beside the model.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use mann_core::{MannConfig, MannParameters, Precision, io};
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::statistics;
+use crate::network::{self, Masks, Workspace};
+use crate::optim::{AdamState, AdamWrConfig};
+use crate::{Dataset, Rng, TrainError};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub experts: usize,
+    pub hidden: usize,
+    pub gating_hidden: usize,
+    pub gating_indices: Vec<usize>,
+    pub epochs: usize,
+    pub batch_size: usize,
+    /// Dropout keep probability on the inputs and hidden layers of both networks.
+    pub keep_prob: f32,
+    pub optimizer: AdamWrConfig,
+    /// Share of rows held out (as whole clips) for validation.
+    pub validation_fraction: f64,
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    /// The paper's settings (150 epochs in the paper; 8 experts, 512 hidden).
+    fn default() -> Self {
+        Self {
+            experts: 8,
+            hidden: 512,
+            gating_hidden: mann_core::PAPER_GATING_HIDDEN,
+            gating_indices: mann_core::PAPER_GATING_INDICES.to_vec(),
+            epochs: 150,
+            batch_size: 32,
+            keep_prob: 0.7,
+            optimizer: AdamWrConfig::default(),
+            validation_fraction: 0.1,
+            seed: 1234,
+        }
+    }
+}
+
+/// One finished epoch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    pub epoch: usize,
+    pub train_loss: f64,
+    pub validation_loss: Option<f64>,
+    pub lr_multiplier: f32,
+    pub seconds: f64,
+    pub samples_per_s: f64,
+}
+
+/// What the loop reports as it goes (for progress bars).
+#[derive(Debug, Clone)]
+pub enum Progress {
+    Batch { epoch: usize, batch: usize, batches: usize, loss: f32, samples_per_s: f64 },
+    Epoch(EpochRecord),
+}
+
+/// Everything needed to continue training exactly where it stopped.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct TrainerState {
+    config: TrainConfig,
+    model: MannConfig,
+    /// Epochs completed, and batches completed within the current epoch.
+    epoch: usize,
+    batch: usize,
+    /// Generator state at the start of the current epoch (its order and masks
+    /// are replayed from it on resume).
+    epoch_rng: Rng,
+    train_loss_sum: f64,
+    history: Vec<EpochRecord>,
+    validation_clips: Vec<String>,
+    adam_step: u64,
+}
+
+pub struct Trainer {
+    state: TrainerState,
+    params: MannParameters,
+    grads: MannParameters,
+    adam: AdamState,
+    train_rows: Vec<usize>,
+    validation_rows: Vec<usize>,
+    /// Normalised copies of the dataset rows.
+    x: Vec<f32>,
+    y: Vec<f32>,
+}
+
+fn glorot(p: &mut MannParameters, rng: &mut Rng) {
+    // Uniform ±√(6/(in+out)), zero biases, as the original trainer.
+    for d in &mut p.gating {
+        let a = (6.0 / (d.inputs + d.outputs) as f32).sqrt();
+        d.weight.iter_mut().for_each(|w| *w = (rng.uniform() * 2.0 - 1.0) * a);
+    }
+    for e in &mut p.experts {
+        let a = (6.0 / (e.inputs + e.outputs) as f32).sqrt();
+        e.weight.iter_mut().for_each(|w| *w = (rng.uniform() * 2.0 - 1.0) * a);
+    }
+}
+
+impl Trainer {
+    /// A fresh model for `data`: normalisation from the training rows,
+    /// Glorot-initialised weights.
+    pub fn new(config: TrainConfig, data: &Dataset) -> Result<Self, TrainError> {
+        data.validate()?;
+        if config.batch_size == 0 || config.experts == 0 || config.hidden == 0 {
+            return Err(TrainError::Config("batch size, experts and hidden must be at least 1".into()));
+        }
+        if !(0.0..=1.0).contains(&config.keep_prob) || config.keep_prob == 0.0 {
+            return Err(TrainError::Config(format!("keep probability {} is not in (0, 1]", config.keep_prob)));
+        }
+        let model = MannConfig {
+            inputs: data.inputs,
+            outputs: data.outputs,
+            hidden: config.hidden,
+            experts: config.experts,
+            gating_hidden: config.gating_hidden,
+            gating_indices: config.gating_indices.clone(),
+        };
+        model.validate()?;
+        let split = data.split(config.validation_fraction, config.seed)?;
+        if split.train.is_empty() {
+            return Err(TrainError::Dataset("no training rows".into()));
+        }
+        let mut params = MannParameters::zeros(model.clone());
+        let mut rng = Rng::new(config.seed);
+        glorot(&mut params, &mut rng);
+        (params.x_mean, params.x_std) = statistics(&data.x, data.inputs, &split.train);
+        (params.y_mean, params.y_std) = statistics(&data.y, data.outputs, &split.train);
+        let state = TrainerState {
+            config,
+            model: model.clone(),
+            epoch: 0,
+            batch: 0,
+            epoch_rng: rng,
+            train_loss_sum: 0.0,
+            history: vec![],
+            validation_clips: split.validation_clips.clone(),
+            adam_step: 0,
+        };
+        Ok(Self::assemble(state, params, None, data, split.train, split.validation))
+    }
+
+    fn assemble(
+        state: TrainerState,
+        params: MannParameters,
+        adam: Option<AdamState>,
+        data: &Dataset,
+        train_rows: Vec<usize>,
+        validation_rows: Vec<usize>,
+    ) -> Self {
+        let normalise = |v: &[f32], dims: usize, mean: &[f32], std: &[f32]| -> Vec<f32> {
+            v.chunks_exact(dims).flat_map(|r| r.iter().zip(mean).zip(std).map(|((&x, &m), &s)| (x - m) / s)).collect()
+        };
+        let x = normalise(&data.x, data.inputs, &params.x_mean, &params.x_std);
+        let y = normalise(&data.y, data.outputs, &params.y_mean, &params.y_std);
+        let grads = MannParameters::zeros(params.config.clone());
+        let mut p = params;
+        let adam = adam.unwrap_or_else(|| AdamState::new(&p.trainable_mut().map(|t| t.len())));
+        Self { state, params: p, grads, adam, train_rows, validation_rows, x, y }
+    }
+
+    pub fn params(&self) -> &MannParameters {
+        &self.params
+    }
+    pub fn history(&self) -> &[EpochRecord] {
+        &self.state.history
+    }
+    pub fn epochs_done(&self) -> usize {
+        self.state.epoch
+    }
+    pub fn config(&self) -> &TrainConfig {
+        &self.state.config
+    }
+    pub fn validation_clips(&self) -> &[String] {
+        &self.state.validation_clips
+    }
+    pub fn train_rows(&self) -> usize {
+        self.train_rows.len()
+    }
+    pub fn validation_rows(&self) -> usize {
+        self.validation_rows.len()
+    }
+
+    /// Extends training to `epochs` in all (e.g. after resuming).
+    pub fn set_epochs(&mut self, epochs: usize) {
+        self.state.config.epochs = epochs;
+    }
+
+    /// Mean squared error (normalised outputs) of the current model on rows.
+    pub fn evaluate(&self, rows: &[usize]) -> f64 {
+        let c = &self.params.config;
+        let b = self.state.config.batch_size.max(64);
+        let mut ws = Workspace::new(c, b);
+        let (mut xb, mut yb) = (vec![0.0; b * c.inputs], vec![0.0; b * c.outputs]);
+        let mut sum = 0.0;
+        for chunk in rows.chunks(b) {
+            gather(&self.x, c.inputs, chunk, &mut xb);
+            gather(&self.y, c.outputs, chunk, &mut yb);
+            let n = chunk.len();
+            network::forward(&self.params, &xb[..n * c.inputs], n, &Masks::default(), &mut ws);
+            sum += network::mse(&self.params, &yb[..n * c.outputs], n, &ws);
+        }
+        sum / (rows.len().max(1) * c.outputs) as f64
+    }
+
+    pub fn validation_loss(&self) -> Option<f64> {
+        (!self.validation_rows.is_empty()).then(|| self.evaluate(&self.validation_rows))
+    }
+
+    /// Mean squared error of predicting the training mean for every row (in
+    /// normalised units, ≈ 1 by construction): the baseline a model must beat.
+    pub fn mean_predictor_loss(&self, rows: &[usize]) -> f64 {
+        let o = self.params.config.outputs;
+        let mut sum = 0.0;
+        for &r in rows {
+            sum += self.y[r * o..(r + 1) * o].iter().map(|&v| (v as f64).powi(2)).sum::<f64>();
+        }
+        sum / (rows.len().max(1) * o) as f64
+    }
+    pub fn validation_rows_list(&self) -> &[usize] {
+        &self.validation_rows
+    }
+
+    /// Trains `max_batches` batches at most (all remaining epochs if `None`),
+    /// stopping early when `interrupt` is set. After each epoch `on_epoch`
+    /// runs (e.g. to checkpoint). Returns whether training is complete.
+    pub fn train(
+        &mut self,
+        max_batches: Option<usize>,
+        interrupt: &AtomicBool,
+        mut progress: impl FnMut(&Progress),
+        mut on_epoch: impl FnMut(&Trainer) -> Result<(), TrainError>,
+    ) -> Result<bool, TrainError> {
+        let c = self.params.config.clone();
+        let cfg = self.state.config.clone();
+        let b = cfg.batch_size;
+        let batches = self.train_rows.len().div_ceil(b);
+        let mut ws = Workspace::new(&c, b);
+        let (mut xb, mut yb) = (vec![0.0; b * c.inputs], vec![0.0; b * c.outputs]);
+        let mut done_batches = 0usize;
+        while self.state.epoch < cfg.epochs {
+            // Replaying the epoch's generator gives the same order and masks
+            // whether or not training was resumed mid-epoch.
+            let mut rng = self.state.epoch_rng;
+            let mut order = self.train_rows.clone();
+            rng.shuffle(&mut order);
+            let mut masks_rng = Rng::new(rng.next_u64());
+            for _ in 0..self.state.batch {
+                let rows = b;
+                let _ = Masks::sample(&c, rows, cfg.keep_prob, &mut masks_rng);
+            }
+            let epoch_start = Instant::now();
+            let mut window = (Instant::now(), 0usize);
+            let first_batch = self.state.batch;
+            while self.state.batch < batches {
+                if interrupt.load(Ordering::Relaxed) || max_batches.is_some_and(|m| done_batches >= m) {
+                    return Ok(false);
+                }
+                let i = self.state.batch;
+                let chunk = &order[i * b..((i + 1) * b).min(order.len())];
+                let n = chunk.len();
+                gather(&self.x, c.inputs, chunk, &mut xb);
+                gather(&self.y, c.outputs, chunk, &mut yb);
+                let masks = Masks::sample(&c, b, cfg.keep_prob, &mut masks_rng);
+                network::forward(&self.params, &xb[..n * c.inputs], n, &masks, &mut ws);
+                let loss = network::loss(&self.params, &yb[..n * c.outputs], n, &mut ws);
+                if !loss.is_finite() {
+                    return Err(TrainError::Diverged { epoch: self.state.epoch, batch: i, loss });
+                }
+                network::backward(&self.params, n, &masks, &mut ws, &mut self.grads);
+                let epoch_f = self.state.epoch as f64 + i as f64 / batches as f64;
+                let (eta, cycle) = cfg.optimizer.schedule(epoch_f);
+                let decay = cfg.optimizer.weight_decay * (1.0 / (batches as f32 * cycle)).sqrt();
+                let grads: Vec<&[f32]> = {
+                    let g = &mut self.grads;
+                    g.trainable_mut().into_iter().map(|t| &t[..]).collect::<Vec<_>>()
+                };
+                // `grads` borrows self.grads immutably; params are separate.
+                let mut params = self.params.trainable_mut();
+                self.adam.update(&cfg.optimizer, eta, decay, &mut params, &grads);
+                self.state.adam_step = self.adam.step;
+                self.state.train_loss_sum += loss as f64 * n as f64;
+                self.state.batch += 1;
+                done_batches += 1;
+                window.1 += n;
+                if done_batches.is_multiple_of(8) || self.state.batch == batches {
+                    let sps = window.1 as f64 / window.0.elapsed().as_secs_f64().max(1e-9);
+                    progress(&Progress::Batch {
+                        epoch: self.state.epoch,
+                        batch: self.state.batch,
+                        batches,
+                        loss,
+                        samples_per_s: sps,
+                    });
+                    window = (Instant::now(), 0);
+                }
+            }
+            let seconds = epoch_start.elapsed().as_secs_f64();
+            let trained = (batches - first_batch) * b;
+            let record = EpochRecord {
+                epoch: self.state.epoch + 1,
+                train_loss: self.state.train_loss_sum / self.train_rows.len() as f64,
+                validation_loss: self.validation_loss(),
+                lr_multiplier: cfg.optimizer.schedule(self.state.epoch as f64).0,
+                seconds,
+                samples_per_s: trained as f64 / seconds.max(1e-9),
+            };
+            self.state.history.push(record.clone());
+            self.state.epoch += 1;
+            self.state.batch = 0;
+            self.state.train_loss_sum = 0.0;
+            self.state.epoch_rng = Rng::new(rng.next_u64());
+            progress(&Progress::Epoch(record));
+            on_epoch(self)?;
+        }
+        Ok(true)
+    }
+
+    /// Writes the model (f32) atomically.
+    pub fn save_model(
+        &self,
+        path: &Path,
+        provenance: serde_json::Map<String, serde_json::Value>,
+    ) -> Result<(), TrainError> {
+        let mut p = self.params.clone();
+        p.info.provenance = provenance;
+        io::save_safetensors(&p, path, Precision::F32)?;
+        Ok(())
+    }
+
+    /// Sets the schema and joint names the model will carry.
+    pub fn set_model_info(&mut self, schema: &str, joint_names: Vec<String>) {
+        self.params.info.schema = schema.to_string();
+        self.params.info.joint_names = joint_names;
+    }
+
+    /// Writes everything needed to resume (model, optimiser moments, loop
+    /// state) atomically into one safetensors file.
+    pub fn save_checkpoint(&self, path: &Path) -> Result<(), TrainError> {
+        let file_err = |m: String| TrainError::File { path: path.to_path_buf(), message: m };
+        let mut p = self.params.clone();
+        let names = MannParameters::TRAINABLE_NAMES;
+        let mut blobs: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+        let bytes = |v: &[f32]| v.iter().flat_map(|f| f.to_le_bytes()).collect::<Vec<u8>>();
+        for (name, t) in names.iter().zip(p.trainable_mut()) {
+            blobs.push((format!("param.{name}"), vec![t.len()], bytes(t)));
+        }
+        for (i, name) in names.iter().enumerate() {
+            blobs.push((format!("adam_m.{name}"), vec![self.adam.m[i].len()], bytes(&self.adam.m[i])));
+            blobs.push((format!("adam_v.{name}"), vec![self.adam.v[i].len()], bytes(&self.adam.v[i])));
+        }
+        for (name, v) in [("x_mean", &p.x_mean), ("x_std", &p.x_std), ("y_mean", &p.y_mean), ("y_std", &p.y_std)] {
+            blobs.push((format!("norm.{name}"), vec![v.len()], bytes(v)));
+        }
+        let mut views = Vec::new();
+        for (name, shape, data) in &blobs {
+            views.push((
+                name.clone(),
+                TensorView::new(Dtype::F32, shape.clone(), data).map_err(|e| file_err(e.to_string()))?,
+            ));
+        }
+        let mut meta = HashMap::new();
+        meta.insert("format".to_string(), "mann-train-checkpoint".to_string());
+        meta.insert("state".to_string(), serde_json::to_string(&self.state).map_err(|e| file_err(e.to_string()))?);
+        meta.insert("info".to_string(), serde_json::to_string(&p.info).map_err(|e| file_err(e.to_string()))?);
+        let out = safetensors::serialize(views, Some(meta)).map_err(|e| file_err(e.to_string()))?;
+        io::write_atomically(path, &out)?;
+        Ok(())
+    }
+
+    /// Continues from a checkpoint on the same dataset.
+    pub fn resume(path: &Path, data: &Dataset) -> Result<Self, TrainError> {
+        data.validate()?;
+        let file_err = |m: String| TrainError::File { path: path.to_path_buf(), message: m };
+        let bytes = std::fs::read(path).map_err(|source| TrainError::Io { path: path.to_path_buf(), source })?;
+        let st = SafeTensors::deserialize(&bytes).map_err(|e| file_err(format!("not a checkpoint ({e})")))?;
+        let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| file_err(e.to_string()))?;
+        let meta = header.metadata().clone().unwrap_or_default();
+        if meta.get("format").map(String::as_str) != Some("mann-train-checkpoint") {
+            return Err(file_err("not a mann-train checkpoint".into()));
+        }
+        let state: TrainerState = serde_json::from_str(meta.get("state").ok_or_else(|| file_err("no state".into()))?)
+            .map_err(|e| file_err(format!("state: {e}")))?;
+        if state.model.inputs != data.inputs || state.model.outputs != data.outputs {
+            return Err(file_err(format!(
+                "checkpoint is for {} → {} rows, the dataset has {} → {}",
+                state.model.inputs, state.model.outputs, data.inputs, data.outputs
+            )));
+        }
+        let read = |name: &str, len: usize| -> Result<Vec<f32>, TrainError> {
+            let v = st.tensor(name).map_err(|_| file_err(format!("tensor `{name}` is missing")))?;
+            if v.dtype() != Dtype::F32 || v.data().len() != len * 4 {
+                return Err(file_err(format!("tensor `{name}` should hold {len} float32 values")));
+            }
+            Ok(v.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+        };
+        let mut params = MannParameters::zeros(state.model.clone());
+        if let Some(info) = meta.get("info") {
+            params.info = serde_json::from_str(info).map_err(|e| file_err(format!("info: {e}")))?;
+        }
+        let names = MannParameters::TRAINABLE_NAMES;
+        let mut adam = AdamState::new(&params.trainable_mut().map(|t| t.len()));
+        adam.step = state.adam_step;
+        for (i, (name, t)) in names.iter().zip(params.trainable_mut()).enumerate() {
+            let n = t.len();
+            *t = read(&format!("param.{name}"), n)?;
+            adam.m[i] = read(&format!("adam_m.{name}"), n)?;
+            adam.v[i] = read(&format!("adam_v.{name}"), n)?;
+        }
+        params.x_mean = read("norm.x_mean", data.inputs)?;
+        params.x_std = read("norm.x_std", data.inputs)?;
+        params.y_mean = read("norm.y_mean", data.outputs)?;
+        params.y_std = read("norm.y_std", data.outputs)?;
+        params.validate(path)?;
+        let split = data.split(state.config.validation_fraction, state.config.seed)?;
+        if split.validation_clips != state.validation_clips {
+            return Err(file_err("the dataset's clips differ from the ones this checkpoint was trained on".into()));
+        }
+        Ok(Self::assemble(state, params, Some(adam), data, split.train, split.validation))
+    }
+
+    /// The loss curve as CSV.
+    pub fn loss_csv(&self) -> String {
+        let mut s = String::from("epoch,train_loss,validation_loss,lr_multiplier,seconds,samples_per_s\n");
+        for r in &self.state.history {
+            let v = r.validation_loss.map(|v| format!("{v:.6}")).unwrap_or_default();
+            s += &format!(
+                "{},{:.6},{v},{:.4},{:.2},{:.1}\n",
+                r.epoch, r.train_loss, r.lr_multiplier, r.seconds, r.samples_per_s
+            );
+        }
+        s
+    }
+}
+
+fn gather(src: &[f32], dims: usize, rows: &[usize], dst: &mut [f32]) {
+    for (d, &r) in dst.chunks_exact_mut(dims).zip(rows) {
+        d.copy_from_slice(&src[r * dims..(r + 1) * dims]);
+    }
+}
+
+/// The model file's loss-curve companions: `MODEL.loss.csv`, `MODEL.loss.png`.
+pub fn companion(model: &Path, suffix: &str) -> PathBuf {
+    let mut name = model.file_stem().map(|s| s.to_os_string()).unwrap_or_default();
+    name.push(suffix);
+    model.with_file_name(name)
+}

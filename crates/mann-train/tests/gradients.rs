@@ -1,0 +1,62 @@
+//! Finite-difference check of the hand-derived backward pass, for every
+//! parameter group, with dropout masks in place.
+
+use mann_core::{MannConfig, MannParameters};
+use mann_train::Rng;
+use mann_train::network::{Masks, Workspace, backward, forward, loss};
+
+fn config() -> MannConfig {
+    MannConfig { inputs: 7, outputs: 5, hidden: 6, experts: 3, gating_hidden: 4, gating_indices: vec![0, 3, 6] }
+}
+
+fn total_loss(p: &MannParameters, x: &[f32], y: &[f32], rows: usize, masks: &Masks) -> f64 {
+    let mut ws = Workspace::new(&p.config, rows);
+    forward(p, x, rows, masks, &mut ws);
+    loss(p, y, rows, &mut ws) as f64
+}
+
+#[test]
+fn analytic_gradients_match_finite_differences() {
+    let c = config();
+    let mut p = MannParameters::random(c.clone(), 17);
+    // Larger gating weights so that the softmax is far from uniform and its
+    // gradient is exercised.
+    for d in &mut p.gating {
+        d.weight.iter_mut().for_each(|w| *w *= 2.0);
+    }
+    let rows = 4;
+    let mut rng = Rng::new(5);
+    let x: Vec<f32> = (0..rows * c.inputs).map(|_| rng.uniform() * 2.0 - 1.0).collect();
+    let y: Vec<f32> = (0..rows * c.outputs).map(|_| rng.uniform() * 2.0 - 1.0).collect();
+    let masks = Masks::sample(&c, rows, 0.7, &mut rng);
+    assert!(masks.sites.iter().all(|m| m.as_ref().is_some_and(|m| m.contains(&0.0))), "dropout drops something");
+
+    let mut ws = Workspace::new(&c, rows);
+    forward(&p, &x, rows, &masks, &mut ws);
+    loss(&p, &y, rows, &mut ws);
+    let mut grad = MannParameters::zeros(c.clone());
+    backward(&p, rows, &masks, &mut ws, &mut grad);
+
+    let names = MannParameters::TRAINABLE_NAMES;
+    let analytic: Vec<Vec<f32>> = grad.trainable_mut().iter().map(|t| t.to_vec()).collect();
+    let eps = 1e-2f32;
+    for (t, name) in names.iter().enumerate() {
+        let len = analytic[t].len();
+        let mut checked = 0;
+        let mut largest = 0.0f64;
+        for i in (0..len).step_by((len / 12).max(1)) {
+            let mut plus = p.clone();
+            plus.trainable_mut()[t][i] += eps;
+            let mut minus = p.clone();
+            minus.trainable_mut()[t][i] -= eps;
+            let fd = (total_loss(&plus, &x, &y, rows, &masks) - total_loss(&minus, &x, &y, rows, &masks))
+                / (2.0 * eps as f64);
+            let an = analytic[t][i] as f64;
+            let tol = 2e-2 * fd.abs().max(an.abs()) + 2e-5;
+            assert!((fd - an).abs() <= tol, "{name}[{i}]: finite difference {fd:.6e}, analytic {an:.6e}");
+            largest = largest.max(an.abs());
+            checked += 1;
+        }
+        assert!(checked >= 1 && largest > 1e-6, "{name}: gradient is identically zero ({largest})");
+    }
+}
