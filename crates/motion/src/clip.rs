@@ -120,7 +120,8 @@ impl Clip {
             return self.clone();
         }
         let n = self.joints();
-        let out_frames = ((frames - 1) as f64 * fps as f64 / self.fps as f64 + 1e-6).floor() as usize + 1;
+        // The tolerance absorbs frame times written with few digits (0.00833333 s).
+        let out_frames = ((frames - 1) as f64 * fps as f64 / self.fps as f64 + 1e-3).floor() as usize + 1;
         let mut translations = Vec::with_capacity(out_frames * n);
         let mut rotations = Vec::with_capacity(out_frames * n);
         for i in 0..out_frames {
@@ -173,6 +174,16 @@ impl Kinematics {
         (self.position(b, joint) - self.position(a, joint)) * self.fps
     }
 
+    /// The same motion scaled about the world origin (positions only).
+    pub fn scaled(&self, scale: f32) -> Kinematics {
+        let transforms = self
+            .transforms
+            .iter()
+            .map(|t| JointTransform { position: t.position * scale, rotation: t.rotation })
+            .collect();
+        Kinematics { fps: self.fps, joints: self.joints, transforms }
+    }
+
     pub fn joint_pose(&self, frame: usize, joint: usize) -> JointPose {
         let r = self.rotation(frame, joint);
         JointPose {
@@ -186,5 +197,28 @@ impl Kinematics {
     /// The network pose of every joint at `frame`.
     pub fn pose(&self, frame: usize) -> Vec<JointPose> {
         (0..self.joints).map(|j| self.joint_pose(frame, j)).collect()
+    }
+}
+
+impl Clip {
+    /// The left/right mirror image: `Left*` and `Right*` joints swap and the
+    /// motion reflects across the skeleton's rest symmetry plane, local Z = 0
+    /// (the MANN dog's rest pose has its left along +Z). Mirroring twice
+    /// gives the clip back.
+    pub fn mirrored(&self) -> Clip {
+        let n = self.joints();
+        let swap: Vec<usize> = (0..n).map(|j| self.skeleton.mirror_of(j)).collect();
+        let mut out = self.clone();
+        for f in 0..self.frames() {
+            for (j, &other) in swap.iter().enumerate() {
+                let src = f * n + other;
+                let t = self.translations[src];
+                let q = self.rotations[src];
+                // Reflecting Z conjugates a rotation: keep the Z angle, negate X and Y.
+                out.rotations[f * n + j] = Quat::from_xyzw(-q.x, -q.y, q.z, q.w);
+                out.translations[f * n + j] = Vec3::new(t.x, t.y, -t.z);
+            }
+        }
+        out
     }
 }

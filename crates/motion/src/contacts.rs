@@ -39,9 +39,15 @@ pub struct FootContacts {
 impl FootContacts {
     /// Contacts of a MANN-skeleton clip.
     pub fn detect(kin: &Kinematics, thresholds: &ContactThresholds) -> Self {
+        Self::detect_joints(kin, mann::PAWS, thresholds)
+    }
+
+    /// Contacts of four paw joints of any skeleton (left hand, right hand,
+    /// left foot, right foot).
+    pub fn detect_joints(kin: &Kinematics, paws: [usize; 4], thresholds: &ContactThresholds) -> Self {
         let n = kin.frames();
         let mut frames = vec![[false; 4]; n];
-        for (i, &paw) in mann::PAWS.iter().enumerate() {
+        for (i, &paw) in paws.iter().enumerate() {
             let ground = paw_ground_level(kin, paw);
             let mut on = false;
             for (f, state) in frames.iter_mut().enumerate() {

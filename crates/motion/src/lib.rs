@@ -25,3 +25,5 @@ pub mod root;
 pub use contacts::{ContactThresholds, FootContacts, Paw};
 pub use labels::{Action, ActionLabels, ActionShare, ActionWeights, LabelRules};
 pub use root::{RootFrame, RootTrajectory};
+pub mod features;
+pub use features::{ClipFeatures, INPUT_DIM, InputFeatures, OUTPUT_DIM, OutputFeatures};
