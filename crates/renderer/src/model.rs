@@ -1,0 +1,427 @@
+//! CPU-side glTF characters: node hierarchy, primitives, skins, materials.
+//!
+//! Everything a draw needs is validated here, once, so the renderer never
+//! meets a malformed file. All skinned and rigid primitives of a model share
+//! one *matrix palette*: each skin owns a range of slots (one per joint) and
+//! each rigidly attached primitive owns one slot (its node's world matrix);
+//! vertex joint indices already point into that palette.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Mat4, Vec2, Vec3, Vec4};
+
+use crate::error::GltfError;
+
+/// One vertex as the GPU reads it (96 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Vertex {
+    pub position: [f32; 3],
+    pub normal: [f32; 3],
+    pub uv: [f32; 2],
+    /// Linear RGBA, multiplied with the material's base colour.
+    pub color: [f32; 4],
+    /// Palette slots; unused slots have weight 0.
+    pub joints: [u32; 4],
+    pub weights: [f32; 4],
+}
+
+/// A node of the glTF hierarchy.
+#[derive(Clone, Debug)]
+pub struct Node {
+    pub name: Option<String>,
+    pub parent: Option<usize>,
+    /// Local transform relative to the parent (bind/rest state of the file).
+    pub local: Mat4,
+}
+
+/// A skin: joint nodes and their inverse bind matrices.
+#[derive(Clone, Debug)]
+pub struct Skin {
+    pub joints: Vec<usize>,
+    pub inverse_bind: Vec<Mat4>,
+    /// First palette slot of this skin's joints.
+    pub palette_offset: usize,
+}
+
+/// The part of a material this renderer uses.
+#[derive(Clone, Debug)]
+pub struct Material {
+    pub base_color: Vec4,
+    /// Index into [`Model::textures`].
+    pub base_color_texture: Option<usize>,
+}
+
+/// An RGBA8 (sRGB-encoded) image.
+#[derive(Clone, Debug)]
+pub struct TextureImage {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+/// One drawable triangle list.
+#[derive(Clone, Debug)]
+pub struct Primitive {
+    pub vertices: Vec<Vertex>,
+    pub indices: Vec<u32>,
+    pub material: Option<usize>,
+    /// The node that instantiates the mesh.
+    pub node: usize,
+}
+
+/// What fills one palette slot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PaletteSlot {
+    /// `world(joint node) · inverse_bind`.
+    Joint { node: usize, skin: usize, joint: usize },
+    /// `world(node)` of a rigid (unskinned) mesh node.
+    Rigid { node: usize },
+}
+
+/// A loaded character.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// Where it came from (for messages).
+    pub source: PathBuf,
+    pub nodes: Vec<Node>,
+    pub skins: Vec<Skin>,
+    pub materials: Vec<Material>,
+    pub textures: Vec<TextureImage>,
+    pub primitives: Vec<Primitive>,
+    pub palette: Vec<PaletteSlot>,
+}
+
+impl Model {
+    /// Loads a `.glb` or `.gltf` file (external buffers resolved next to it).
+    pub fn load(path: impl AsRef<Path>) -> Result<Model, GltfError> {
+        let path = path.as_ref();
+        let read = |source| GltfError::Read { file: path.to_path_buf(), source };
+        let gltf = gltf::Gltf::open(path).map_err(read)?;
+        Model::from_gltf(path, gltf, path.parent())
+    }
+
+    /// Loads a glTF from memory; `name` is used in error messages.
+    pub fn from_slice(bytes: &[u8], name: impl AsRef<Path>) -> Result<Model, GltfError> {
+        let name = name.as_ref();
+        let gltf =
+            gltf::Gltf::from_slice(bytes).map_err(|source| GltfError::Read { file: name.to_path_buf(), source })?;
+        Model::from_gltf(name, gltf, None)
+    }
+
+    fn from_gltf(file: &Path, mut gltf: gltf::Gltf, base: Option<&Path>) -> Result<Model, GltfError> {
+        let buffers = gltf::import_buffers(&gltf.document, base, gltf.blob.take())
+            .map_err(|source| GltfError::Read { file: file.to_path_buf(), source })?;
+        // Images are decoded by content, not by the declared MIME type: the
+        // shared Dog.glb declares image/jpeg for PNG data.
+        let mut images = Vec::new();
+        for img in gltf.document.images() {
+            let bad = |p: String| GltfError::Unsupported {
+                file: file.to_path_buf(),
+                problem: format!("image {}: {p}", img.index()),
+            };
+            let bytes: Vec<u8> = match img.source() {
+                gltf::image::Source::View { view, .. } => {
+                    let data = &buffers[view.buffer().index()].0;
+                    data.get(view.offset()..view.offset() + view.length())
+                        .ok_or_else(|| bad("buffer view out of range".into()))?
+                        .to_vec()
+                }
+                gltf::image::Source::Uri { uri, .. } => {
+                    if uri.starts_with("data:") {
+                        return Err(bad("data-URI images are not supported; embed them in a .glb".into()));
+                    }
+                    let p = base.unwrap_or(Path::new(".")).join(uri);
+                    std::fs::read(&p).map_err(|e| bad(format!("cannot read {}: {e}", p.display())))?
+                }
+            };
+            let decoded = image::load_from_memory(&bytes).map_err(|e| bad(format!("cannot decode: {e}")))?;
+            let rgba = decoded.to_rgba8();
+            images.push(TextureImage { width: rgba.width(), height: rgba.height(), rgba: rgba.into_raw() });
+        }
+        Model::from_document(file, &gltf.document, &buffers, images)
+    }
+
+    fn from_document(
+        file: &Path,
+        doc: &gltf::Document,
+        buffers: &[gltf::buffer::Data],
+        textures: Vec<TextureImage>,
+    ) -> Result<Model, GltfError> {
+        let bad = |problem: String| GltfError::Unsupported { file: file.to_path_buf(), problem };
+
+        let mut nodes: Vec<Node> = doc
+            .nodes()
+            .map(|n| Node {
+                name: n.name().map(str::to_string),
+                parent: None,
+                local: Mat4::from_cols_array_2d(&n.transform().matrix()),
+            })
+            .collect();
+        for n in doc.nodes() {
+            for c in n.children() {
+                if nodes[c.index()].parent.is_some() {
+                    return Err(bad(format!("node {} has more than one parent", c.index())));
+                }
+                nodes[c.index()].parent = Some(n.index());
+            }
+        }
+        if topological_order(&nodes).is_none() {
+            return Err(bad("the node hierarchy has a cycle".into()));
+        }
+
+        let materials: Vec<Material> = doc
+            .materials()
+            .map(|m| {
+                let pbr = m.pbr_metallic_roughness();
+                Material {
+                    base_color: Vec4::from_array(pbr.base_color_factor()),
+                    base_color_texture: pbr.base_color_texture().map(|t| t.texture().source().index()),
+                }
+            })
+            .collect();
+
+        let mut palette = Vec::new();
+        let mut skins = Vec::new();
+        for skin in doc.skins() {
+            let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+            if joints.is_empty() {
+                return Err(bad(format!("skin {} has no joints", skin.index())));
+            }
+            let reader = skin.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+            let inverse_bind: Vec<Mat4> = match reader.read_inverse_bind_matrices() {
+                Some(m) => m.map(|c| Mat4::from_cols_array_2d(&c)).collect(),
+                None => vec![Mat4::IDENTITY; joints.len()],
+            };
+            if inverse_bind.len() != joints.len() {
+                return Err(bad(format!(
+                    "skin {} has {} joints but {} inverse bind matrices",
+                    skin.index(),
+                    joints.len(),
+                    inverse_bind.len()
+                )));
+            }
+            let palette_offset = palette.len();
+            for (k, &node) in joints.iter().enumerate() {
+                palette.push(PaletteSlot::Joint { node, skin: skin.index(), joint: k });
+            }
+            skins.push(Skin { joints, inverse_bind, palette_offset });
+        }
+
+        let mut primitives = Vec::new();
+        for node in doc.nodes() {
+            let Some(mesh) = node.mesh() else { continue };
+            let mesh_name = mesh.name().map_or_else(|| format!("{}", mesh.index()), |n| format!("'{n}'"));
+            let skin = node.skin().map(|s| s.index());
+            let mut rigid_slot = None;
+            for prim in mesh.primitives() {
+                let what = format!("mesh {mesh_name} primitive {}", prim.index());
+                if prim.mode() != gltf::mesh::Mode::Triangles {
+                    return Err(bad(format!("{what} has mode {:?}; only triangle lists are supported", prim.mode())));
+                }
+                let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+                let positions: Vec<Vec3> = reader
+                    .read_positions()
+                    .ok_or_else(|| bad(format!("{what} has no POSITION attribute")))?
+                    .map(Vec3::from_array)
+                    .collect();
+                let n = positions.len();
+                if n == 0 {
+                    return Err(bad(format!("{what} has no vertices")));
+                }
+                let indices: Vec<u32> = match reader.read_indices() {
+                    Some(i) => i.into_u32().collect(),
+                    None => (0..n as u32).collect(),
+                };
+                if indices.len() % 3 != 0 {
+                    return Err(bad(format!("{what} has {} indices, not a multiple of 3", indices.len())));
+                }
+                if let Some(&i) = indices.iter().find(|&&i| i as usize >= n) {
+                    return Err(bad(format!("{what}: index {i} is out of range for {n} vertices")));
+                }
+                let normals: Vec<Vec3> = match reader.read_normals() {
+                    Some(it) => it.map(Vec3::from_array).collect(),
+                    None => smooth_normals(&positions, &indices),
+                };
+                let uvs: Vec<Vec2> = match reader.read_tex_coords(0) {
+                    Some(t) => t.into_f32().map(Vec2::from_array).collect(),
+                    None => vec![Vec2::ZERO; n],
+                };
+                let colors: Vec<Vec4> = match reader.read_colors(0) {
+                    Some(c) => c.into_rgba_f32().map(Vec4::from_array).collect(),
+                    None => vec![Vec4::ONE; n],
+                };
+                for (attr, len) in [("NORMAL", normals.len()), ("TEXCOORD_0", uvs.len()), ("COLOR_0", colors.len())] {
+                    if len != n {
+                        return Err(bad(format!("{what}: {attr} has {len} entries for {n} vertices")));
+                    }
+                }
+                // Skinned primitive: joints point into this skin's palette range.
+                // Otherwise the primitive follows its node rigidly (one slot).
+                let skinning = match (skin, reader.read_joints(0), reader.read_weights(0)) {
+                    (Some(s), Some(j), Some(w)) => {
+                        let j: Vec<[u16; 4]> = j.into_u16().collect();
+                        let w: Vec<[f32; 4]> = w.into_f32().collect();
+                        if j.len() != n || w.len() != n {
+                            return Err(bad(format!("{what}: JOINTS_0/WEIGHTS_0 do not have {n} entries")));
+                        }
+                        let count = skins[s].joints.len();
+                        let off = skins[s].palette_offset as u32;
+                        let mut out = Vec::with_capacity(n);
+                        for (v, (jj, ww)) in j.iter().zip(&w).enumerate() {
+                            let sum: f32 = ww.iter().sum();
+                            if !(sum > 1e-6) {
+                                return Err(bad(format!("{what}: vertex {v} has no skin weight")));
+                            }
+                            let mut joints = [0u32; 4];
+                            for k in 0..4 {
+                                if ww[k] > 0.0 && jj[k] as usize >= count {
+                                    return Err(bad(format!(
+                                        "{what}: vertex {v} uses joint {} but the skin has {count}",
+                                        jj[k]
+                                    )));
+                                }
+                                joints[k] = off + (jj[k] as u32).min(count as u32 - 1);
+                            }
+                            out.push((joints, ww.map(|x| x / sum)));
+                        }
+                        out
+                    }
+                    _ => {
+                        let slot = *rigid_slot.get_or_insert_with(|| {
+                            palette.push(PaletteSlot::Rigid { node: node.index() });
+                            palette.len() as u32 - 1
+                        });
+                        vec![([slot, slot, slot, slot], [1.0, 0.0, 0.0, 0.0]); n]
+                    }
+                };
+                let vertices = (0..n)
+                    .map(|i| Vertex {
+                        position: positions[i].to_array(),
+                        normal: normals[i].normalize_or(Vec3::Y).to_array(),
+                        uv: uvs[i].to_array(),
+                        color: colors[i].to_array(),
+                        joints: skinning[i].0,
+                        weights: skinning[i].1,
+                    })
+                    .collect();
+                if let Some(m) = prim.material().index()
+                    && materials[m].base_color_texture.is_some_and(|t| t >= textures.len())
+                {
+                    return Err(bad(format!("{what}: material {m} names a missing texture")));
+                }
+                primitives.push(Primitive { vertices, indices, material: prim.material().index(), node: node.index() });
+            }
+        }
+        if primitives.is_empty() {
+            return Err(bad("the file has no mesh to draw".into()));
+        }
+        tracing::debug!(file = %file.display(), nodes = nodes.len(), primitives = primitives.len(), palette = palette.len(), "loaded glTF");
+        Ok(Model { source: file.to_path_buf(), nodes, skins, materials, textures, primitives, palette })
+    }
+
+    /// Index of the first node called `name`.
+    pub fn node_index(&self, name: &str) -> Option<usize> {
+        self.nodes.iter().position(|n| n.name.as_deref() == Some(name))
+    }
+
+    /// Local transforms of the file's own rest state.
+    pub fn rest_locals(&self) -> Vec<Mat4> {
+        self.nodes.iter().map(|n| n.local).collect()
+    }
+
+    /// World transforms of all nodes from local transforms (forward kinematics).
+    pub fn world_from_locals(&self, locals: &[Mat4]) -> Vec<Mat4> {
+        let mut world = vec![Mat4::IDENTITY; self.nodes.len()];
+        let order = topological_order(&self.nodes).expect("validated at load");
+        for i in order {
+            world[i] = match self.nodes[i].parent {
+                Some(p) => world[p] * locals[i],
+                None => locals[i],
+            };
+        }
+        world
+    }
+
+    /// World transforms of all nodes in the file's rest state.
+    pub fn rest_world(&self) -> Vec<Mat4> {
+        self.world_from_locals(&self.rest_locals())
+    }
+
+    /// Fills the matrix palette from node world transforms; `placement`
+    /// moves the whole model in the scene.
+    pub fn palette_from_world(&self, node_world: &[Mat4], placement: Mat4, out: &mut Vec<Mat4>) {
+        out.clear();
+        out.extend(self.palette.iter().map(|slot| match *slot {
+            PaletteSlot::Joint { node, skin, joint } => {
+                placement * node_world[node] * self.skins[skin].inverse_bind[joint]
+            }
+            PaletteSlot::Rigid { node } => placement * node_world[node],
+        }));
+    }
+
+    /// Model-space bounds of the rest pose (skinned positions).
+    pub fn rest_bounds(&self) -> (Vec3, Vec3) {
+        let mut palette = Vec::new();
+        self.palette_from_world(&self.rest_world(), Mat4::IDENTITY, &mut palette);
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for p in &self.primitives {
+            for v in &p.vertices {
+                let q = skin_position(v, &palette);
+                lo = lo.min(q);
+                hi = hi.max(q);
+            }
+        }
+        (lo, hi)
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.primitives.iter().map(|p| p.indices.len() / 3).sum()
+    }
+}
+
+/// Linear-blend skinning of one vertex position on the CPU: exactly what
+/// `shaders/mesh.wgsl` computes (used by tests and bounds).
+pub fn skin_position(v: &Vertex, palette: &[Mat4]) -> Vec3 {
+    let p = Vec3::from_array(v.position).extend(1.0);
+    let mut out = Vec4::ZERO;
+    for k in 0..4 {
+        if v.weights[k] != 0.0 {
+            out += v.weights[k] * (palette[v.joints[k] as usize] * p);
+        }
+    }
+    out.truncate()
+}
+
+/// Parents-before-children order, or `None` on a cycle.
+fn topological_order(nodes: &[Node]) -> Option<Vec<usize>> {
+    let mut depth = vec![usize::MAX; nodes.len()];
+    for i in 0..nodes.len() {
+        let mut d = 0;
+        let mut n = i;
+        while let Some(p) = nodes[n].parent {
+            d += 1;
+            if d > nodes.len() {
+                return None;
+            }
+            n = p;
+        }
+        depth[i] = d;
+    }
+    let mut order: Vec<usize> = (0..nodes.len()).collect();
+    order.sort_by_key(|&i| depth[i]);
+    Some(order)
+}
+
+fn smooth_normals(positions: &[Vec3], indices: &[u32]) -> Vec<Vec3> {
+    let mut normals = vec![Vec3::ZERO; positions.len()];
+    for t in indices.chunks_exact(3) {
+        let [a, b, c] = [t[0] as usize, t[1] as usize, t[2] as usize];
+        let n = (positions[b] - positions[a]).cross(positions[c] - positions[a]);
+        normals[a] += n;
+        normals[b] += n;
+        normals[c] += n;
+    }
+    normals.into_iter().map(|n| n.normalize_or(Vec3::Y)).collect()
+}

@@ -1,0 +1,126 @@
+//! Binding a pose, given as plain per-joint world transforms by joint name,
+//! to the nodes of a glTF model. The renderer knows nothing about the
+//! network or the motion crate: a pose is names and matrices.
+
+use std::collections::HashMap;
+
+use glam::Mat4;
+
+use crate::error::RenderError;
+use crate::model::Model;
+
+/// Per-joint world transforms (metres), by joint name.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Pose {
+    pub names: Vec<String>,
+    pub world: Vec<Mat4>,
+}
+
+impl Pose {
+    pub fn new(names: Vec<String>, world: Vec<Mat4>) -> Pose {
+        assert_eq!(names.len(), world.len(), "one matrix per joint name");
+        Pose { names, world }
+    }
+
+    /// The model's own rest pose for every named node.
+    pub fn rest_of(model: &Model) -> Pose {
+        Pose::from_node_world(model, &model.rest_world())
+    }
+
+    /// A pose of every named node from node world transforms of `model`.
+    pub fn from_node_world(model: &Model, node_world: &[Mat4]) -> Pose {
+        let (names, world) =
+            model.nodes.iter().zip(node_world).filter_map(|(n, w)| n.name.clone().map(|name| (name, *w))).unzip();
+        Pose { names, world }
+    }
+
+    pub fn get(&self, name: &str) -> Option<Mat4> {
+        self.names.iter().position(|n| n == name).map(|i| self.world[i])
+    }
+}
+
+/// Which pose joint drives which model node, and an optional per-joint
+/// correction between the pose's joint frames and the model's.
+#[derive(Clone, Debug)]
+pub struct PoseBinding {
+    /// For each model node, the pose joint index that drives it.
+    driver: Vec<Option<usize>>,
+    /// `world_node = world_pose · correction` (identity unless aligned).
+    correction: Vec<Mat4>,
+    joint_count: usize,
+}
+
+impl PoseBinding {
+    /// Binds pose joints to model nodes of the same name; `name_map` maps a
+    /// pose joint name to a different node name where the rigs disagree.
+    /// Fails if no skin joint is driven at all (a pose for another rig).
+    pub fn new(model: &Model, pose_names: &[String], name_map: &[(&str, &str)]) -> Result<PoseBinding, RenderError> {
+        let map: HashMap<&str, &str> = name_map.iter().copied().collect();
+        let mut driver = vec![None; model.nodes.len()];
+        for (j, name) in pose_names.iter().enumerate() {
+            let node_name = map.get(name.as_str()).copied().unwrap_or(name.as_str());
+            if let Some(n) = model.node_index(node_name) {
+                driver[n] = Some(j);
+            }
+        }
+        let skin_joints: Vec<usize> = model.skins.iter().flat_map(|s| s.joints.iter().copied()).collect();
+        let driven = skin_joints.iter().filter(|&&n| driver[n].is_some()).count();
+        if !skin_joints.is_empty() && driven == 0 {
+            return Err(RenderError::Binding(format!(
+                "{}: none of the pose's {} joints names a skin joint",
+                model.source.display(),
+                pose_names.len()
+            )));
+        }
+        tracing::debug!(file = %model.source.display(), driven, skin_joints = skin_joints.len(), "bound pose to skin");
+        Ok(PoseBinding { driver, correction: vec![Mat4::IDENTITY; model.nodes.len()], joint_count: pose_names.len() })
+    }
+
+    /// Makes `reference` (a pose of the source skeleton in the same posture
+    /// as the model's rest state) reproduce that rest state exactly, so
+    /// rigs with other joint-frame conventions follow the source's motion:
+    /// `correction = reference⁻¹ · rest_world`.
+    pub fn align_to_reference(&mut self, model: &Model, reference: &Pose) {
+        let rest = model.rest_world();
+        for (n, d) in self.driver.iter().enumerate() {
+            if let Some(j) = d {
+                self.correction[n] = reference.world[*j].inverse() * rest[n];
+            }
+        }
+    }
+
+    /// Number of model nodes that a pose drives.
+    pub fn driven_nodes(&self) -> usize {
+        self.driver.iter().filter(|d| d.is_some()).count()
+    }
+
+    /// Node world transforms for `pose`: driven nodes take the pose's
+    /// matrix, the others keep their rest local transform under their
+    /// (possibly posed) parent.
+    pub fn node_world(&self, model: &Model, pose: &Pose, out: &mut Vec<Mat4>) {
+        assert_eq!(pose.world.len(), self.joint_count, "pose has a different joint count than the binding");
+        let locals = model.rest_locals();
+        let rest = model.world_from_locals(&locals);
+        out.clear();
+        out.resize(model.nodes.len(), Mat4::IDENTITY);
+        // world_from_locals' order: parents first.
+        let mut order: Vec<usize> = (0..model.nodes.len()).collect();
+        order.sort_by_key(|&i| depth(model, i));
+        for i in order {
+            out[i] = match (self.driver[i], model.nodes[i].parent) {
+                (Some(j), _) => pose.world[j] * self.correction[i],
+                (None, Some(p)) => out[p] * locals[i],
+                (None, None) => rest[i],
+            };
+        }
+    }
+}
+
+fn depth(model: &Model, mut i: usize) -> usize {
+    let mut d = 0;
+    while let Some(p) = model.nodes[i].parent {
+        d += 1;
+        i = p;
+    }
+    d
+}

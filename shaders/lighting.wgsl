@@ -1,0 +1,32 @@
+// Directional light with a 3x3 PCF shadow map, hemispheric sky/ground ambient.
+@group(0) @binding(1) var shadow_map: texture_depth_2d;
+@group(0) @binding(2) var shadow_sampler: sampler_comparison;
+
+fn shadow_factor(world: vec3<f32>, normal: vec3<f32>) -> f32 {
+    // Normal offset hides acne on surfaces grazing the light.
+    let p = g.light_view_proj * vec4<f32>(world + normal * 0.01, 1.0);
+    let ndc = p.xyz / p.w;
+    let uv = vec2<f32>(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
+    if (any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0)) || ndc.z > 1.0) {
+        return 1.0;
+    }
+    var lit = 0.0;
+    let texel = g.params.y;
+    for (var y = -1; y <= 1; y++) {
+        for (var x = -1; x <= 1; x++) {
+            lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(f32(x), f32(y)) * texel, ndc.z - 0.0015);
+        }
+    }
+    return lit / 9.0;
+}
+
+fn ambient(normal: vec3<f32>) -> vec3<f32> {
+    let up = normal.y * 0.5 + 0.5;
+    return mix(g.ground_color.rgb * 0.6, g.sky_color.rgb, up) * g.params.z;
+}
+
+fn fog(color: vec3<f32>, world: vec3<f32>) -> vec3<f32> {
+    let d = length(world - g.eye.xyz);
+    let f = clamp((d - g.params.w * 0.5) / g.params.w, 0.0, 1.0);
+    return mix(color, g.horizon_color.rgb, f * f);
+}
