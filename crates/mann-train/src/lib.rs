@@ -8,6 +8,7 @@
 pub mod dataset;
 mod error;
 mod gemm;
+mod kernels;
 pub mod network;
 pub mod optim;
 mod rng;

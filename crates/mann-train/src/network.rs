@@ -12,6 +12,7 @@
 use mann_core::{MannConfig, MannParameters};
 
 use crate::gemm::{M, gemm};
+use crate::kernels;
 
 fn elu(v: f32) -> f32 {
     if v > 0.0 { v } else { v.exp_m1() }
@@ -52,7 +53,25 @@ impl Masks {
     }
 }
 
-fn apply_mask(v: &mut [f32], mask: &Option<Vec<f32>>) {
+impl Masks {
+    /// The masks of rows `rows` of the batch (all of them for `0..batch`).
+    pub fn view(&self, c: &MannConfig, rows: std::ops::Range<usize>) -> MaskView<'_> {
+        let widths = Self::widths(c);
+        let mut sites = [None; DROPOUT_SITES];
+        for ((out, site), w) in sites.iter_mut().zip(&self.sites).zip(widths) {
+            *out = site.as_ref().map(|m| &m[rows.start * w..rows.end * w]);
+        }
+        MaskView { sites }
+    }
+}
+
+/// Borrowed masks for some rows of a batch.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MaskView<'a> {
+    pub sites: [Option<&'a [f32]>; DROPOUT_SITES],
+}
+
+fn apply_mask(v: &mut [f32], mask: Option<&[f32]>) {
     if let Some(m) = mask {
         v.iter_mut().zip(m).for_each(|(x, m)| *x *= m);
     }
@@ -123,7 +142,7 @@ fn dense_forward(w: &[f32], b: &[f32], n_in: usize, n_out: usize, input: &[f32],
 }
 
 /// Forward pass over `rows ≤ batch` normalised inputs (rows × I).
-pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &Masks, ws: &mut Workspace) {
+pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &MaskView<'_>, ws: &mut Workspace) {
     let c = &p.config;
     assert!(rows <= ws.batch && x.len() == rows * c.inputs);
     let (g, gh, k) = (c.gating_inputs(), c.gating_hidden, c.experts);
@@ -133,7 +152,7 @@ pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &Masks, ws: &m
             ws.g_in[r * g + j] = xr[ix];
         }
     }
-    apply_mask(&mut ws.g_in[..rows * g], &masks.sites[0]);
+    apply_mask(&mut ws.g_in[..rows * g], masks.sites[0]);
     let mut input: &[f32] = &ws.g_in[..rows * g];
     let mut n_in = g;
     for l in 0..2 {
@@ -141,7 +160,7 @@ pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &Masks, ws: &m
         dense_forward(&d.weight, &d.bias, n_in, gh, input, rows, &mut ws.g_a[l]);
         let (a, h) = (&ws.g_a[l][..rows * gh], &mut ws.g_h[l][..rows * gh]);
         h.iter_mut().zip(a).for_each(|(h, &a)| *h = elu(a));
-        apply_mask(h, &masks.sites[1 + l]);
+        apply_mask(h, masks.sites[1 + l]);
         input = &ws.g_h[l][..rows * gh];
         n_in = gh;
     }
@@ -158,13 +177,13 @@ pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &Masks, ws: &m
     }
     // Motion prediction network.
     ws.x_in[..rows * c.inputs].copy_from_slice(x);
-    apply_mask(&mut ws.x_in[..rows * c.inputs], &masks.sites[3]);
+    apply_mask(&mut ws.x_in[..rows * c.inputs], masks.sites[3]);
     for l in 0..3 {
         let e = &p.experts[l];
         let (n_in, out) = (e.inputs, e.outputs);
         let input: &[f32] = if l == 0 { &ws.x_in[..rows * n_in] } else { &ws.h[l - 1][..rows * n_in] };
         let z = &mut ws.z[l][..rows * k * out];
-        gemm(M::new(input, rows, n_in), M::new(&e.weight, k * out, n_in).t(), 0.0, z);
+        kernels::forward(&e.weight, k * out, n_in, input, rows, z);
         let s = &mut ws.s[l][..rows * out];
         for r in 0..rows {
             let sr = &mut s[r * out..(r + 1) * out];
@@ -181,17 +200,19 @@ pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &Masks, ws: &m
         if l < 2 {
             let h = &mut ws.h[l][..rows * out];
             h.iter_mut().zip(&*s).for_each(|(h, &s)| *h = elu(s));
-            apply_mask(h, &masks.sites[4 + l]);
+            apply_mask(h, masks.sites[4 + l]);
         }
     }
 }
 
 /// Mean squared error of the last forward pass against normalised targets
-/// (rows × O), and its gradient into the workspace.
-pub fn loss(p: &MannParameters, y: &[f32], rows: usize, ws: &mut Workspace) -> f32 {
+/// (rows × O), and its gradient into the workspace. `batch_rows` is the size
+/// of the whole batch when these rows are one thread's share of it, so that
+/// the shares' gradients add up to the batch mean's.
+pub fn loss(p: &MannParameters, y: &[f32], rows: usize, batch_rows: usize, ws: &mut Workspace) -> f32 {
     let o = p.config.outputs;
     let pred = &ws.s[2][..rows * o];
-    let scale = 2.0 / (rows * o) as f32;
+    let scale = 2.0 / (batch_rows * o) as f32;
     let mut sum = 0.0f64;
     for ((d, &p), &t) in ws.d_s[..rows * o].iter_mut().zip(pred).zip(y) {
         let e = p - t;
@@ -209,7 +230,7 @@ pub fn mse(p: &MannParameters, y: &[f32], rows: usize, ws: &Workspace) -> f64 {
 
 /// Backward pass after [`forward`] and [`loss`]: writes the gradient of every
 /// trainable tensor into `grad` (overwriting it).
-pub fn backward(p: &MannParameters, rows: usize, masks: &Masks, ws: &mut Workspace, grad: &mut MannParameters) {
+pub fn backward(p: &MannParameters, rows: usize, masks: &MaskView<'_>, ws: &mut Workspace, grad: &mut MannParameters) {
     let c = &p.config;
     let (k, g, gh) = (c.experts, c.gating_inputs(), c.gating_hidden);
     ws.d_alpha[..rows * k].fill(0.0);
@@ -245,8 +266,8 @@ pub fn backward(p: &MannParameters, rows: usize, masks: &Masks, ws: &mut Workspa
         }
         if l > 0 {
             let d_in = &mut ws.d_in[..rows * n_in];
-            gemm(M::new(d_z, rows, ko), M::new(&e.weight, ko, n_in), 0.0, d_in);
-            if let Some(m) = &masks.sites[4 + l - 1] {
+            kernels::backward_input(&e.weight, ko, n_in, d_z, rows, d_in);
+            if let Some(m) = masks.sites[4 + l - 1] {
                 d_in.iter_mut().zip(m).for_each(|(d, m)| *d *= m);
             }
             let s_prev = &ws.s[l - 1][..rows * n_in];
@@ -281,7 +302,7 @@ pub fn backward(p: &MannParameters, rows: usize, masks: &Masks, ws: &mut Workspa
         if l > 0 {
             let d_in = &mut ws.d_g_in[..rows * n_in];
             gemm(M::new(d_out, rows, n_out), M::new(&d.weight, n_out, n_in), 0.0, d_in);
-            if let Some(m) = &masks.sites[l] {
+            if let Some(m) = masks.sites[l] {
                 d_in.iter_mut().zip(m).for_each(|(v, m)| *v *= m);
             }
             let a = &ws.g_a[l - 1][..rows * n_in];

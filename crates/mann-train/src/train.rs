@@ -12,7 +12,7 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::statistics;
-use crate::network::{self, Masks, Workspace};
+use crate::network::{self, MaskView, Masks, Workspace};
 use crate::optim::{AdamState, AdamWrConfig};
 use crate::{Dataset, Rng, TrainError};
 
@@ -85,11 +85,19 @@ struct TrainerState {
     adam_step: u64,
 }
 
+/// One thread's share of a batch: its activations and gradients.
+struct Worker {
+    ws: Workspace,
+    grads: MannParameters,
+    x: Vec<f32>,
+    y: Vec<f32>,
+}
+
 pub struct Trainer {
     state: TrainerState,
     params: MannParameters,
-    grads: MannParameters,
     adam: AdamState,
+    pool: rayon::ThreadPool,
     train_rows: Vec<usize>,
     validation_rows: Vec<usize>,
     /// Normalised copies of the dataset rows.
@@ -165,10 +173,10 @@ impl Trainer {
         };
         let x = normalise(&data.x, data.inputs, &params.x_mean, &params.x_std);
         let y = normalise(&data.y, data.outputs, &params.y_mean, &params.y_std);
-        let grads = MannParameters::zeros(params.config.clone());
         let mut p = params;
         let adam = adam.unwrap_or_else(|| AdamState::new(&p.trainable_mut().map(|t| t.len())));
-        Self { state, params: p, grads, adam, train_rows, validation_rows, x, y }
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one thread");
+        Self { state, params: p, adam, pool, train_rows, validation_rows, x, y }
     }
 
     pub fn params(&self) -> &MannParameters {
@@ -193,6 +201,20 @@ impl Trainer {
         self.validation_rows.len()
     }
 
+    /// Threads that share each batch (data parallel: each computes the
+    /// gradient of its rows, then the shares are summed).
+    pub fn set_threads(&mut self, threads: usize) -> Result<(), TrainError> {
+        self.pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.max(1))
+            .thread_name(|i| format!("mann-train-{i}"))
+            .build()
+            .map_err(|e| TrainError::Config(format!("cannot start {threads} threads: {e}")))?;
+        Ok(())
+    }
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
     /// Extends training to `epochs` in all (e.g. after resuming).
     pub fn set_epochs(&mut self, epochs: usize) {
         self.state.config.epochs = epochs;
@@ -209,7 +231,7 @@ impl Trainer {
             gather(&self.x, c.inputs, chunk, &mut xb);
             gather(&self.y, c.outputs, chunk, &mut yb);
             let n = chunk.len();
-            network::forward(&self.params, &xb[..n * c.inputs], n, &Masks::default(), &mut ws);
+            network::forward(&self.params, &xb[..n * c.inputs], n, &MaskView::default(), &mut ws);
             sum += network::mse(&self.params, &yb[..n * c.outputs], n, &ws);
         }
         sum / (rows.len().max(1) * c.outputs) as f64
@@ -247,8 +269,16 @@ impl Trainer {
         let cfg = self.state.config.clone();
         let b = cfg.batch_size;
         let batches = self.train_rows.len().div_ceil(b);
-        let mut ws = Workspace::new(&c, b);
-        let (mut xb, mut yb) = (vec![0.0; b * c.inputs], vec![0.0; b * c.outputs]);
+        let threads = self.threads().min(b);
+        let share = b.div_ceil(threads);
+        let mut workers: Vec<Worker> = (0..threads)
+            .map(|_| Worker {
+                ws: Workspace::new(&c, share),
+                grads: MannParameters::zeros(c.clone()),
+                x: vec![0.0; share * c.inputs],
+                y: vec![0.0; share * c.outputs],
+            })
+            .collect();
         let mut done_batches = 0usize;
         while self.state.epoch < cfg.epochs {
             // Replaying the epoch's generator gives the same order and masks
@@ -258,8 +288,7 @@ impl Trainer {
             rng.shuffle(&mut order);
             let mut masks_rng = Rng::new(rng.next_u64());
             for _ in 0..self.state.batch {
-                let rows = b;
-                let _ = Masks::sample(&c, rows, cfg.keep_prob, &mut masks_rng);
+                let _ = Masks::sample(&c, b, cfg.keep_prob, &mut masks_rng);
             }
             let epoch_start = Instant::now();
             let mut window = (Instant::now(), 0usize);
@@ -271,25 +300,41 @@ impl Trainer {
                 let i = self.state.batch;
                 let chunk = &order[i * b..((i + 1) * b).min(order.len())];
                 let n = chunk.len();
-                gather(&self.x, c.inputs, chunk, &mut xb);
-                gather(&self.y, c.outputs, chunk, &mut yb);
                 let masks = Masks::sample(&c, b, cfg.keep_prob, &mut masks_rng);
-                network::forward(&self.params, &xb[..n * c.inputs], n, &masks, &mut ws);
-                let loss = network::loss(&self.params, &yb[..n * c.outputs], n, &mut ws);
+                let (params, x, y) = (&self.params, &self.x, &self.y);
+                let used = n.div_ceil(share);
+                let loss_sum: f64 = self.pool.install(|| {
+                    use rayon::prelude::*;
+                    workers[..used]
+                        .par_iter_mut()
+                        .enumerate()
+                        .map(|(t, w)| {
+                            let rows = &chunk[t * share..((t + 1) * share).min(n)];
+                            let m = rows.len();
+                            gather(x, c.inputs, rows, &mut w.x);
+                            gather(y, c.outputs, rows, &mut w.y);
+                            let view = masks.view(&c, t * share..t * share + m);
+                            network::forward(params, &w.x[..m * c.inputs], m, &view, &mut w.ws);
+                            let l = network::loss(params, &w.y[..m * c.outputs], m, n, &mut w.ws);
+                            network::backward(params, m, &view, &mut w.ws, &mut w.grads);
+                            l as f64 * m as f64
+                        })
+                        .sum()
+                });
+                let loss = (loss_sum / n as f64) as f32;
                 if !loss.is_finite() {
                     return Err(TrainError::Diverged { epoch: self.state.epoch, batch: i, loss });
                 }
-                network::backward(&self.params, n, &masks, &mut ws, &mut self.grads);
+                let (first, rest) = workers.split_at_mut(1);
+                let grads = &mut first[0].grads;
+                self.pool.install(|| sum_into(grads, &mut rest[..used - 1]));
                 let epoch_f = self.state.epoch as f64 + i as f64 / batches as f64;
                 let (eta, cycle) = cfg.optimizer.schedule(epoch_f);
                 let decay = cfg.optimizer.weight_decay * (1.0 / (batches as f32 * cycle)).sqrt();
-                let grads: Vec<&[f32]> = {
-                    let g = &mut self.grads;
-                    g.trainable_mut().into_iter().map(|t| &t[..]).collect::<Vec<_>>()
-                };
-                // `grads` borrows self.grads immutably; params are separate.
+                let grads: Vec<&[f32]> = grads.trainable_mut().into_iter().map(|t| &t[..]).collect();
                 let mut params = self.params.trainable_mut();
-                self.adam.update(&cfg.optimizer, eta, decay, &mut params, &grads);
+                let adam = &mut self.adam;
+                self.pool.install(|| adam.update(&cfg.optimizer, eta, decay, &mut params, &grads));
                 self.state.adam_step = self.adam.step;
                 self.state.train_loss_sum += loss as f64 * n as f64;
                 self.state.batch += 1;
@@ -442,6 +487,26 @@ impl Trainer {
             );
         }
         s
+    }
+}
+
+/// Adds the other workers' gradients into `total`, in parallel over chunks.
+fn sum_into(total: &mut MannParameters, others: &mut [Worker]) {
+    use rayon::prelude::*;
+    if others.is_empty() {
+        return;
+    }
+    let mut other_tensors: Vec<[&mut Vec<f32>; 12]> = others.iter_mut().map(|w| w.grads.trainable_mut()).collect();
+    for (i, t) in total.trainable_mut().into_iter().enumerate() {
+        let sources: Vec<&[f32]> = other_tensors.iter_mut().map(|o| &o[i][..]).collect();
+        const CHUNK: usize = 1 << 14;
+        t.par_chunks_mut(CHUNK).enumerate().for_each(|(j, dst)| {
+            for src in &sources {
+                for (d, s) in dst.iter_mut().zip(&src[j * CHUNK..]) {
+                    *d += s;
+                }
+            }
+        });
     }
 }
 

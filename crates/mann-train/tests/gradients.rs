@@ -10,9 +10,10 @@ fn config() -> MannConfig {
 }
 
 fn total_loss(p: &MannParameters, x: &[f32], y: &[f32], rows: usize, masks: &Masks) -> f64 {
+    let masks = &masks.view(&p.config, 0..rows);
     let mut ws = Workspace::new(&p.config, rows);
     forward(p, x, rows, masks, &mut ws);
-    loss(p, y, rows, &mut ws) as f64
+    loss(p, y, rows, rows, &mut ws) as f64
 }
 
 #[test]
@@ -32,10 +33,11 @@ fn analytic_gradients_match_finite_differences() {
     assert!(masks.sites.iter().all(|m| m.as_ref().is_some_and(|m| m.contains(&0.0))), "dropout drops something");
 
     let mut ws = Workspace::new(&c, rows);
-    forward(&p, &x, rows, &masks, &mut ws);
-    loss(&p, &y, rows, &mut ws);
+    let view = masks.view(&c, 0..rows);
+    forward(&p, &x, rows, &view, &mut ws);
+    loss(&p, &y, rows, rows, &mut ws);
     let mut grad = MannParameters::zeros(c.clone());
-    backward(&p, rows, &masks, &mut ws, &mut grad);
+    backward(&p, rows, &view, &mut ws, &mut grad);
 
     let names = MannParameters::TRAINABLE_NAMES;
     let analytic: Vec<Vec<f32>> = grad.trainable_mut().iter().map(|t| t.to_vec()).collect();
