@@ -4,6 +4,8 @@
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod dataset;
+mod labels;
 mod model;
 
 #[derive(Parser)]
@@ -24,6 +26,10 @@ enum Command {
     Predict(model::PredictArgs),
     /// Time the per-frame network evaluation.
     Bench(bench::BenchArgs),
+    /// Label a clip's actions automatically (seconds, frames, share per action).
+    Labels(labels::Args),
+    /// Build MANN training rows (schema mann-2018) from clips.
+    Dataset(dataset::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -36,5 +42,7 @@ fn main() -> anyhow::Result<()> {
         Command::ImportAi4animation(a) => model::import(a),
         Command::Predict(a) => model::predict(a),
         Command::Bench(a) => bench::run(a),
+        Command::Labels(a) => labels::run(a),
+        Command::Dataset(a) => dataset::run(a),
     }
 }

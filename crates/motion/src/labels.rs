@@ -107,7 +107,46 @@ pub struct ActionShare {
     pub share: f32,
 }
 
+/// Per-action statistics in the paper's action order (serialises as
+/// `{"idle": {...}, "move": {...}, …}`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ActionTable {
+    pub idle: ActionShare,
+    #[serde(rename = "move")]
+    pub locomotion: ActionShare,
+    pub jump: ActionShare,
+    pub sit: ActionShare,
+    pub stand: ActionShare,
+    pub lie: ActionShare,
+}
+
+impl ActionTable {
+    /// Statistics from frame counts per action (in [`Action::ALL`] order).
+    pub fn from_counts(counts: [usize; 6], fps: f32) -> Self {
+        let total = counts.iter().sum::<usize>().max(1) as f32;
+        let s = |i: usize| ActionShare {
+            frames: counts[i],
+            seconds: counts[i] as f32 / fps,
+            share: counts[i] as f32 / total,
+        };
+        ActionTable { idle: s(0), locomotion: s(1), jump: s(2), sit: s(3), stand: s(4), lie: s(5) }
+    }
+}
+
 impl ActionLabels {
+    /// Frame counts per action by dominant weight, in [`Action::ALL`] order.
+    pub fn counts(&self) -> [usize; 6] {
+        let mut counts = [0usize; 6];
+        for f in 0..self.len() {
+            counts[self.dominant(f).index()] += 1;
+        }
+        counts
+    }
+
+    pub fn table(&self) -> ActionTable {
+        ActionTable::from_counts(self.counts(), self.fps)
+    }
+
     /// Label a MANN-skeleton clip.
     pub fn detect(kin: &Kinematics, root: &RootTrajectory, rules: &LabelRules) -> Self {
         let n = kin.frames();
@@ -173,10 +212,7 @@ impl ActionLabels {
 
     /// Frames, seconds and share per action, by dominant weight.
     pub fn shares(&self) -> Vec<(Action, ActionShare)> {
-        let mut counts = [0usize; 6];
-        for f in 0..self.len() {
-            counts[self.dominant(f).index()] += 1;
-        }
+        let counts = self.counts();
         let total = self.len().max(1) as f32;
         Action::ALL
             .iter()

@@ -16,6 +16,7 @@ pub mod lines;
 pub mod model;
 pub mod pose;
 pub mod renderer;
+pub mod snapshot;
 
 pub use camera::{CameraMatrices, OrbitCamera};
 pub use error::{GltfError, RenderError};
@@ -24,6 +25,7 @@ pub use lines::DebugLines;
 pub use model::{Model, Vertex, skin_position};
 pub use pose::{Pose, PoseBinding};
 pub use renderer::{FrameData, Lighting, ModelDraw, ModelId, Renderer};
+pub use snapshot::{Snapshot, View};
 
 /// Renders one frame into `target` and reads it back.
 pub fn render_to_image(

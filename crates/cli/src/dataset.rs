@@ -1,0 +1,253 @@
+//! `mann dataset`: MANN training rows (schema `mann-2018`) from BVH clips.
+//!
+//! Writes `input.f32` and `output.f32` (little-endian float32, row-major,
+//! 480 and 363 values a row), `manifest.json`, and with `--export-txt` the
+//! original trainer's `Input.txt`/`Output.txt`. Everything is written to
+//! `*.partial` files first and renamed at the end, so an interrupted run
+//! never leaves a half-written dataset behind under the final names.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Args as ClapArgs;
+use indicatif::{ProgressBar, ProgressStyle};
+use motion::features::{INPUT_DIM, OUTPUT_DIM, SCHEMA, encode_input, encode_output, input_names, output_names};
+use motion::{ActionTable, LabelledClip, MANN_FPS, RigMap, load_mann_clip};
+use serde::Serialize;
+
+#[derive(ClapArgs)]
+pub struct Args {
+    /// BVH clips (the MANN dog's rig unless `--rig` is given).
+    #[arg(required = true)]
+    pub clips: Vec<PathBuf>,
+    /// Rig map (TOML or JSON) for clips on another rig, e.g. assets/rigs/labrador.toml.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    /// Also add each clip's left/right mirror image.
+    #[arg(long)]
+    pub mirror: bool,
+    /// Output folder.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write the original trainer's Input.txt / Output.txt.
+    #[arg(long)]
+    pub export_txt: bool,
+}
+
+#[derive(Serialize)]
+struct ClipEntry {
+    source: String,
+    mirrored: bool,
+    frames: usize,
+    /// Frame of the clip that the first row is taken at.
+    first_frame: usize,
+    row_start: usize,
+    row_end: usize,
+}
+
+#[derive(Serialize)]
+struct Manifest {
+    schema: &'static str,
+    fps: f32,
+    input_dim: usize,
+    output_dim: usize,
+    rows: usize,
+    input_file: &'static str,
+    output_file: &'static str,
+    dtype: &'static str,
+    clips: Vec<ClipEntry>,
+    /// Rows per action by the current frame's dominant action weight.
+    labels: ActionTable,
+    input_names: Vec<String>,
+    output_names: Vec<String>,
+}
+
+/// A file written under a temporary name and renamed into place by `finish`.
+struct PendingFile {
+    temp: PathBuf,
+    target: PathBuf,
+    writer: BufWriter<File>,
+}
+
+impl PendingFile {
+    fn create(dir: &Path, name: &str) -> anyhow::Result<Self> {
+        let target = dir.join(name);
+        let temp = dir.join(format!("{name}.partial"));
+        let file = File::create(&temp).with_context(|| format!("creating {}", temp.display()))?;
+        Ok(PendingFile { temp, target, writer: BufWriter::new(file) })
+    }
+
+    fn finish(self) -> anyhow::Result<()> {
+        let file = self.writer.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        std::fs::rename(&self.temp, &self.target).with_context(|| format!("renaming {}", self.temp.display()))?;
+        Ok(())
+    }
+}
+
+fn write_f32(w: &mut impl Write, row: &[f32]) -> std::io::Result<()> {
+    for v in row {
+        w.write_all(&v.to_le_bytes())?;
+    }
+    Ok(())
+}
+
+fn write_txt(w: &mut impl Write, row: &[f32]) -> std::io::Result<()> {
+    for (i, v) in row.iter().enumerate() {
+        if i > 0 {
+            w.write_all(b" ")?;
+        }
+        write!(w, "{v}")?;
+    }
+    w.write_all(b"\n")
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let rig = args.rig.as_deref().map(RigMap::read).transpose()?;
+    std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
+    let mut input = PendingFile::create(&args.output, "input.f32")?;
+    let mut output = PendingFile::create(&args.output, "output.f32")?;
+    let mut txt = if args.export_txt {
+        Some((PendingFile::create(&args.output, "Input.txt")?, PendingFile::create(&args.output, "Output.txt")?))
+    } else {
+        None
+    };
+    let variants = if args.mirror { 2 } else { 1 };
+    let progress = ProgressBar::new((args.clips.len() * variants) as u64);
+    progress.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} clips, {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut clips = Vec::new();
+    let mut counts = [0usize; 6];
+    let mut rows = 0;
+    let mut x = vec![0.0f32; INPUT_DIM];
+    let mut y = vec![0.0f32; OUTPUT_DIM];
+    for path in &args.clips {
+        let clip = load_mann_clip(path, rig.as_ref()).with_context(|| format!("loading {}", path.display()))?;
+        for mirrored in [false, true].into_iter().take(variants) {
+            let labelled = LabelledClip::new(if mirrored { clip.mirrored() } else { clip.clone() });
+            let features = labelled.features();
+            let frames = features.row_frames();
+            let row_start = rows;
+            // Each row's history and future lie inside this clip: no row crosses a boundary.
+            for t in frames.clone() {
+                encode_input(&features.input(t), &mut x)?;
+                encode_output(&features.output(t), &mut y)?;
+                write_f32(&mut input.writer, &x)?;
+                write_f32(&mut output.writer, &y)?;
+                if let Some((ti, to)) = txt.as_mut() {
+                    write_txt(&mut ti.writer, &x)?;
+                    write_txt(&mut to.writer, &y)?;
+                }
+                counts[labelled.labels.dominant(t).index()] += 1;
+                rows += 1;
+            }
+            tracing::debug!(clip = %path.display(), mirrored, rows = rows - row_start, "clip rows");
+            clips.push(ClipEntry {
+                source: path.display().to_string(),
+                mirrored,
+                frames: labelled.clip.frames(),
+                first_frame: frames.start,
+                row_start,
+                row_end: rows,
+            });
+            progress.set_message(format!("{rows} rows"));
+            progress.inc(1);
+        }
+    }
+    progress.finish();
+    let labels = ActionTable::from_counts(counts, MANN_FPS);
+    let manifest = Manifest {
+        schema: SCHEMA,
+        fps: MANN_FPS,
+        input_dim: INPUT_DIM,
+        output_dim: OUTPUT_DIM,
+        rows,
+        input_file: "input.f32",
+        output_file: "output.f32",
+        dtype: "f32-le",
+        clips,
+        labels,
+        input_names: input_names().iter().map(|n| n.to_string()).collect(),
+        output_names: output_names().iter().map(|n| n.to_string()).collect(),
+    };
+    let mut m = PendingFile::create(&args.output, "manifest.json")?;
+    serde_json::to_writer_pretty(&mut m.writer, &manifest)?;
+    input.finish()?;
+    output.finish()?;
+    if let Some((ti, to)) = txt {
+        ti.finish()?;
+        to.finish()?;
+    }
+    // The manifest last: a folder with a manifest is complete.
+    m.finish()?;
+    tracing::info!(rows, clips = manifest.clips.len(), dir = %args.output.display(), "wrote dataset");
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read_f32(path: &Path) -> Vec<f32> {
+        let bytes = std::fs::read(path).unwrap();
+        bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+    }
+
+    #[test]
+    fn dataset_rows_match_the_features_and_respect_clip_boundaries() {
+        let Some(data) = mann_tests::shared_data("dataset_rows_match_the_features_and_respect_clip_boundaries") else {
+            return;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let clips = ["D1_003_KAN01_001", "D1_004_KAN01_001"].map(|c| data.join(format!("mocap/mann-dog/{c}.bvh")));
+        run(Args { clips: clips.to_vec(), rig: None, mirror: true, output: dir.path().into(), export_txt: true })
+            .unwrap();
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join("manifest.json")).unwrap()).unwrap();
+        let rows = manifest["rows"].as_u64().unwrap() as usize;
+        let x = read_f32(&dir.path().join("input.f32"));
+        let y = read_f32(&dir.path().join("output.f32"));
+        assert_eq!(x.len(), rows * INPUT_DIM);
+        assert_eq!(y.len(), rows * OUTPUT_DIM);
+        let entries = manifest["clips"].as_array().unwrap();
+        assert_eq!(entries.len(), 4, "two clips and their mirrors");
+        let mut next = 0;
+        for e in entries {
+            let (start, end, frames) =
+                (e["row_start"].as_u64().unwrap(), e["row_end"].as_u64().unwrap(), e["frames"].as_u64().unwrap());
+            assert_eq!(start, next);
+            // 60 frames of history and 51 of future stay inside the clip.
+            assert_eq!(end - start, frames - 60 - 51);
+            next = end;
+        }
+        assert_eq!(next as usize, rows);
+        let txt_lines = std::fs::read_to_string(dir.path().join("Input.txt")).unwrap().lines().count();
+        assert_eq!(txt_lines, rows);
+        // The first row is frame 60 of the first clip.
+        let clip = LabelledClip::new(load_mann_clip(&clips[0], None).unwrap());
+        let mut row = vec![0.0; INPUT_DIM];
+        encode_input(&clip.features().input(60), &mut row).unwrap();
+        assert_eq!(&x[..INPUT_DIM], &row[..]);
+        // D1_003 sits throughout, so most rows are `sit`.
+        assert!(manifest["labels"]["sit"]["share"].as_f64().unwrap() > 0.6);
+        let leftovers = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| e.as_ref().map(|e| e.file_name().to_string_lossy().ends_with(".partial")).unwrap_or(false));
+        assert_eq!(leftovers.count(), 0);
+    }
+
+    #[test]
+    fn a_bad_clip_leaves_no_dataset_behind() {
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("bad.bvh");
+        std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0\n").unwrap();
+        let out = dir.path().join("out");
+        let err = run(Args { clips: vec![bad], rig: None, mirror: false, output: out.clone(), export_txt: false });
+        assert!(format!("{:#}", err.unwrap_err()).contains("bad.bvh:4"));
+        assert!(!out.join("manifest.json").exists() && !out.join("input.f32").exists());
+    }
+}

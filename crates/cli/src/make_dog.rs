@@ -1,0 +1,29 @@
+//! `mann make-dog`: generate the project's skinned dog model (glTF 2.0).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, anyhow};
+use clap::Args as ClapArgs;
+
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Where to write the `.glb`.
+    #[arg(short, long, default_value = "assets/dog.glb")]
+    pub output: PathBuf,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let skeleton = renderer::dog::mann_standing_skeleton();
+    let glb = renderer::dog::make_dog_glb(&skeleton).map_err(|e| anyhow!("building the dog: {e}"))?;
+    std::fs::write(&args.output, &glb).with_context(|| format!("writing {}", args.output.display()))?;
+    let model = renderer::Model::from_slice(&glb, &args.output).context("re-reading the generated dog")?;
+    tracing::info!(
+        path = %args.output.display(),
+        bytes = glb.len(),
+        triangles = model.triangle_count(),
+        vertices = model.primitives[0].vertices.len(),
+        joints = skeleton.names.len(),
+        "wrote dog"
+    );
+    Ok(())
+}

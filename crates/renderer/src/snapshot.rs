@@ -1,0 +1,109 @@
+//! One character on the ground, rendered offscreen: what `mann render`, the
+//! tests and the benchmark share.
+
+use glam::{Mat4, Vec3};
+
+use crate::camera::OrbitCamera;
+use crate::error::RenderError;
+use crate::gpu::{Gpu, OFFSCREEN_FORMAT, OffscreenTarget};
+use crate::lines::DebugLines;
+use crate::model::Model;
+use crate::renderer::{FrameData, Lighting, ModelDraw, ModelId, Renderer};
+
+/// Camera presets around a character that faces +z.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    Front,
+    /// From the character's left (+x).
+    Side,
+    Top,
+    ThreeQuarter,
+}
+
+impl std::str::FromStr for View {
+    type Err = String;
+    fn from_str(s: &str) -> Result<View, String> {
+        match s {
+            "front" => Ok(View::Front),
+            "side" => Ok(View::Side),
+            "top" => Ok(View::Top),
+            "three-quarter" => Ok(View::ThreeQuarter),
+            _ => Err(format!("unknown view '{s}' (front, side, top, three-quarter)")),
+        }
+    }
+}
+
+pub struct Snapshot {
+    pub gpu: Gpu,
+    pub renderer: Renderer,
+    pub target: OffscreenTarget,
+    pub model: Model,
+    pub model_id: ModelId,
+    pub lighting: Lighting,
+    /// Rest-pose bounds of the model.
+    pub bounds: (Vec3, Vec3),
+    palette: Vec<Mat4>,
+}
+
+impl Snapshot {
+    pub fn new(model: Model, width: u32, height: u32) -> Result<Snapshot, RenderError> {
+        let gpu = Gpu::headless()?;
+        let mut renderer = Renderer::new(&gpu.device, &gpu.queue, &gpu.adapter, OFFSCREEN_FORMAT, width, height);
+        let model_id = renderer.add_model(&model);
+        let target = OffscreenTarget::new(&gpu.device, width, height);
+        let bounds = model.rest_bounds();
+        Ok(Snapshot {
+            gpu,
+            renderer,
+            target,
+            model,
+            model_id,
+            lighting: Lighting::default(),
+            bounds,
+            palette: Vec::new(),
+        })
+    }
+
+    /// A camera that frames the rest-pose bounds from `view`.
+    pub fn camera(&self, view: View) -> OrbitCamera {
+        let mut c = OrbitCamera::default();
+        (c.yaw_rad, c.pitch_rad) = match view {
+            View::Front => (0.0, 0.12),
+            View::Side => (std::f32::consts::FRAC_PI_2, 0.08),
+            View::Top => (0.0, 1.45),
+            View::ThreeQuarter => (0.75, 0.3),
+        };
+        c.frame_box(self.bounds.0, self.bounds.1);
+        // frame_box fits a sphere; the dog is long and low, so come closer.
+        c.distance_m *= if view == View::Top { 0.95 } else { 0.8 };
+        c
+    }
+
+    /// Renders the model with node world transforms `node_world`.
+    pub fn render(
+        &mut self,
+        node_world: &[Mat4],
+        camera: &OrbitCamera,
+        lines: &DebugLines,
+    ) -> Result<image::RgbaImage, RenderError> {
+        self.model.palette_from_world(node_world, Mat4::IDENTITY, &mut self.palette);
+        let (lo, hi) = self.bounds;
+        let draws = [ModelDraw { model: self.model_id, palette: &self.palette }];
+        let frame = FrameData {
+            camera: camera.matrices(self.target.width as f32 / self.target.height as f32),
+            lighting: self.lighting,
+            models: &draws,
+            lines,
+            shadow_focus: ((lo + hi) * 0.5, (hi - lo).length() * 0.5 + 0.3),
+            ground: true,
+        };
+        crate::render_to_image(&self.gpu, &mut self.renderer, &self.target, &frame)
+    }
+
+    /// Renders the rest pose.
+    pub fn render_rest(&mut self, view: View) -> Result<image::RgbaImage, RenderError> {
+        let world = self.model.rest_world();
+        let camera = self.camera(view);
+        self.render(&world, &camera, &DebugLines::default())
+    }
+}
