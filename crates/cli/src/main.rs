@@ -6,7 +6,9 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod dataset;
 mod labels;
+mod make_dog;
 mod model;
+mod render;
 
 #[derive(Parser)]
 #[command(name = "mann", version, about = "Mode-Adaptive Neural Networks for quadruped motion control")]
@@ -30,6 +32,11 @@ enum Command {
     Labels(labels::Args),
     /// Build MANN training rows (schema mann-2018) from clips.
     Dataset(dataset::Args),
+    /// Render a character offscreen (bind pose) to a PNG.
+    Render(render::Args),
+    /// Generate the project's skinned dog model (glTF 2.0).
+    #[command(name = "make-dog")]
+    MakeDog(make_dog::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -44,5 +51,7 @@ fn main() -> anyhow::Result<()> {
         Command::Bench(a) => bench::run(a),
         Command::Labels(a) => labels::run(a),
         Command::Dataset(a) => dataset::run(a),
+        Command::Render(a) => render::run(a),
+        Command::MakeDog(a) => make_dog::run(a),
     }
 }
