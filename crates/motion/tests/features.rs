@@ -130,3 +130,28 @@ fn turning_right_has_positive_yaw_like_the_original() {
     // The dog's right (−X when facing +Z in this world) is the root frame's +x.
     assert!(frames[0].vector_to_local(Vec3::NEG_X).x > 0.99);
 }
+
+#[test]
+fn docs_index_tables_match_the_code() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/features.md")).unwrap();
+    let (input_part, output_part) = doc.split_once("### Output (363)\n\n| index").expect("output table");
+    let rows = |text: &str| -> Vec<(usize, String)> {
+        text.lines()
+            .filter_map(|l| {
+                let mut cells = l.strip_prefix("| ")?.split(" | ");
+                let i = cells.next()?.trim().parse().ok()?;
+                let name = cells.next()?.trim_end_matches(" |").trim_matches('`').to_string();
+                Some((i, name))
+            })
+            .collect()
+    };
+    let table_in = rows(input_part.split_once("### Input (480)\n\n| index").expect("input table").1);
+    let table_out = rows(output_part);
+    let names_in: Vec<(usize, String)> = input_names().iter().map(|n| n.to_string()).enumerate().collect();
+    let names_out: Vec<(usize, String)> = output_names().iter().map(|n| n.to_string()).enumerate().collect();
+    assert_eq!(
+        table_in, names_in,
+        "docs/features.md input table is stale (cargo run -p motion --example feature_layout)"
+    );
+    assert_eq!(table_out, names_out, "docs/features.md output table is stale");
+}
