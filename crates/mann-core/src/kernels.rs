@@ -259,6 +259,8 @@ mod x86 {
     }
 
     /// C characters × one panel of 4 rows over all column chunks.
+    // The accumulators are indexed [character][row] from two loops; iterators would hide that layout.
+    #[allow(clippy::needless_range_loop)]
     #[inline]
     #[target_feature(enable = "avx2,fma,f16c")]
     unsafe fn panel<const C: usize, const F16: bool>(

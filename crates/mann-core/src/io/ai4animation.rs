@@ -23,7 +23,7 @@ fn read_tensor(dir: &Path, name: &str) -> Result<Vec<f32>, ModelError> {
 }
 
 fn divide(dir: &Path, name: &str, len: usize, by: usize, what: &str) -> Result<usize, ModelError> {
-    if by == 0 || len % by != 0 || len == 0 {
+    if by == 0 || !len.is_multiple_of(by) || len == 0 {
         return Err(ModelError::Format {
             path: dir.join(format!("{name}.bin")),
             message: format!("{len} values cannot be a matrix with {by} {what}"),

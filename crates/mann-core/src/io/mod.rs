@@ -24,7 +24,7 @@ pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ModelError> {
 
 /// Little-endian f32 from raw bytes; `path` names the file in errors.
 pub(crate) fn f32_from_le(path: &Path, bytes: &[u8]) -> Result<Vec<f32>, ModelError> {
-    if bytes.len() % 4 != 0 {
+    if !bytes.len().is_multiple_of(4) {
         return Err(ModelError::Format {
             path: path.to_path_buf(),
             message: format!("{} bytes is not a whole number of float32 values", bytes.len()),

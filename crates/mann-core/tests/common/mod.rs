@@ -1,3 +1,5 @@
+// The reference is written index by index, like the equations it checks against.
+#![allow(clippy::needless_range_loop)]
 //! Shared by the integration tests: a float64 implementation of MANN in the
 //! other exact formulation (blend the expert weights first, then one dense
 //! network), straight from the paper's equations.
