@@ -31,7 +31,7 @@ pub struct Split {
 
 impl Dataset {
     pub fn rows(&self) -> usize {
-        if self.inputs == 0 { 0 } else { self.x.len() / self.inputs }
+        self.x.len().checked_div(self.inputs).unwrap_or(0)
     }
 
     /// Sizes agree, clips tile the rows in order, every value is finite.
@@ -194,5 +194,66 @@ mod tests {
         assert_eq!(s, vec![1.0, 1.0]);
         let (_, s) = statistics(&[0.0, 4.0], 1, &[0, 1]);
         assert_eq!(s, vec![2.0]);
+    }
+}
+
+/// The parts of a `mann dataset` folder's `manifest.json` that training reads.
+#[derive(Debug, Clone, serde::Deserialize)]
+pub struct Manifest {
+    pub schema: String,
+    pub input_dim: usize,
+    pub output_dim: usize,
+    pub rows: usize,
+    pub input_file: String,
+    pub output_file: String,
+    pub clips: Vec<ManifestClip>,
+}
+
+#[derive(Debug, Clone, serde::Deserialize)]
+pub struct ManifestClip {
+    pub source: String,
+    #[serde(default)]
+    pub mirrored: bool,
+    pub row_start: usize,
+    pub row_end: usize,
+}
+
+impl Dataset {
+    /// Reads a folder written by `mann dataset` (see `docs/formats.md`).
+    pub fn load(dir: &std::path::Path) -> Result<(Self, Manifest), TrainError> {
+        let file = |name: &str| dir.join(name);
+        let err = |path: std::path::PathBuf, message: String| TrainError::File { path, message };
+        let mpath = file("manifest.json");
+        let text = std::fs::read_to_string(&mpath).map_err(|source| TrainError::Io { path: mpath.clone(), source })?;
+        let manifest: Manifest =
+            serde_json::from_str(&text).map_err(|e| err(mpath.clone(), format!("not a dataset manifest: {e}")))?;
+        let read = |name: &str, dims: usize| -> Result<Vec<f32>, TrainError> {
+            let path = file(name);
+            let bytes = std::fs::read(&path).map_err(|source| TrainError::Io { path: path.clone(), source })?;
+            if bytes.len() != manifest.rows * dims * 4 {
+                return Err(err(
+                    path,
+                    format!(
+                        "{} bytes, but the manifest promises {} rows of {dims} float32 values",
+                        bytes.len(),
+                        manifest.rows
+                    ),
+                ));
+            }
+            Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+        };
+        let x = read(&manifest.input_file, manifest.input_dim)?;
+        let y = read(&manifest.output_file, manifest.output_dim)?;
+        let clips = manifest
+            .clips
+            .iter()
+            .map(|c| ClipRows {
+                name: if c.mirrored { format!("{}#mirror", c.source) } else { c.source.clone() },
+                rows: c.row_start..c.row_end,
+            })
+            .collect();
+        let data = Dataset { inputs: manifest.input_dim, outputs: manifest.output_dim, x, y, clips };
+        data.validate().map_err(|e| err(mpath, e.to_string()))?;
+        Ok((data, manifest))
     }
 }

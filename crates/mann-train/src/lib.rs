@@ -5,6 +5,7 @@
 //! resumable, interruptible training loop ([`Trainer`]) that writes models
 //! in `mann-core`'s format.
 
+mod curve;
 pub mod dataset;
 mod error;
 mod gemm;
@@ -14,7 +15,8 @@ pub mod optim;
 mod rng;
 mod train;
 
-pub use dataset::{ClipRows, Dataset, Split};
+pub use curve::write_loss_png;
+pub use dataset::{ClipRows, Dataset, Manifest, Split};
 pub use error::TrainError;
 pub use optim::AdamWrConfig;
 pub use rng::Rng;

@@ -1,0 +1,218 @@
+//! `mann train`: trains a MANN on a `mann dataset` folder.
+//!
+//! After every epoch the model, a resumable checkpoint
+//! (`MODEL.checkpoint.safetensors`), the loss curve (`MODEL.loss.csv`,
+//! `MODEL.loss.png`) are written atomically beside the model; Ctrl-C stops
+//! after the current batch and writes them too, so `--resume` continues
+//! exactly where training stopped.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::Args as ClapArgs;
+use indicatif::{ProgressBar, ProgressStyle};
+use mann_train::{AdamWrConfig, Dataset, Progress, TrainConfig, Trainer, companion, write_loss_png};
+
+#[derive(ClapArgs, Debug)]
+pub struct Args {
+    /// Dataset folder written by `mann dataset`.
+    pub dataset: PathBuf,
+    /// Number of experts K.
+    #[arg(long, default_value_t = 8)]
+    pub experts: usize,
+    /// Hidden width H of the motion prediction network.
+    #[arg(long, default_value_t = 512)]
+    pub hidden: usize,
+    /// Epochs in all (with --resume: the total to reach).
+    #[arg(long, default_value_t = 150)]
+    pub epochs: usize,
+    /// Output model file (.safetensors).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Threads sharing each batch (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Continue from MODEL.checkpoint.safetensors.
+    #[arg(long)]
+    pub resume: bool,
+    /// Train a fixed number of batches and print the throughput as JSON; writes nothing.
+    #[arg(long)]
+    pub bench: bool,
+    /// Batches timed by --bench (after 5 warm-up batches).
+    #[arg(long, default_value_t = 100)]
+    pub bench_batches: usize,
+    #[arg(long, default_value_t = 32)]
+    pub batch_size: usize,
+    #[arg(long, default_value_t = 1e-4)]
+    pub learning_rate: f32,
+    /// Normalised weight decay (scaled by √(1/(batches per epoch · cycle length))).
+    #[arg(long, default_value_t = 2.5e-3)]
+    pub weight_decay: f32,
+    /// Dropout keep probability.
+    #[arg(long, default_value_t = 0.7)]
+    pub keep_prob: f32,
+    /// Length in epochs of the first warm-restart cycle.
+    #[arg(long, default_value_t = 10.0)]
+    pub first_cycle: f32,
+    /// Growth of each following cycle.
+    #[arg(long, default_value_t = 2.0)]
+    pub cycle_mult: f32,
+    /// Share of rows held out as whole clips for validation.
+    #[arg(long, default_value_t = 0.1)]
+    pub validation: f64,
+    #[arg(long, default_value_t = 1234)]
+    pub seed: u64,
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let (data, manifest) = Dataset::load(&a.dataset)?;
+    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let checkpoint = companion(&a.output, ".checkpoint.safetensors");
+    let config = TrainConfig {
+        experts: a.experts,
+        hidden: a.hidden,
+        epochs: a.epochs,
+        batch_size: a.batch_size,
+        keep_prob: a.keep_prob,
+        optimizer: AdamWrConfig {
+            learning_rate: a.learning_rate,
+            weight_decay: a.weight_decay,
+            first_cycle_epochs: a.first_cycle,
+            cycle_mult: a.cycle_mult,
+            ..Default::default()
+        },
+        validation_fraction: a.validation,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let mut trainer = if a.resume {
+        let mut t =
+            Trainer::resume(&checkpoint, &data).with_context(|| format!("resuming from {}", checkpoint.display()))?;
+        t.set_epochs(a.epochs);
+        tracing::info!("resuming at epoch {} of {}", t.epochs_done(), a.epochs);
+        t
+    } else {
+        let mut t = Trainer::new(config, &data)?;
+        let joints =
+            if manifest.schema == motion::features::SCHEMA { motion::Skeleton::mann().names.clone() } else { vec![] };
+        t.set_model_info(&manifest.schema, joints);
+        t
+    };
+    trainer.set_threads(threads)?;
+    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst)).context("installing the Ctrl-C handler")?;
+
+    if a.bench {
+        let never = AtomicBool::new(false);
+        trainer.train(Some(5), &never, |_| {}, |_| Ok(()))?;
+        let start = Instant::now();
+        let before = trainer.epochs_done();
+        trainer.train(Some(a.bench_batches), &never, |_| {}, |_| Ok(()))?;
+        if trainer.epochs_done() != before {
+            tracing::warn!("the benchmark crossed an epoch boundary; its time includes a validation pass");
+        }
+        let seconds = start.elapsed().as_secs_f64();
+        let v = serde_json::json!({
+            "samples_per_s": (a.bench_batches * a.batch_size) as f64 / seconds,
+            "batches": a.bench_batches,
+            "batch_size": a.batch_size,
+            "experts": a.experts,
+            "hidden": a.hidden,
+            "threads": trainer.threads(),
+            "seconds": seconds,
+        });
+        println!("{v}");
+        return Ok(());
+    }
+
+    if let Some(dir) = a.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+    }
+    if trainer.epochs_done() >= a.epochs {
+        bail!("{} already has {} epochs; ask for more with --epochs", checkpoint.display(), trainer.epochs_done());
+    }
+    tracing::info!(
+        "training {} experts × {} hidden on {} rows ({} validation rows from {} held-out clips), {} threads",
+        a.experts,
+        a.hidden,
+        trainer.train_rows(),
+        trainer.validation_rows(),
+        trainer.validation_clips().len(),
+        trainer.threads()
+    );
+    let batches_per_epoch = trainer.train_rows().div_ceil(a.batch_size) as u64;
+    let bar = ProgressBar::new(batches_per_epoch * (a.epochs - trainer.epochs_done()) as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {percent}% epoch {prefix} {msg} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    // The loss of always predicting the training mean, on the validation
+    // rows: what "the model learned something" is measured against.
+    let baseline = (trainer.validation_rows() > 0).then(|| trainer.mean_predictor_loss(trainer.validation_rows_list()));
+    if let Some(b) = baseline {
+        tracing::info!("validation loss of predicting the mean: {b:.4}");
+    }
+    let start = Instant::now();
+    let command: Vec<String> = std::env::args().collect();
+    let dataset = a.dataset.display().to_string();
+    let output = a.output.clone();
+    let save = |t: &Trainer| -> Result<(), mann_train::TrainError> {
+        let last = t.history().last();
+        let mut prov = serde_json::Map::new();
+        prov.insert("dataset".into(), dataset.clone().into());
+        prov.insert("train_rows".into(), t.train_rows().into());
+        prov.insert("validation_rows".into(), t.validation_rows().into());
+        prov.insert("validation_clips".into(), t.validation_clips().into());
+        prov.insert("epochs".into(), t.epochs_done().into());
+        prov.insert("settings".into(), serde_json::to_value(t.config()).unwrap_or_default());
+        prov.insert("train_loss".into(), last.map(|r| r.train_loss).into());
+        prov.insert("validation_loss".into(), last.and_then(|r| r.validation_loss).into());
+        prov.insert("validation_loss_of_mean".into(), baseline.into());
+        prov.insert("wall_time_s".into(), t.history().iter().map(|r| r.seconds).sum::<f64>().into());
+        prov.insert("command".into(), command.join(" ").into());
+        t.save_model(&output, prov)?;
+        t.save_checkpoint(&companion(&output, ".checkpoint.safetensors"))?;
+        mann_core::io::write_atomically(&companion(&output, ".loss.csv"), t.loss_csv().as_bytes())?;
+        write_loss_png(t.history(), &companion(&output, ".loss.png"))?;
+        Ok(())
+    };
+    let finished = trainer.train(
+        None,
+        &INTERRUPTED,
+        |p| match p {
+            Progress::Batch { epoch, loss, samples_per_s, .. } => {
+                bar.set_prefix(format!("{}/{}", epoch + 1, a.epochs));
+                bar.set_message(format!("loss {loss:.4} · {samples_per_s:.0} samples/s"));
+                bar.inc(8.min(batches_per_epoch));
+            }
+            Progress::Epoch(r) => {
+                let v = r.validation_loss.map(|v| format!(", validation {v:.4}")).unwrap_or_default();
+                bar.suspend(|| {
+                    tracing::info!("epoch {}: train {:.4}{v} ({:.0} samples/s)", r.epoch, r.train_loss, r.samples_per_s)
+                });
+            }
+        },
+        save,
+    )?;
+    bar.finish_and_clear();
+    if !finished {
+        save(&trainer)?;
+        eprintln!(
+            "interrupted: checkpoint written to {} — continue with the same command and --resume",
+            checkpoint.display()
+        );
+        std::process::exit(130);
+    }
+    eprintln!(
+        "trained {} epochs in {:.0} s → {} (loss curve: {})",
+        a.epochs,
+        start.elapsed().as_secs_f64(),
+        a.output.display(),
+        companion(&a.output, ".loss.png").display()
+    );
+    Ok(())
+}

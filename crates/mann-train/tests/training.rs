@@ -1,0 +1,130 @@
+//! The training loop on a small learnable problem: it learns, it resumes
+//! exactly, and interruption leaves a checkpoint to continue from.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use mann_core::{Mann, Precision};
+use mann_train::{ClipRows, Dataset, Rng, TrainConfig, Trainer};
+
+/// Rows whose outputs are a fixed smooth function of the inputs, in 6 clips.
+fn toy() -> Dataset {
+    let (i, o, n) = (12, 5, 600);
+    let mut rng = Rng::new(3);
+    let mut x = Vec::with_capacity(n * i);
+    let mut y = Vec::with_capacity(n * o);
+    for _ in 0..n {
+        let row: Vec<f32> = (0..i).map(|_| rng.uniform() * 2.0 - 1.0).collect();
+        for k in 0..o {
+            y.push((row[k] * 2.0).sin() + row[(k + 3) % i] * row[(k + 5) % i] + 0.5 * row[11]);
+        }
+        x.extend(row);
+    }
+    let clips = (0..6).map(|c| ClipRows { name: format!("clip{c}"), rows: c * 100..(c + 1) * 100 }).collect();
+    Dataset { inputs: i, outputs: o, x, y, clips }
+}
+
+fn config(epochs: usize) -> TrainConfig {
+    TrainConfig {
+        experts: 3,
+        hidden: 24,
+        gating_hidden: 8,
+        gating_indices: vec![0, 1, 11],
+        epochs,
+        batch_size: 16,
+        keep_prob: 0.9,
+        optimizer: mann_train::AdamWrConfig { learning_rate: 3e-3, ..Default::default() },
+        validation_fraction: 0.2,
+        seed: 9,
+    }
+}
+
+#[test]
+fn training_beats_predicting_the_mean_on_held_out_clips() {
+    let data = toy();
+    let mut t = Trainer::new(config(12), &data).unwrap();
+    assert_eq!(t.validation_rows(), 200, "two whole clips held out");
+    let baseline = t.mean_predictor_loss(t.validation_rows_list());
+    let stop = AtomicBool::new(false);
+    let before = t.validation_loss().unwrap();
+    assert!(t.train(None, &stop, |_| {}, |_| Ok(())).unwrap());
+    let after = t.validation_loss().unwrap();
+    assert_eq!(t.history().len(), 12);
+    assert!(after < 0.5 * baseline && after < 0.5 * before, "validation {before} → {after}, mean predictor {baseline}");
+    // The trained parameters evaluate identically in the runtime.
+    let net = Mann::new(t.params(), Precision::F32).unwrap();
+    let (mut y, mut g) = (vec![0.0; 5], vec![0.0; 3]);
+    net.evaluate(&data.x[..12], &mut y, &mut g, &mut net.scratch()).unwrap();
+    assert!(y.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn resuming_a_checkpoint_continues_exactly() {
+    let data = toy();
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("m.checkpoint.safetensors");
+    let stop = AtomicBool::new(false);
+
+    let mut straight = Trainer::new(config(3), &data).unwrap();
+    straight.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+
+    // Stop mid-epoch (after 30 batches: epoch 1 has 25), checkpoint, resume.
+    let mut first = Trainer::new(config(3), &data).unwrap();
+    assert!(!first.train(Some(30), &stop, |_| {}, |_| Ok(())).unwrap());
+    first.save_checkpoint(&ckpt).unwrap();
+    let mut resumed = Trainer::resume(&ckpt, &data).unwrap();
+    assert_eq!(resumed.epochs_done(), 1);
+    assert!(resumed.train(None, &stop, |_| {}, |_| Ok(())).unwrap());
+    assert_eq!(resumed.params(), straight.params(), "same parameters as training without a stop");
+    assert_eq!(resumed.history().len(), 3);
+
+    // A checkpoint of other data is refused.
+    let mut other = toy();
+    other.outputs = 4;
+    other.y.truncate(600 * 4);
+    assert!(Trainer::resume(&ckpt, &other).is_err());
+    std::fs::write(&ckpt, b"garbage").unwrap();
+    let e = Trainer::resume(&ckpt, &data).err().unwrap().to_string();
+    assert!(e.contains("m.checkpoint.safetensors"), "{e}");
+}
+
+#[test]
+fn interruption_stops_after_the_current_batch() {
+    let data = toy();
+    let mut t = Trainer::new(config(5), &data).unwrap();
+    let stop = AtomicBool::new(false);
+    let mut batches = 0;
+    let done = t
+        .train(
+            None,
+            &stop,
+            |p| {
+                if let mann_train::Progress::Batch { .. } = p {
+                    batches += 1;
+                    stop.store(true, Ordering::SeqCst);
+                }
+            },
+            |_| Ok(()),
+        )
+        .unwrap();
+    assert!(!done);
+    assert_eq!(batches, 1, "stopped at the first check after the flag was set");
+    assert_eq!(t.epochs_done(), 0);
+}
+
+#[test]
+fn two_threads_give_the_same_model_as_one() {
+    let data = toy();
+    let stop = AtomicBool::new(false);
+    let mut a = Trainer::new(config(2), &data).unwrap();
+    a.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+    let mut b = Trainer::new(config(2), &data).unwrap();
+    b.set_threads(2).unwrap();
+    b.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+    let (pa, pb) = (a.params(), b.params());
+    // Summation order differs, so equal up to rounding.
+    for (x, y) in pa.experts[0].weight.iter().zip(&pb.experts[0].weight) {
+        assert!((x - y).abs() < 1e-4, "{x} vs {y}");
+    }
+    let (va, vb) = (a.validation_loss().unwrap(), b.validation_loss().unwrap());
+    assert!((va - vb).abs() < 1e-3 * va.max(1e-3), "{va} vs {vb}");
+}
