@@ -9,6 +9,8 @@ mod labels;
 mod make_dog;
 mod model;
 mod render;
+mod synth;
+mod train;
 
 #[derive(Parser)]
 #[command(name = "mann", version, about = "Mode-Adaptive Neural Networks for quadruped motion control")]
@@ -28,6 +30,10 @@ enum Command {
     Predict(model::PredictArgs),
     /// Time the per-frame network evaluation.
     Bench(bench::BenchArgs),
+    /// Generate the synthetic dog motion corpus (BVH clips with action labels).
+    Synth(synth::SynthArgs),
+    /// Train a MANN on a dataset folder (resumable, interruptible).
+    Train(train::Args),
     /// Label a clip's actions automatically (seconds, frames, share per action).
     Labels(labels::Args),
     /// Build MANN training rows (schema mann-2018) from clips.
@@ -49,6 +55,8 @@ fn main() -> anyhow::Result<()> {
         Command::ImportAi4animation(a) => model::import(a),
         Command::Predict(a) => model::predict(a),
         Command::Bench(a) => bench::run(a),
+        Command::Synth(a) => synth::run(a),
+        Command::Train(a) => train::run(a),
         Command::Labels(a) => labels::run(a),
         Command::Dataset(a) => dataset::run(a),
         Command::Render(a) => render::run(a),

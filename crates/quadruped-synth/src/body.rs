@@ -1,0 +1,203 @@
+//! The pose solver: from a body description in world space (pelvis frame,
+//! bone directions of spine, neck, head and tail, paw targets) to local
+//! joint rotations on the MANN skeleton. Every joint gets a rotation only,
+//! over the skeleton's rest offsets, so forward kinematics keeps the bone
+//! lengths exactly; the legs are solved by 3-segment IK.
+
+use glam::{Mat3, Quat, Vec3};
+use motion::Skeleton;
+
+/// Joint indices of the MANN skeleton used here (see [`motion::MANN_JOINTS`]).
+pub mod joint {
+    pub const HIPS: usize = 0;
+    pub const SPINE: usize = 1;
+    pub const SPINE1: usize = 2;
+    pub const NECK: usize = 3;
+    pub const HEAD: usize = 4;
+    pub const LEFT_SHOULDER: usize = 6;
+    pub const RIGHT_SHOULDER: usize = 11;
+    pub const TAIL: usize = 24;
+    pub const TAIL1: usize = 25;
+    /// Each leg: top joint (shoulder or hip), middle (elbow, knee), lower (wrist, hock), paw site.
+    pub const LEGS: [[usize; 4]; 4] = [[7, 8, 9, 10], [12, 13, 14, 15], [16, 17, 18, 19], [20, 21, 22, 23]];
+}
+
+/// Each joint's lateral axis in its own frame (the joint-space direction of
+/// the body's left), as `motion`'s retargeting measured it on the MANN
+/// captures (`crates/motion/src/rest_laterals.in`): the solved joints get
+/// the twist, hence the forward/up axes, of the real dog.
+const REST_LATERAL: [[f32; 3]; 27] = [
+    [0.0, 0.0, 1.0],
+    [0.0, -0.0229, 0.9997],
+    [0.0, 0.0, 1.0],
+    [0.0, 0.0145, 0.9999],
+    [0.0, -0.1400, -0.9902],
+    [0.0, 0.0, 1.0],
+    [0.0, -0.7235, 0.6904],
+    [0.0, 0.2262, 0.9741],
+    [0.0, 0.3041, 0.9526],
+    [0.0, 0.3058, 0.9521],
+    [0.0, 0.0, 1.0],
+    [-0.0149, 0.7840, 0.6206],
+    [0.0, -0.2914, 0.9566],
+    [0.0, -0.5212, 0.8535],
+    [0.0, -0.4771, 0.8788],
+    [0.0, 0.0, 1.0],
+    [0.0, 0.2021, 0.9794],
+    [0.0, -0.1261, 0.9920],
+    [-0.0560, 0.0, 0.9984],
+    [0.0, 0.0, 1.0],
+    [0.0, -0.4314, 0.9022],
+    [0.0, 0.0142, 0.9999],
+    [0.2194, 0.0, 0.9756],
+    [0.0, 0.0, 1.0],
+    [0.0, 0.4821, 0.8761],
+    [0.0, -0.0827, 0.9966],
+    [0.0, 0.0, 1.0],
+];
+
+/// The body of one frame, in world space.
+#[derive(Debug, Clone, Copy)]
+pub struct BodyPose {
+    pub hips: Vec3,
+    /// World rotation of the Hips joint.
+    pub pelvis: Quat,
+    /// Unit directions of the bones Spine→Spine1, Spine1→Neck, Neck→Head, Head→HeadSite.
+    pub spine_dir: Vec3,
+    pub chest_dir: Vec3,
+    pub neck_dir: Vec3,
+    pub head_dir: Vec3,
+    /// The body's left at the shoulders and at the hips (twist of the bones).
+    pub fore_left: Vec3,
+    pub hind_left: Vec3,
+    /// Shoulder blade directions (LeftShoulder→LeftArm, RightShoulder→RightArm).
+    pub scapula_dir: [Vec3; 2],
+    /// Paw site targets and lowest-segment directions (towards the paw).
+    pub paws: [Vec3; 4],
+    pub low_dirs: [Vec3; 4],
+    /// Where each elbow or knee bends to.
+    pub poles: [Vec3; 4],
+    pub tail_dirs: [Vec3; 2],
+}
+
+/// Solves [`BodyPose`]s on the MANN skeleton. Built once per take.
+#[derive(Debug, Clone)]
+pub struct PoseSolver {
+    skeleton: Skeleton,
+    /// Rest direction from each joint to the child it aims at, in its own frame.
+    rest_aim: [Vec3; 27],
+    rest_lateral: [Vec3; 27],
+}
+
+/// Result of one solve: local rotations (the clip's) and world positions.
+#[derive(Debug, Clone, Copy)]
+pub struct SolvedPose {
+    pub local: [Quat; 27],
+    pub world_rot: [Quat; 27],
+    pub positions: [Vec3; 27],
+    /// How far each paw ended from its target (non-zero only when out of reach).
+    pub paw_miss_m: [f32; 4],
+}
+
+impl PoseSolver {
+    pub fn new(skeleton: Skeleton) -> Self {
+        let mut rest_aim = [Vec3::X; 27];
+        for (j, aim) in rest_aim.iter_mut().enumerate() {
+            // Sites and the Hips have no aim; every other joint aims at its only
+            // chained child (the first child in the skeleton's order).
+            if let Some(c) = skeleton.children(j).next() {
+                *aim = skeleton.offsets[c].try_normalize().unwrap_or(Vec3::X);
+            }
+        }
+        let rest_lateral = REST_LATERAL.map(Vec3::from_array);
+        PoseSolver { skeleton, rest_aim, rest_lateral }
+    }
+
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.skeleton
+    }
+
+    pub fn solve(&self, body: &BodyPose) -> SolvedPose {
+        use joint::*;
+        let sk = &self.skeleton;
+        let mut world_rot = [Quat::IDENTITY; 27];
+        let mut pos = [Vec3::ZERO; 27];
+        let mut dir: [Option<Vec3>; 27] = [None; 27];
+        let mut paw_miss_m = [0.0; 4];
+        dir[SPINE] = Some(body.spine_dir);
+        dir[SPINE1] = Some(body.chest_dir);
+        dir[NECK] = Some(body.neck_dir);
+        dir[HEAD] = Some(body.head_dir);
+        dir[LEFT_SHOULDER] = Some(body.scapula_dir[0]);
+        dir[RIGHT_SHOULDER] = Some(body.scapula_dir[1]);
+        dir[TAIL] = Some(body.tail_dirs[0]);
+        dir[TAIL1] = Some(body.tail_dirs[1]);
+        world_rot[HIPS] = body.pelvis.normalize();
+        pos[HIPS] = body.hips;
+        for j in 1..sk.len() {
+            let p = sk.parents[j].unwrap_or(0);
+            pos[j] = pos[p] + world_rot[p] * sk.offsets[j];
+            if let Some(leg) = LEGS.iter().position(|l| l[0] == j) {
+                let chain = LEGS[leg];
+                let (dirs, miss) = self.leg_ik(&chain, pos[j], body.paws[leg], body.low_dirs[leg], body.poles[leg]);
+                paw_miss_m[leg] = miss;
+                for (k, d) in chain.iter().take(3).zip(dirs) {
+                    dir[*k] = Some(d);
+                }
+            }
+            let lateral = if j <= 15 { body.fore_left } else { body.hind_left };
+            world_rot[j] = match dir[j] {
+                Some(d) => align(self.rest_aim[j], self.rest_lateral[j], d, lateral).unwrap_or(world_rot[p]),
+                None => world_rot[p],
+            };
+        }
+        let mut local = [Quat::IDENTITY; 27];
+        local[HIPS] = world_rot[HIPS];
+        for j in 1..sk.len() {
+            let p = sk.parents[j].unwrap_or(0);
+            local[j] = (world_rot[p].inverse() * world_rot[j]).normalize();
+        }
+        SolvedPose { local, world_rot, positions: pos, paw_miss_m }
+    }
+
+    /// 3-segment leg IK: the lowest segment keeps its given direction (bent
+    /// towards the top when the paw is far), the upper two bend towards the
+    /// pole. Returns the three bone directions and how far the paw misses.
+    fn leg_ik(&self, chain: &[usize; 4], top: Vec3, paw: Vec3, low_dir: Vec3, pole: Vec3) -> ([Vec3; 3], f32) {
+        let sk = &self.skeleton;
+        let (l1, l2, l3) = (sk.bone_length(chain[1]), sk.bone_length(chain[2]), sk.bone_length(chain[3]));
+        let max_upper = (l1 + l2) * 0.995;
+        let mut d3 = low_dir.try_normalize().unwrap_or(Vec3::NEG_Y);
+        let straight = (paw - top).try_normalize().unwrap_or(Vec3::NEG_Y);
+        // A paw far from the top: swing the lowest segment into line until the ankle is in reach.
+        for _ in 0..12 {
+            if (paw - d3 * l3 - top).length() <= max_upper {
+                break;
+            }
+            d3 = d3.lerp(straight, 0.3).normalize();
+        }
+        let ankle_goal = paw - d3 * l3;
+        let to_goal = ankle_goal - top;
+        let u = to_goal.try_normalize().unwrap_or(Vec3::NEG_Y);
+        let dist = to_goal.length().clamp((l1 - l2).abs() + 1e-4, max_upper);
+        let v = (pole - u * pole.dot(u)).try_normalize().unwrap_or_else(|| u.any_orthonormal_vector());
+        let along = (l1 * l1 - l2 * l2 + dist * dist) / (2.0 * dist);
+        let across = (l1 * l1 - along * along).max(0.0).sqrt();
+        let knee = top + u * along + v * across;
+        let ankle = top + u * dist;
+        let miss = (ankle + d3 * l3 - paw).length();
+        ([knee - top, ankle - knee, d3], miss)
+    }
+}
+
+/// Rotation taking the rest frame (aim `a`, lateral `l`) to (aim `d`, lateral `m`).
+pub fn align(a: Vec3, l: Vec3, d: Vec3, m: Vec3) -> Option<Quat> {
+    let basis = |x: Vec3, y: Vec3| -> Option<Mat3> {
+        let x = x.try_normalize()?;
+        let y = (y - x * y.dot(x)).try_normalize()?;
+        Some(Mat3::from_cols(x, y, x.cross(y)))
+    };
+    let from = basis(a, l)?;
+    let to = basis(d, m)?;
+    Some(Quat::from_mat3(&(to * from.transpose())).normalize())
+}

@@ -1,0 +1,95 @@
+//! Takes: what the director generates, and how to ask for one.
+
+use motion::{Action, ActionWeights, Clip};
+use serde::Serialize;
+
+use crate::director::Director;
+use crate::gait::Gait;
+
+/// Target share of each action in a take, in [`Action::ALL`] order
+/// (idle, move, jump, sit, stand, lie).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ModeMix {
+    pub idle: f32,
+    pub r#move: f32,
+    pub jump: f32,
+    pub sit: f32,
+    pub stand: f32,
+    pub lie: f32,
+}
+
+impl Default for ModeMix {
+    /// Like the paper's dataset, with the rare modes (jump, stand) oversampled.
+    fn default() -> Self {
+        ModeMix { idle: 0.28, r#move: 0.45, jump: 0.04, sit: 0.11, stand: 0.04, lie: 0.08 }
+    }
+}
+
+impl ModeMix {
+    /// Normalised shares in [`Action::ALL`] order.
+    pub fn shares(&self) -> [f32; 6] {
+        let s = [self.idle, self.r#move, self.jump, self.sit, self.stand, self.lie].map(|x| x.max(0.0));
+        let total: f32 = s.iter().sum();
+        if total <= 0.0 { [1.0 / 6.0; 6] } else { s.map(|x| x / total) }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TakeConfig {
+    pub seconds: f32,
+    pub mix: ModeMix,
+}
+
+impl Default for TakeConfig {
+    fn default() -> Self {
+        TakeConfig { seconds: 120.0, mix: ModeMix::default() }
+    }
+}
+
+/// A generated take with its ground truth.
+#[derive(Debug, Clone)]
+pub struct Take {
+    /// 60 Hz on [`motion::Skeleton::mann`]: root translation and local rotations.
+    pub clip: Clip,
+    /// Ground-truth soft action weights per frame (sum 1).
+    pub labels: Vec<ActionWeights>,
+    /// Ground-truth paw contacts per frame, in [`motion::Paw`] order.
+    pub contacts: Vec<[bool; 4]>,
+    /// The gait per frame while moving.
+    pub gaits: Vec<Option<Gait>>,
+    /// Commanded root speed per frame.
+    pub speed_mps: Vec<f32>,
+}
+
+impl Take {
+    /// Generate a take: deterministic for a seed.
+    pub fn generate(seed: u64, config: &TakeConfig) -> Take {
+        Director::run(seed, config)
+    }
+
+    pub fn frames(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// The dominant ground-truth action of a frame.
+    pub fn dominant(&self, frame: usize) -> Action {
+        let w = &self.labels[frame];
+        let mut best = 0;
+        for i in 1..6 {
+            if w[i] > w[best] {
+                best = i;
+            }
+        }
+        Action::ALL[best]
+    }
+
+    /// Share of frames per action (by dominant ground-truth weight), in [`Action::ALL`] order.
+    pub fn mode_mix(&self) -> [f32; 6] {
+        let mut counts = [0usize; 6];
+        for f in 0..self.frames() {
+            counts[self.dominant(f).index()] += 1;
+        }
+        let n = self.frames().max(1) as f32;
+        counts.map(|c| c as f32 / n)
+    }
+}
