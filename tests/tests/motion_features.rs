@@ -40,3 +40,35 @@ fn real_mann_dog_rows_have_the_networks_width() {
     assert!((gating[13..].iter().sum::<f32>() - 1.0).abs() < 1e-4, "{gating:?}");
     assert!(gating[12] >= 0.0);
 }
+
+#[test]
+fn real_rows_drive_the_reference_network_and_decode() {
+    use mann_core::io::load_ai4animation;
+    use mann_core::{Mann, Precision};
+    use motion::features::{OUTPUT_DIM, decode_output};
+    let Some(data) = mann_tests::shared_data("real_rows_drive_the_reference_network_and_decode") else { return };
+    let params = load_ai4animation(&data.join("mann-reference/ai4animation-k4-h64"), None).unwrap();
+    let net = Mann::new(&params, Precision::F32).unwrap();
+    let clip = read_bvh(&data.join("mocap/mann-dog/D1_004_KAN01_001.bvh"), &BvhImport::mann_dog()).unwrap();
+    let kin = clip.kinematics();
+    let root = RootTrajectory::from_kinematics(&kin);
+    let labels = ActionLabels::detect(&kin, &root, &LabelRules::default());
+    let features = ClipFeatures { kinematics: &kin, root: &root, labels: &labels };
+    let mut x = vec![0.0; INPUT_DIM];
+    let mut y = vec![0.0; OUTPUT_DIM];
+    let mut gating = vec![0.0; params.config.experts];
+    let mut scratch = net.scratch();
+    let mut seen: Vec<Vec<f32>> = Vec::new();
+    // A sitting frame and a standing frame gate the experts differently.
+    for action in [motion::Action::Sit, motion::Action::Idle] {
+        let t = features.row_frames().find(|&t| labels.hard[t] == action && labels.dominant(t) == action).unwrap();
+        encode_input(&features.input(t), &mut x).unwrap();
+        net.evaluate(&x, &mut y, &mut gating, &mut scratch).unwrap();
+        let decoded = decode_output(&y).unwrap();
+        assert!(decoded.joints.iter().all(|j| j.position.is_finite() && j.velocity.is_finite()));
+        assert!((gating.iter().sum::<f32>() - 1.0).abs() < 1e-4);
+        seen.push(gating.clone());
+    }
+    let diff: f32 = seen[0].iter().zip(&seen[1]).map(|(a, b)| (a - b).abs()).sum();
+    assert!(diff > 1e-4, "sit and idle rows gate the same: {seen:?}");
+}

@@ -445,12 +445,12 @@ fn sculpt(skel: &SkeletonDesc) -> Result<Body, String> {
     // Bone segments for skin weights: each joint to its first child; the
     // hips bone reaches back over the rump.
     let mut segments = vec![None; skel.names.len()];
-    for j in 0..skel.names.len() {
+    for (j, segment) in segments.iter_mut().enumerate() {
         let child = (0..skel.names.len()).find(|&c| skel.parents[c] == Some(j));
         if let Some(c) = child {
             let (a, b) = (skel.position(j), skel.position(c));
             if (b - a).length() > 1e-4 {
-                segments[j] = Some((a, b));
+                *segment = Some((a, b));
             }
         }
     }
@@ -726,7 +726,7 @@ pub fn encode_glb(skel: &SkeletonDesc, mesh: &DogMesh) -> Vec<u8> {
     let mut bin: Vec<u8> = Vec::new();
     let mut views = Vec::new();
     let mut push_view = |bin: &mut Vec<u8>, bytes: &[u8], target: Option<u32>| {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let offset = bin.len();
@@ -854,7 +854,7 @@ pub fn encode_glb(skel: &SkeletonDesc, mesh: &DogMesh) -> Vec<u8> {
     while json.len() % 4 != 0 {
         json.push(b' ');
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json.len() + 8 + bin.len();

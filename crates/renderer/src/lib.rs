@@ -18,6 +18,10 @@ pub mod pose;
 pub mod renderer;
 pub mod snapshot;
 
+/// Re-exported so callers name the same versions.
+pub use glam;
+pub use image;
+
 pub use camera::{CameraMatrices, OrbitCamera};
 pub use error::{GltfError, RenderError};
 pub use gpu::{Acquired, Gpu, OFFSCREEN_FORMAT, OffscreenTarget, WindowSurface};

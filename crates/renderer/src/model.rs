@@ -233,7 +233,7 @@ impl Model {
                     Some(i) => i.into_u32().collect(),
                     None => (0..n as u32).collect(),
                 };
-                if indices.len() % 3 != 0 {
+                if !indices.len().is_multiple_of(3) {
                     return Err(bad(format!("{what} has {} indices, not a multiple of 3", indices.len())));
                 }
                 if let Some(&i) = indices.iter().find(|&&i| i as usize >= n) {
@@ -270,7 +270,8 @@ impl Model {
                         let mut out = Vec::with_capacity(n);
                         for (v, (jj, ww)) in j.iter().zip(&w).enumerate() {
                             let sum: f32 = ww.iter().sum();
-                            if !(sum > 1e-6) {
+                            // Also rejects NaN weights.
+                            if sum.is_nan() || sum <= 1e-6 {
                                 return Err(bad(format!("{what}: vertex {v} has no skin weight")));
                             }
                             let mut joints = [0u32; 4];
@@ -397,7 +398,7 @@ pub fn skin_position(v: &Vertex, palette: &[Mat4]) -> Vec3 {
 /// Parents-before-children order, or `None` on a cycle.
 fn topological_order(nodes: &[Node]) -> Option<Vec<usize>> {
     let mut depth = vec![usize::MAX; nodes.len()];
-    for i in 0..nodes.len() {
+    for (i, depth_i) in depth.iter_mut().enumerate() {
         let mut d = 0;
         let mut n = i;
         while let Some(p) = nodes[n].parent {
@@ -407,7 +408,7 @@ fn topological_order(nodes: &[Node]) -> Option<Vec<usize>> {
             }
             n = p;
         }
-        depth[i] = d;
+        *depth_i = d;
     }
     let mut order: Vec<usize> = (0..nodes.len()).collect();
     order.sort_by_key(|&i| depth[i]);

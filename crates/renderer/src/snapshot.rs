@@ -42,6 +42,10 @@ pub struct Snapshot {
     pub lighting: Lighting,
     /// Rest-pose bounds of the model.
     pub bounds: (Vec3, Vec3),
+    /// Draw the ground plane (off: sky only, handy for masks in tests).
+    pub ground: bool,
+    /// Draw the model (off: the empty scene).
+    pub show_model: bool,
     palette: Vec<Mat4>,
 }
 
@@ -60,6 +64,8 @@ impl Snapshot {
             model_id,
             lighting: Lighting::default(),
             bounds,
+            ground: true,
+            show_model: true,
             palette: Vec::new(),
         })
     }
@@ -89,13 +95,14 @@ impl Snapshot {
         self.model.palette_from_world(node_world, Mat4::IDENTITY, &mut self.palette);
         let (lo, hi) = self.bounds;
         let draws = [ModelDraw { model: self.model_id, palette: &self.palette }];
+        let draws = if self.show_model { &draws[..] } else { &[] };
         let frame = FrameData {
             camera: camera.matrices(self.target.width as f32 / self.target.height as f32),
             lighting: self.lighting,
-            models: &draws,
+            models: draws,
             lines,
             shadow_focus: ((lo + hi) * 0.5, (hi - lo).length() * 0.5 + 0.3),
-            ground: true,
+            ground: self.ground,
         };
         crate::render_to_image(&self.gpu, &mut self.renderer, &self.target, &frame)
     }

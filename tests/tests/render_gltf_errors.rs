@@ -1,0 +1,120 @@
+//! Malformed or unsupported glTF files are typed errors that name the file
+//! and the problem; nothing panics.
+
+mod render_common;
+
+use renderer::{GltfError, Model};
+
+/// A binary glTF from a JSON string and a BIN chunk.
+fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
+    let mut j = json.as_bytes().to_vec();
+    while !j.len().is_multiple_of(4) {
+        j.push(b' ');
+    }
+    let mut b = bin.to_vec();
+    while !b.len().is_multiple_of(4) {
+        b.push(0);
+    }
+    let total = 12 + 8 + j.len() + 8 + b.len();
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&j);
+    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&b);
+    out
+}
+
+/// One triangle: positions (36 B), joints u16×4 (24 B), weights (48 B), indices (12 B).
+fn triangle_bin(joint: u16, index: u32) -> Vec<u8> {
+    let mut bin = Vec::new();
+    for p in [[0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for x in p {
+            bin.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    for _ in 0..3 {
+        for j in [joint, 0, 0, 0] {
+            bin.extend_from_slice(&j.to_le_bytes());
+        }
+    }
+    for _ in 0..3 {
+        for w in [1f32, 0.0, 0.0, 0.0] {
+            bin.extend_from_slice(&w.to_le_bytes());
+        }
+    }
+    for i in [0u32, 1, index] {
+        bin.extend_from_slice(&i.to_le_bytes());
+    }
+    bin
+}
+
+fn triangle_json(mode: u32, skinned: bool) -> String {
+    let attributes = if skinned { r#""POSITION":0,"JOINTS_0":1,"WEIGHTS_0":2"# } else { r#""POSITION":0"# };
+    let skin = if skinned { r#","skin":0"# } else { "" };
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0,1]}}],
+        "nodes":[{{"name":"Bone"}},{{"mesh":0{skin}}}],
+        "skins":[{{"joints":[0]}}],
+        "meshes":[{{"primitives":[{{"attributes":{{{attributes}}},"indices":3,"mode":{mode}}}]}}],
+        "accessors":[
+          {{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+          {{"bufferView":1,"componentType":5123,"count":3,"type":"VEC4"}},
+          {{"bufferView":2,"componentType":5126,"count":3,"type":"VEC4"}},
+          {{"bufferView":3,"componentType":5125,"count":3,"type":"SCALAR"}}],
+        "bufferViews":[
+          {{"buffer":0,"byteOffset":0,"byteLength":36}},
+          {{"buffer":0,"byteOffset":36,"byteLength":24}},
+          {{"buffer":0,"byteOffset":60,"byteLength":48}},
+          {{"buffer":0,"byteOffset":108,"byteLength":12}}],
+        "buffers":[{{"byteLength":120}}]}}"#
+    )
+}
+
+fn error(bytes: &[u8], name: &str) -> String {
+    let err: GltfError = Model::from_slice(bytes, name).expect_err("must be rejected");
+    let msg = err.to_string();
+    assert!(msg.contains(name), "the error does not name the file: {msg}");
+    msg
+}
+
+#[test]
+fn a_well_formed_triangle_loads() {
+    // The fixture itself is valid, so the failures below come from the one defect each.
+    let model = Model::from_slice(&glb(&triangle_json(4, true), &triangle_bin(0, 2)), "ok.glb").expect("valid");
+    assert_eq!(model.triangle_count(), 1);
+}
+
+#[test]
+fn garbage_and_truncated_files_are_read_errors() {
+    let msg = error(b"this is not a glTF file", "garbage.glb");
+    assert!(msg.contains("cannot read glTF"), "{msg}");
+    let dog = std::fs::read(render_common::project_dog_path()).expect("assets/dog.glb");
+    let msg = error(&dog[..200], "truncated.glb");
+    assert!(msg.contains("cannot read glTF"), "{msg}");
+}
+
+#[test]
+fn non_triangle_primitives_are_unsupported() {
+    let msg = error(&glb(&triangle_json(1, true), &triangle_bin(0, 2)), "lines.glb");
+    assert!(msg.contains("mode") && msg.contains("only triangle lists"), "{msg}");
+}
+
+#[test]
+fn out_of_range_joints_and_indices_are_named() {
+    let msg = error(&glb(&triangle_json(4, true), &triangle_bin(5, 2)), "joints.glb");
+    assert!(msg.contains("joint 5") && msg.contains("the skin has 1"), "{msg}");
+    let msg = error(&glb(&triangle_json(4, false), &triangle_bin(0, 7)), "indices.glb");
+    assert!(msg.contains("index 7 is out of range for 3 vertices"), "{msg}");
+}
+
+#[test]
+fn a_file_without_meshes_is_rejected() {
+    let json = r#"{"asset":{"version":"2.0"},"nodes":[{"name":"Empty"}]}"#;
+    let msg = error(&glb(json, &[]), "empty.glb");
+    assert!(msg.contains("no mesh"), "{msg}");
+}
