@@ -14,6 +14,7 @@ use anyhow::Context;
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 use motion::features::{INPUT_DIM, OUTPUT_DIM, SCHEMA, encode_input, encode_output, input_names, output_names};
+use motion::labels::ActionLabels;
 use motion::{ActionTable, LabelledClip, MANN_FPS, RigMap, load_mann_clip};
 use serde::Serialize;
 
@@ -34,12 +35,18 @@ pub struct Args {
     /// Also write the original trainer's Input.txt / Output.txt.
     #[arg(long)]
     pub export_txt: bool,
+    /// Label every clip with `motion`'s automatic labeller even where a
+    /// `<clip>.labels.csv` (e.g. `mann synth`'s ground truth) lies beside it.
+    #[arg(long)]
+    pub auto_labels: bool,
 }
 
 #[derive(Serialize)]
 struct ClipEntry {
     source: String,
     mirrored: bool,
+    /// `file` (`<clip>.labels.csv`) or `auto` (detected from the kinematics).
+    labels: &'static str,
     frames: usize,
     /// Frame of the clip that the first row is taken at.
     first_frame: usize,
@@ -127,8 +134,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut y = vec![0.0f32; OUTPUT_DIM];
     for path in &args.clips {
         let clip = load_mann_clip(path, rig.as_ref()).with_context(|| format!("loading {}", path.display()))?;
+        let label_file = path.with_extension("labels.csv");
+        let file_labels = if !args.auto_labels && label_file.is_file() {
+            Some(ActionLabels::read_csv(&label_file, clip.fps, clip.frames())?)
+        } else {
+            None
+        };
         for mirrored in [false, true].into_iter().take(variants) {
-            let labelled = LabelledClip::new(if mirrored { clip.mirrored() } else { clip.clone() });
+            let variant = if mirrored { clip.mirrored() } else { clip.clone() };
+            // Actions are symmetric: a mirrored clip keeps its labels.
+            let labelled = match &file_labels {
+                Some(labels) => LabelledClip::with_labels(variant, labels.clone()),
+                None => LabelledClip::new(variant),
+            };
             let features = labelled.features();
             let frames = features.row_frames();
             let row_start = rows;
@@ -149,6 +167,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             clips.push(ClipEntry {
                 source: path.display().to_string(),
                 mirrored,
+                labels: if file_labels.is_some() { "file" } else { "auto" },
                 frames: labelled.clip.frames(),
                 first_frame: frames.start,
                 row_start,

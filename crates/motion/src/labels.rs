@@ -91,6 +91,17 @@ impl Default for LabelRules {
     }
 }
 
+/// A label file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum LabelFileError {
+    #[error("{file}: {source}")]
+    Io { file: String, source: std::io::Error },
+    #[error("{file}:{line}: {message}")]
+    Format { file: String, line: usize, message: String },
+    #[error("{file}: {found} label rows for a clip of {frames} frames")]
+    Length { file: String, found: usize, frames: usize },
+}
+
 /// Per-frame labels of a clip: the hard action and the softened weights.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActionLabels {
@@ -188,6 +199,55 @@ impl ActionLabels {
         }
         let weights = soften(&hard, (rules.transition_s * fps / 2.0).round() as usize);
         ActionLabels { fps, hard, weights }
+    }
+
+    /// Labels from a `frame,idle,move,jump,sit,stand,lie` CSV (as `mann synth`
+    /// writes them: soft weights per frame). `frames` is the clip's length; the
+    /// file must cover it exactly.
+    pub fn read_csv(path: &std::path::Path, fps: f32, frames: usize) -> Result<Self, LabelFileError> {
+        let file = path.display().to_string();
+        let bad = |line: usize, message: String| LabelFileError::Format { file: file.clone(), line, message };
+        let text = std::fs::read_to_string(path).map_err(|source| LabelFileError::Io { file: file.clone(), source })?;
+        let mut lines = text.lines().enumerate();
+        match lines.next() {
+            Some((_, h)) if h.trim() == "frame,idle,move,jump,sit,stand,lie" => {}
+            _ => return Err(bad(1, "header must be `frame,idle,move,jump,sit,stand,lie`".into())),
+        }
+        let mut weights = Vec::with_capacity(frames);
+        for (i, line) in lines {
+            let line_no = i + 1;
+            if line.trim().is_empty() {
+                continue;
+            }
+            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+            if fields.len() != 7 {
+                return Err(bad(line_no, format!("expected 7 fields, found {}", fields.len())));
+            }
+            if fields[0].parse::<usize>().ok() != Some(weights.len()) {
+                return Err(bad(line_no, format!("expected frame {}, found `{}`", weights.len(), fields[0])));
+            }
+            let mut w = [0.0f32; 6];
+            for (k, f) in fields[1..].iter().enumerate() {
+                // Rounding in other writers can print -0.000001: allow it, as 0.
+                w[k] = f
+                    .parse::<f32>()
+                    .ok()
+                    .filter(|v| v.is_finite() && *v >= -1e-4)
+                    .map(|v| v.max(0.0))
+                    .ok_or_else(|| bad(line_no, format!("`{f}` is not a weight (a finite number ≥ 0)")))?;
+            }
+            let sum: f32 = w.iter().sum();
+            if (sum - 1.0).abs() > 1e-3 {
+                return Err(bad(line_no, format!("weights sum to {sum}, not 1")));
+            }
+            weights.push(w);
+        }
+        if weights.len() != frames {
+            return Err(LabelFileError::Length { file, found: weights.len(), frames });
+        }
+        let mut labels = ActionLabels { fps, hard: Vec::with_capacity(frames), weights };
+        labels.hard = (0..frames).map(|f| labels.dominant(f)).collect();
+        Ok(labels)
     }
 
     pub fn len(&self) -> usize {

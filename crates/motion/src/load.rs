@@ -37,6 +37,13 @@ impl LabelledClip {
         LabelledClip { clip, kinematics, root, labels }
     }
 
+    /// A clip with labels from elsewhere (e.g. a generator's ground truth).
+    pub fn with_labels(clip: Clip, labels: ActionLabels) -> Self {
+        let kinematics = clip.kinematics();
+        let root = RootTrajectory::from_kinematics(&kinematics);
+        LabelledClip { clip, kinematics, root, labels }
+    }
+
     pub fn features(&self) -> crate::features::ClipFeatures<'_> {
         crate::features::ClipFeatures { kinematics: &self.kinematics, root: &self.root, labels: &self.labels }
     }

@@ -1,0 +1,1 @@
+//! `controller`: input → control signal → trajectory and actions → network → pose.
