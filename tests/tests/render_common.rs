@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use renderer::glam::{Mat4, Vec3};
 use renderer::image::RgbaImage;
-use renderer::{Model, OrbitCamera, Pose, PoseBinding, Snapshot};
+use renderer::model::PaletteSlot;
+use renderer::{Model, OrbitCamera, Pose, PoseBinding, Snapshot, Vertex, skin_position};
 
 pub const W: u32 = 360;
 pub const H: u32 = 240;
@@ -92,7 +93,7 @@ pub const LEGS: [&str; 4] = ["LeftUpLeg", "RightUpLeg", "LeftArm", "RightArm"];
 /// moving the legs changes the legs' pixels but not the head's.
 pub fn check_renders_as_a_dog(model: Model) {
     let name = model.source.display().to_string();
-    let head = model.node_index("Head").expect("Head joint");
+    assert!(model.node_index("Head").is_some(), "Head joint");
     let mut snap = snapshot(model);
     let camera = snap.camera(renderer::View::Side);
     let rest = snap.model.rest_world();
@@ -112,21 +113,105 @@ pub fn check_renders_as_a_dog(model: Model) {
 
     let posed = posed_world(&snap.model, &LEGS, 0.7);
     let (posed_mask, posed_image) = coverage(&mut snap, &posed, &camera);
+    dump(&name, "rest", &image);
+    dump(&name, "posed", &posed_image);
     let changed: Vec<bool> = image.pixels().zip(posed_image.pixels()).map(|(a, b)| differs(a.0, b.0, 24)).collect();
-    let (hx, hy) = project(&camera, rest[head].w_axis.truncate());
-    let (mut legs, mut near_head) = (0, 0);
     let hip_line = y0 as f32 + (y1 - y0) as f32 * 0.55;
-    for (i, c) in changed.iter().enumerate().filter(|(_, c)| **c) {
-        let (x, y) = ((i as u32 % W) as f32, (i as u32 / W) as f32);
-        if y > hip_line {
-            legs += 1;
-        }
-        if (x - hx).abs() < 12.0 && (y - hy).abs() < 12.0 {
-            near_head += 1;
-        }
-        let _ = c;
-    }
+    let legs = changed.iter().enumerate().filter(|(i, c)| **c && (*i as u32 / W) as f32 > hip_line).count();
     assert!(legs > 150, "{name}: posing the legs changed only {legs} pixels below the body");
-    assert_eq!(near_head, 0, "{name}: posing the legs changed pixels at the head");
+
+    // The binding moves exactly what the legs carry: a vertex with no
+    // weight on a leg stays put, vertices carried by the legs move.
+    let model = &snap.model;
+    let leg_nodes = subtrees(model, &LEGS);
+    let (before, after) = (skinned_positions(model, &rest), skinned_positions(model, &posed));
+    let on_legs: Vec<f32> =
+        model.primitives.iter().flat_map(|p| &p.vertices).map(|v| weight_on(model, v, &leg_nodes)).collect();
+    let mut moved_legs = 0;
+    for (k, w) in on_legs.iter().enumerate() {
+        let d = (after[k] - before[k]).length();
+        if *w == 0.0 {
+            assert!(d < 1e-5, "{name}: vertex {k} has no leg weight but moved {d} m");
+        } else if *w > 0.99 && d > 0.01 {
+            moved_legs += 1;
+        }
+    }
+    assert!(
+        moved_legs * 20 > on_legs.len(),
+        "{name}: only {moved_legs} of {} vertices moved with the legs",
+        on_legs.len()
+    );
+
+    // And on screen: the pixels of the head (where vertices carried by the
+    // head alone project) did not change.
+    let head_nodes = subtrees(model, &["Head"]);
+    let mut head_pixels = 0;
+    for (k, p) in before.iter().enumerate() {
+        if weight_on(model, &vertex(model, k), &head_nodes) < 0.99 {
+            continue;
+        }
+        let (x, y) = project(&camera, *p);
+        let (x, y) = (x.round() as i64, y.round() as i64);
+        if x < 0 || y < 0 || x >= W as i64 || y >= H as i64 {
+            continue;
+        }
+        head_pixels += 1;
+        assert!(
+            !changed[(y as u32 * W + x as u32) as usize],
+            "{name}: posing the legs changed the head's pixel ({x}, {y})"
+        );
+    }
+    assert!(head_pixels > 20, "{name}: only {head_pixels} head vertices in view");
     assert_ne!(mask, posed_mask, "{name}: the silhouette did not change");
+}
+
+/// Saves `image` into the folder named by `MANN_TEST_IMAGES`, if set, so a
+/// failing image check can be looked at.
+pub fn dump(model: &str, what: &str, image: &RgbaImage) {
+    let Some(dir) = std::env::var_os("MANN_TEST_IMAGES") else { return };
+    let stem = std::path::Path::new(model).file_stem().map_or("model".into(), |s| s.to_string_lossy().into_owned());
+    let path = std::path::Path::new(&dir).join(format!("{stem}-{what}.png"));
+    image.save(&path).unwrap_or_else(|e| panic!("writing {}: {e}", path.display()));
+}
+
+/// Node mask of the subtrees rooted at the named nodes.
+pub fn subtrees(model: &Model, roots: &[&str]) -> Vec<bool> {
+    let roots: Vec<usize> =
+        roots.iter().map(|n| model.node_index(n).unwrap_or_else(|| panic!("no node {n}"))).collect();
+    (0..model.nodes.len())
+        .map(|mut i| {
+            loop {
+                if roots.contains(&i) {
+                    break true;
+                }
+                match model.nodes[i].parent {
+                    Some(p) => i = p,
+                    None => break false,
+                }
+            }
+        })
+        .collect()
+}
+
+/// The `k`-th vertex over all primitives.
+pub fn vertex(model: &Model, k: usize) -> Vertex {
+    *model.primitives.iter().flat_map(|p| &p.vertices).nth(k).expect("vertex index")
+}
+
+/// The share of a vertex's skin weight on the masked nodes.
+pub fn weight_on(model: &Model, v: &Vertex, nodes: &[bool]) -> f32 {
+    (0..4)
+        .filter(|&k| v.weights[k] > 0.0)
+        .filter(|&k| match model.palette[v.joints[k] as usize] {
+            PaletteSlot::Joint { node, .. } | PaletteSlot::Rigid { node } => nodes[node],
+        })
+        .map(|k| v.weights[k])
+        .sum()
+}
+
+/// Skinned positions of all vertices (the CPU twin of the shader).
+pub fn skinned_positions(model: &Model, node_world: &[Mat4]) -> Vec<Vec3> {
+    let mut palette = Vec::new();
+    model.palette_from_world(node_world, Mat4::IDENTITY, &mut palette);
+    model.primitives.iter().flat_map(|p| &p.vertices).map(|v| skin_position(v, &palette)).collect()
 }
