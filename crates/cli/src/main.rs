@@ -9,6 +9,7 @@ mod labels;
 mod make_dog;
 mod model;
 mod render;
+mod rollout;
 mod synth;
 mod train;
 
@@ -43,6 +44,8 @@ enum Command {
     /// Generate the project's skinned dog model (glTF 2.0).
     #[command(name = "make-dog")]
     MakeDog(make_dog::Args),
+    /// Drive the dog headless with a control script; one CSV row per 60 Hz frame.
+    Rollout(rollout::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -61,5 +64,6 @@ fn main() -> anyhow::Result<()> {
         Command::Dataset(a) => dataset::run(a),
         Command::Render(a) => render::run(a),
         Command::MakeDog(a) => make_dog::run(a),
+        Command::Rollout(a) => rollout::run(a),
     }
 }

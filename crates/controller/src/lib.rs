@@ -1,1 +1,55 @@
 //! `controller`: input → control signal → trajectory and actions → network → pose.
+//!
+//! * [`Keyboard`], [`Gamepads`] and [`Script`] produce a [`ControlSignal`]
+//!   (move in the dog's frame, turn, gait, requested action);
+//! * [`Character`] runs the 60 Hz character loop around a
+//!   [`mann_core::Mann`]: it eases the targets, blends the future
+//!   trajectory and the action weights, encodes the `mann-2018` input,
+//!   evaluates, updates root, trajectory and pose, and post-processes the
+//!   pose (paw locking with leg IK, fixed bone lengths). A step allocates nothing.
+//!
+//! World frame as in `motion`: metres, right-handed, +Y up; the dog starts
+//! at the origin facing +Z (its left at +X).
+
+use std::path::{Path, PathBuf};
+
+mod character;
+mod gamepad;
+mod input;
+pub mod post;
+mod script;
+mod trajectory;
+
+pub use character::{Character, CharacterOptions, constants};
+pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
+pub use input::{ControlSignal, Gait, Key, Keyboard};
+pub use motion::Action;
+pub use post::PostSettings;
+pub use script::{Command, Script, ScriptError};
+pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
+
+/// The character loop's fixed rate (the training data's).
+pub const FPS: f32 = 60.0;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    #[error(transparent)]
+    Model(#[from] mann_core::ModelError),
+    #[error("model does not fit the controller: {0}")]
+    Schema(String),
+    #[error(
+        "no model at {path}: pass a model file or AI4Animation folder (the built-in one is assets/models/dog.safetensors)"
+    )]
+    MissingModel { path: PathBuf },
+}
+
+/// Path of the built-in model relative to the workspace root.
+pub const DEFAULT_MODEL: &str = "assets/models/dog.safetensors";
+
+/// The built-in model: `assets/models/dog.safetensors` in this workspace
+/// (found from the crate's build location), else relative to the current
+/// directory. The file may be missing; [`Character::load`] says so.
+pub fn default_model_path() -> PathBuf {
+    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(DEFAULT_MODEL);
+    if workspace.exists() { workspace } else { PathBuf::from(DEFAULT_MODEL) }
+}

@@ -249,6 +249,11 @@ impl Mann {
     pub fn precision(&self) -> Precision {
         self.precision
     }
+    /// The output normaliser's mean (O values): the training set's average
+    /// output row, e.g. an average pose to start a character from.
+    pub fn output_mean(&self) -> &[f32] {
+        &self.y_norm.mean
+    }
     /// Bytes of expert weights streamed per evaluation of one character.
     pub fn expert_weight_bytes(&self) -> usize {
         self.layers.iter().map(|l| l.weight.bytes()).sum()

@@ -1,0 +1,105 @@
+//! `mann rollout`: drives the character headless with a control script and
+//! writes one CSV row per 60 Hz frame.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Args as ClapArgs;
+use controller::{Character, CharacterOptions, FPS, Script};
+
+#[derive(ClapArgs, Debug)]
+pub struct Args {
+    /// Model file (.safetensors) or AI4Animation parameter folder [default: the built-in dog model].
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Control script (JSON: duration_s and timed commands).
+    #[arg(long)]
+    pub script: PathBuf,
+    /// Output CSV.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Switch off paw locking with leg IK.
+    #[arg(long)]
+    pub no_ik: bool,
+    /// Show the network's bone lengths instead of the skeleton's.
+    #[arg(long)]
+    pub no_fixed_bones: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let script = Script::read(&a.script)?;
+    let model = a.model.clone().unwrap_or_else(controller::default_model_path);
+    let options = CharacterOptions { ik: !a.no_ik, fixed_bone_lengths: !a.no_fixed_bones, ..Default::default() };
+    let mut character = Character::load(&model, options)?;
+    let frames = rollout_to_csv(&mut character, &script, &a.output)?;
+    tracing::info!(
+        "{frames} frames ({:.1} s) of {} with {} → {}",
+        frames as f32 / FPS,
+        a.script.display(),
+        model.display(),
+        a.output.display()
+    );
+    Ok(())
+}
+
+/// The CSV header: frame, time, root, speed, actions, gating, contacts, joints.
+pub fn header(experts: usize, joints: &[&str]) -> String {
+    let mut h = String::from("frame,time_s,root_x,root_z,root_yaw_deg,speed_mps,idle,move,jump,sit,stand,lie");
+    for k in 0..experts {
+        h.push_str(&format!(",gate_{k}"));
+    }
+    for paw in ["LeftHandSite", "RightHandSite", "LeftFootSite", "RightFootSite"] {
+        h.push_str(&format!(",contact_{paw}"));
+    }
+    for j in joints {
+        h.push_str(&format!(",{j}_x,{j}_y,{j}_z"));
+    }
+    h
+}
+
+/// Appends the character's current state as one CSV row (no newline).
+pub fn row(out: &mut String, frame: usize, c: &Character) {
+    use std::fmt::Write as _;
+    let p = c.root_position();
+    let _ = write!(
+        out,
+        "{frame},{:.4},{:.5},{:.5},{:.3},{:.4}",
+        frame as f32 / FPS,
+        p.x,
+        p.z,
+        c.root_yaw_rad().to_degrees(),
+        c.speed_mps()
+    );
+    for w in c.action_weights() {
+        let _ = write!(out, ",{w:.4}");
+    }
+    for g in c.gating_weights() {
+        let _ = write!(out, ",{g:.4}");
+    }
+    for contact in c.contacts() {
+        let _ = write!(out, ",{}", contact as u8);
+    }
+    for j in c.joint_positions() {
+        let _ = write!(out, ",{:.5},{:.5},{:.5}", j.x, j.y, j.z);
+    }
+}
+
+/// Runs `script` from a reset and writes the CSV; returns the frame count.
+/// Row `f` is the state after the step that applied the command in force at `f / 60` s.
+pub fn rollout_to_csv(character: &mut Character, script: &Script, path: &Path) -> anyhow::Result<usize> {
+    let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    writeln!(w, "{}", header(character.gating_weights().len(), character.joint_names()))?;
+    character.reset();
+    let frames = (script.duration_s() * FPS).round() as usize;
+    let mut line = String::with_capacity(4096);
+    for f in 0..frames {
+        character.step(&script.signal_at(f as f32 / FPS));
+        line.clear();
+        row(&mut line, f, character);
+        writeln!(w, "{line}")?;
+    }
+    w.flush().with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(frames)
+}

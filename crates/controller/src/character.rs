@@ -1,0 +1,654 @@
+//! The character loop, one 60 Hz frame per [`Character::step`]: control →
+//! future trajectory and action weights → `mann-2018` input → network →
+//! root, trajectory and pose update → post-processing. Follows the
+//! original AI4Animation MANN demo (`BioAnimation_Wolf`); every constant is
+//! listed with its source in `docs/controller.md`.
+
+use std::path::Path;
+use std::time::Instant;
+
+use glam::{Mat4, Quat, Vec3};
+use mann_core::{Mann, Precision, Scratch};
+use motion::features::{
+    self, FUTURE_SAMPLES, INPUT_DIM, InputFeatures, OUTPUT_DIM, SAMPLE_STEP, SCHEMA, TRAJECTORY_SAMPLES,
+    TrajectorySample,
+};
+use motion::{Action, ActionWeights, JointPose, MANN_JOINTS, RootFrame};
+
+use crate::input::ControlSignal;
+use crate::post::{self, JOINTS, PawLock, PostSettings, Rig};
+use crate::trajectory::{FUTURE_POINTS, POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
+use crate::{ControllerError, FPS};
+
+/// Gains of the controller (the original demo's values unless noted).
+pub mod constants {
+    /// Rate at which target direction, velocity, speed and trajectory
+    /// correction follow the input while the user steers (`TargetGain`).
+    pub const TARGET_GAIN: f32 = 0.25;
+    /// … and decay while the user does not (`TargetDecay`).
+    pub const TARGET_DECAY: f32 = 0.05;
+    /// Speed PID gains P, I, D (`new PIDController(0.2f, 0.8f, 0f)`).
+    pub const PID_GAINS: [f32; 3] = [0.2, 0.8, 0.0];
+    /// Full turn input rotates the target direction this far from the current heading.
+    pub const TURN_DEG: f32 = 60.0;
+    /// Turning without moving walks a tight circle at this speed (m/s).
+    pub const TURN_IN_PLACE_SPEED_MPS: f32 = 2.0 / 3.0;
+    /// Sideways requests bend forward with speed: fully forward at this speed (m/s).
+    pub const FORWARD_BLEND_SPEED_MPS: f32 = 6.0;
+    /// A moving dog always keeps this much forward intent (× the move weight).
+    pub const MIN_FORWARD: f32 = 0.1;
+    /// Exponents of the future blend toward the targets: 1 − (1 − w)^bias for
+    /// positions, directions and velocities (w: 0 now … 1 at the last point).
+    pub const BLEND_BIAS_POSITION: f32 = 0.75;
+    pub const BLEND_BIAS_DIRECTION: f32 = 1.25;
+    pub const BLEND_BIAS_VELOCITY: f32 = 1.0;
+    /// Per-frame rate at which the current point's action weights move toward
+    /// the request (`Style.Transition`, default 0.1); the last future point
+    /// takes the request at once, the points between in proportion.
+    pub const ACTION_TRANSITION: f32 = 0.1;
+    /// Sit, stand and lie are only granted below this speed (m/s).
+    pub const STATIC_ACTION_MAX_SPEED_MPS: f32 = 0.5;
+    /// A jump needs at least this speed (m/s) and a trajectory straighter than
+    /// `JUMP_MAX_CURVATURE` (0..1, half a turn = 1); before, the dog runs.
+    pub const JUMP_MIN_SPEED_MPS: f32 = 0.5;
+    pub const JUMP_MAX_CURVATURE: f32 = 0.25;
+    /// Run-up speed of a requested jump (m/s), at least: the synthetic
+    /// corpus' running jumps start above 1.8 m/s (this project's choice).
+    pub const JUMP_RUN_SPEED_MPS: f32 = 2.0;
+    /// Root-motion damping: the update is scaled by
+    /// min((1 − idle)^0.25, (1 − sit − stand − lie)^0.5).
+    pub const ROOT_DAMPING_IDLE_EXP: f32 = 0.25;
+    pub const ROOT_DAMPING_STATIC_EXP: f32 = 0.5;
+    /// New joint position = lerp(old + velocity·dt, predicted, 0.5).
+    pub const POSE_BLEND: f32 = 0.5;
+    /// Idle frames run on reset to settle the network from its mean pose (this project's choice).
+    pub const WARMUP_FRAMES: usize = 120;
+}
+use constants::*;
+
+const IDLE: usize = 0;
+const MOVE: usize = 1;
+const JUMP: usize = 2;
+const SIT: usize = 3;
+const STAND: usize = 4;
+const LIE: usize = 5;
+
+/// Post-processing switches and settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CharacterOptions {
+    /// Lock paws in contact with leg IK.
+    pub ik: bool,
+    /// Show bones with the skeleton's lengths (directions from the network).
+    pub fixed_bone_lengths: bool,
+    pub post: PostSettings,
+}
+
+impl Default for CharacterOptions {
+    fn default() -> Self {
+        CharacterOptions { ik: true, fixed_bone_lengths: true, post: PostSettings::default() }
+    }
+}
+
+/// The original's PID controller on speed.
+#[derive(Debug, Clone, Copy, Default)]
+struct Pid {
+    integrator: f32,
+    last_error: f32,
+}
+
+impl Pid {
+    fn update(&mut self, target: f32, current: f32, dt: f32) -> f32 {
+        let [p, i, d] = PID_GAINS;
+        let error = target - current;
+        self.integrator += error * dt;
+        let diff = (error - self.last_error) / dt;
+        self.last_error = error;
+        error * p + self.integrator * i + diff * d
+    }
+    fn reset(&mut self) {
+        *self = Pid::default();
+    }
+}
+
+/// The network's own pose state (fed back every frame; post-processing never touches it).
+#[derive(Debug, Clone, Copy)]
+struct NetPose {
+    positions: [Vec3; JOINTS],
+    forwards: [Vec3; JOINTS],
+    ups: [Vec3; JOINTS],
+    velocities: [Vec3; JOINTS],
+}
+
+/// One MANN-driven dog.
+pub struct Character {
+    model: Mann,
+    scratch: Scratch,
+    options: CharacterOptions,
+    rig: Rig,
+    parents: [Option<usize>; JOINTS],
+    input: Vec<f32>,
+    output: Vec<f32>,
+    gating: Vec<f32>,
+    points: Box<[TrajectoryPoint; POINTS]>,
+    target_direction: Vec3,
+    target_velocity: Vec3,
+    trajectory_correction: f32,
+    pid: Pid,
+    net: NetPose,
+    net_prev_positions: [Vec3; JOINTS],
+    locks: [PawLock; 4],
+    positions: [Vec3; JOINTS],
+    rotations: [Quat; JOINTS],
+    matrices: [Mat4; JOINTS],
+    last_network_ms: f32,
+    frame: u64,
+}
+
+impl std::fmt::Debug for Character {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Character")
+            .field("experts", &self.model.config().experts)
+            .field("root", &self.root_position())
+            .field("frame", &self.frame)
+            .finish_non_exhaustive()
+    }
+}
+
+fn lerp(a: f32, b: f32, t: f32) -> f32 {
+    a + (b - a) * t.clamp(0.0, 1.0)
+}
+
+fn lerp3(a: Vec3, b: Vec3, t: f32) -> Vec3 {
+    a.lerp(b, t.clamp(0.0, 1.0))
+}
+
+fn horizontal(v: Vec3) -> Vec3 {
+    Vec3::new(v.x, 0.0, v.z)
+}
+
+/// Rotates a world vector about +Y so that a facing turns `deg` degrees to
+/// the right (the dog's right is forward × up; see `RootFrame`).
+fn turn_right(v: Vec3, deg: f32) -> Vec3 {
+    Quat::from_rotation_y(-deg.to_radians()) * v
+}
+
+fn normalise_weights(w: &mut ActionWeights) {
+    let sum: f32 = w.iter().sum();
+    if sum > 1e-6 {
+        w.iter_mut().for_each(|v| *v /= sum);
+    }
+}
+
+impl Character {
+    /// Wraps a network that follows the `mann-2018` schema (480 inputs, 363
+    /// outputs, the 27 MANN joints); any other model is an error naming the mismatch.
+    pub fn new(model: Mann, options: CharacterOptions) -> Result<Character, ControllerError> {
+        check_model(&model)?;
+        let k = model.config().experts;
+        let mut c = Character {
+            scratch: model.scratch(),
+            model,
+            options,
+            rig: Rig::mann(),
+            parents: [None; JOINTS],
+            input: vec![0.0; INPUT_DIM],
+            output: vec![0.0; OUTPUT_DIM],
+            gating: vec![1.0 / k as f32; k],
+            points: Box::new([TrajectoryPoint::standing(Vec3::ZERO, Vec3::Z); POINTS]),
+            target_direction: Vec3::Z,
+            target_velocity: Vec3::ZERO,
+            trajectory_correction: 1.0,
+            pid: Pid::default(),
+            net: NetPose {
+                positions: [Vec3::ZERO; JOINTS],
+                forwards: [Vec3::Z; JOINTS],
+                ups: [Vec3::Y; JOINTS],
+                velocities: [Vec3::ZERO; JOINTS],
+            },
+            net_prev_positions: [Vec3::ZERO; JOINTS],
+            locks: [PawLock::default(); 4],
+            positions: [Vec3::ZERO; JOINTS],
+            rotations: [Quat::IDENTITY; JOINTS],
+            matrices: [Mat4::IDENTITY; JOINTS],
+            last_network_ms: 0.0,
+            frame: 0,
+        };
+        c.parents = c.rig.parents;
+        c.reset();
+        Ok(c)
+    }
+
+    /// Loads a project model file or an original AI4Animation parameter folder.
+    pub fn load(path: &Path, options: CharacterOptions) -> Result<Character, ControllerError> {
+        if !path.exists() {
+            return Err(ControllerError::MissingModel { path: path.to_path_buf() });
+        }
+        let params = mann_core::io::load_model(path, None)?;
+        let model = Mann::new(&params, Precision::F32)?;
+        Character::new(model, options).map_err(|e| match e {
+            ControllerError::Schema(m) => ControllerError::Schema(format!("{}: {m}", path.display())),
+            other => other,
+        })
+    }
+
+    /// The dog standing idle at the origin, facing +z: the network starts
+    /// from its training set's mean pose and settles for a moment with idle input.
+    pub fn reset(&mut self) {
+        let start = TrajectoryPoint::standing(Vec3::ZERO, Vec3::Z);
+        self.points.fill(start);
+        self.target_direction = Vec3::Z;
+        self.target_velocity = Vec3::ZERO;
+        self.trajectory_correction = 1.0;
+        self.pid.reset();
+        self.locks = [PawLock::default(); 4];
+        // The mean output pose is in the root frame of its frame: here the origin.
+        let mean = self.model.output_mean();
+        let root = start.root();
+        let mut y = features::decode_output(&mean[..OUTPUT_DIM]).unwrap_or_default();
+        for j in 0..JOINTS {
+            let p = &mut y.joints[j];
+            p.velocity = Vec3::ZERO;
+            let w = features::joint_from_local(&root, p);
+            self.net.positions[j] = w.position;
+            self.net.forwards[j] = w.forward.try_normalize().unwrap_or(Vec3::Z);
+            self.net.ups[j] = w.up.try_normalize().unwrap_or(Vec3::Y);
+            self.net.velocities[j] = Vec3::ZERO;
+        }
+        self.net_prev_positions = self.net.positions;
+        let k = self.gating.len() as f32;
+        self.gating.fill(1.0 / k);
+        for _ in 0..WARMUP_FRAMES {
+            self.step(&ControlSignal::IDLE);
+        }
+        self.recentre();
+        // Paws of the settled idle pose stand on the ground: their mean height is the ground level.
+        let paws = motion::skeleton::mann::PAWS;
+        let ground = paws.iter().map(|&p| self.net.positions[p].y).sum::<f32>() / paws.len() as f32;
+        self.options.post.ground_m = if ground.is_finite() { ground.clamp(0.0, 0.08) } else { 0.0 };
+        self.locks = [PawLock::default(); 4];
+        self.postprocess();
+        self.frame = 0;
+    }
+
+    /// Moves and turns everything so that the root is at the origin facing +z.
+    fn recentre(&mut self) {
+        let root = self.points[ROOT_POINT].root();
+        let to_local = |p: Vec3| {
+            let l = root.point_to_local(p);
+            // `RootFrame` local is x right (−x world for +z facing): back to world axes.
+            Vec3::new(-l.x, l.y, l.z)
+        };
+        let vec_local = |v: Vec3| {
+            let l = root.vector_to_local(v);
+            Vec3::new(-l.x, l.y, l.z)
+        };
+        for p in self.points.iter_mut() {
+            p.position = to_local(p.position);
+            p.direction = vec_local(p.direction);
+            p.velocity = vec_local(p.velocity);
+        }
+        self.target_direction = vec_local(self.target_direction);
+        self.target_velocity = vec_local(self.target_velocity);
+        for j in 0..JOINTS {
+            self.net.positions[j] = to_local(self.net.positions[j]);
+            self.net.forwards[j] = vec_local(self.net.forwards[j]);
+            self.net.ups[j] = vec_local(self.net.ups[j]);
+            self.net.velocities[j] = vec_local(self.net.velocities[j]);
+            self.net_prev_positions[j] = to_local(self.net_prev_positions[j]);
+        }
+    }
+
+    /// Exactly one 60 Hz frame. Allocates nothing.
+    pub fn step(&mut self, control: &ControlSignal) {
+        self.predict_trajectory(control);
+        self.animate();
+        self.postprocess();
+        self.frame += 1;
+    }
+
+    fn curvature(&self) -> f32 {
+        // Summed signed turning angle of the 10-frame polyline, half a turn = 1 (the original's GetCurvature).
+        let mut sum = 0.0f32;
+        let mut i = SAMPLE_STEP;
+        while i + SAMPLE_STEP < POINTS {
+            let a = horizontal(self.points[i].position - self.points[i - SAMPLE_STEP].position);
+            let b = horizontal(self.points[i + SAMPLE_STEP].position - self.points[i].position);
+            if a.length_squared() > 1e-10 && b.length_squared() > 1e-10 {
+                sum += a.cross(b).y.atan2(a.dot(b)).to_degrees();
+            }
+            i += SAMPLE_STEP;
+        }
+        (sum.abs() / 180.0).clamp(0.0, 1.0)
+    }
+
+    fn predict_trajectory(&mut self, c: &ControlSignal) {
+        let dt = 1.0 / FPS;
+        let current = self.points[ROOT_POINT];
+        let speed = current.velocity.length();
+        let deflection = if c.move_dir.is_finite() { c.move_dir.length().min(1.0) } else { 0.0 };
+        let mut turn = if c.turn.is_finite() { c.turn.clamp(-1.0, 1.0) } else { 0.0 };
+        let requested = c.requested_action();
+        let moving = deflection > 0.0 || turn != 0.0;
+
+        // The request as one-hot styles (several may be on, as with the original's keys).
+        let mut style = [0.0f32; 6];
+        style[MOVE] = if moving { 1.0 } else { 0.0 };
+        if let Some(a) = requested {
+            style[a.index()] = 1.0;
+        }
+        if !moving && requested.is_none() {
+            style[IDLE] = 1.0;
+        }
+        // A jump request steers too (it needs a run-up); sit/stand/lie only decay.
+        let control = moving || requested == Some(Action::Jump);
+        let gain = if control { TARGET_GAIN } else { TARGET_DECAY };
+
+        // Target speed: the current action mix weighted by each action's speed (the original's PoolBias).
+        let gait_speed = c.gait.speed_mps() * if deflection > 0.0 { deflection } else { 1.0 };
+        let jump_speed = c.gait.speed_mps().max(JUMP_RUN_SPEED_MPS);
+        let target = current.actions[MOVE] * gait_speed + current.actions[JUMP] * jump_speed;
+        let curvature = self.curvature();
+        let mut bias = target;
+        if turn == 0.0 {
+            bias += self.pid.update(lerp(target, speed, curvature), speed, dt);
+        } else {
+            self.pid.reset();
+        }
+
+        // Desired velocity in the dog's frame (x right, z forward).
+        let raw = Vec3::new(c.move_dir.x, 0.0, c.move_dir.y);
+        let raw = if c.move_dir.is_finite() { raw } else { Vec3::ZERO };
+        let mut mv = bias * raw.normalize_or_zero();
+        if mv.length_squared() == 0.0 && turn != 0.0 {
+            mv = TURN_IN_PLACE_SPEED_MPS * Vec3::Z;
+        } else if mv.z == 0.0 && turn != 0.0 {
+            mv = bias * Vec3::new(mv.x, 0.0, 1.0).normalize();
+        } else {
+            mv = lerp3(mv, bias * Vec3::Z, speed / FORWARD_BLEND_SPEED_MPS);
+        }
+        if style[JUMP] == 0.0 {
+            style[MOVE] = style[MOVE].max(speed.clamp(0.0, 1.0).powi(2));
+            if style[MOVE] > 0.0 {
+                mv.z = mv.z.max(MIN_FORWARD * style[MOVE]);
+            }
+        } else {
+            mv = Vec3::new(0.0, 0.0, bias);
+            turn = 0.0;
+            let jump_now = curvature <= JUMP_MAX_CURVATURE && speed >= JUMP_MIN_SPEED_MPS;
+            style = [0.0; 6];
+            style[if jump_now { JUMP } else { MOVE }] = 1.0;
+        }
+        if (style[SIT] > 0.0 || style[STAND] > 0.0 || style[LIE] > 0.0) && speed > STATIC_ACTION_MAX_SPEED_MPS {
+            style[SIT] = 0.0;
+            style[STAND] = 0.0;
+            style[LIE] = 0.0;
+        }
+
+        // Targets, eased.
+        let heading = current.direction;
+        let td = lerp3(self.target_direction, turn_right(heading, turn * TURN_DEG), gain);
+        self.target_direction = horizontal(td).try_normalize().unwrap_or(heading);
+        let frame = RootFrame { position: Vec3::ZERO, forward: self.target_direction };
+        self.target_velocity = lerp3(self.target_velocity, frame.vector_from_local(mv), gain);
+        let correction = mv.normalize_or_zero().length().max(turn.abs());
+        self.trajectory_correction = lerp(self.trajectory_correction, correction, gain);
+
+        // Future points: blended toward the targets, more so further ahead.
+        let mut prev_old = self.points[ROOT_POINT].position;
+        let mut prev_new = prev_old;
+        for i in ROOT_POINT + 1..POINTS {
+            let w = (i - ROOT_POINT) as f32 / FUTURE_POINTS as f32;
+            let scale_pos = 1.0 - (1.0 - w).powf(BLEND_BIAS_POSITION);
+            let scale_dir = 1.0 - (1.0 - w).powf(BLEND_BIAS_DIRECTION);
+            let scale_vel = 1.0 - (1.0 - w).powf(BLEND_BIAS_VELOCITY);
+            let p = &mut self.points[i];
+            let old = p.position;
+            // One point per 60 Hz frame (the original used 1/50 here, which
+            // stretched the future by 20 % against its 60 Hz training data).
+            let step = lerp3(old - prev_old, self.target_velocity * dt, scale_pos);
+            prev_old = old;
+            prev_new += step;
+            p.position = prev_new;
+            p.direction =
+                horizontal(lerp3(p.direction, self.target_direction, scale_dir)).try_normalize().unwrap_or(p.direction);
+            p.velocity = lerp3(p.velocity, self.target_velocity, scale_vel);
+        }
+        let target_speed = self.target_velocity.length();
+        for i in ROOT_POINT..POINTS {
+            let w = (i - ROOT_POINT) as f32 / FUTURE_POINTS as f32;
+            let rate = ACTION_TRANSITION + (1.0 - ACTION_TRANSITION) * w;
+            let p = &mut self.points[i];
+            for (a, s) in p.actions.iter_mut().zip(style) {
+                *a = lerp(*a, s, rate);
+            }
+            normalise_weights(&mut p.actions);
+            p.speed = lerp(p.speed, target_speed, gain);
+        }
+    }
+
+    fn animate(&mut self) {
+        let current_root = self.points[ROOT_POINT].root();
+        let previous_root = self.points[ROOT_POINT - 1].root();
+        let mut x = InputFeatures::default();
+        for (i, s) in x.trajectory.iter_mut().enumerate() {
+            let p = &self.points[i * SAMPLE_STEP];
+            let xz = |v: Vec3| glam::Vec2::new(v.x, v.z);
+            *s = TrajectorySample {
+                position: xz(current_root.point_to_local(p.position)),
+                direction: xz(current_root.vector_to_local(p.direction)),
+                velocity: xz(current_root.vector_to_local(p.velocity)),
+                speed: p.speed,
+                actions: p.actions,
+            };
+        }
+        for (j, out) in x.joints.iter_mut().enumerate() {
+            let world = JointPose {
+                position: self.net.positions[j],
+                forward: self.net.forwards[j],
+                up: self.net.ups[j],
+                velocity: self.net.velocities[j],
+            };
+            *out = features::joint_to_local(&previous_root, &world);
+        }
+        if features::encode_input(&x, &mut self.input).is_err() {
+            return;
+        }
+        let started = Instant::now();
+        let evaluated = self.model.evaluate(&self.input, &mut self.output, &mut self.gating, &mut self.scratch);
+        self.last_network_ms = started.elapsed().as_secs_f32() * 1000.0;
+        if let Err(e) = evaluated {
+            tracing::error!("network evaluation failed: {e}");
+            return;
+        }
+        let Ok(y) = features::decode_output(&self.output) else { return };
+
+        // Past: shift by one frame.
+        self.points.copy_within(1..=ROOT_POINT, 0);
+
+        // Root: damped while idle or in a static action.
+        let a = self.points[ROOT_POINT].actions;
+        let update = (1.0 - a[IDLE])
+            .max(0.0)
+            .powf(ROOT_DAMPING_IDLE_EXP)
+            .min((1.0 - a[SIT] - a[STAND] - a[LIE]).max(0.0).powf(ROOT_DAMPING_STATIC_EXP));
+        let r = y.root_update;
+        let translation = Vec3::new(r.dx_mps, 0.0, r.dz_mps) * (update / FPS);
+        let angle_deg = r.dyaw_deg_per_s * update / FPS;
+        let world_step = current_root.vector_from_local(translation);
+        {
+            let p = &mut self.points[ROOT_POINT];
+            p.position = current_root.point_from_local(translation);
+            p.direction = turn_right(p.direction, angle_deg).normalize();
+            p.velocity = world_step * FPS;
+        }
+        let next_root = self.points[ROOT_POINT].root();
+
+        // Future: carried along with the root, then corrected toward the network's prediction.
+        let step = next_root.vector_from_local(translation);
+        for p in self.points[ROOT_POINT + 1..].iter_mut() {
+            p.position += step;
+            p.direction = turn_right(p.direction, angle_deg);
+            // The original added the root velocity here; turning the velocity with the facing keeps it meaningful.
+            p.velocity = turn_right(p.velocity, angle_deg);
+        }
+        let tc = self.trajectory_correction;
+        let sample = |s: usize| {
+            let o = &y.trajectory[(s - motion::features::CURRENT_SAMPLE).min(FUTURE_SAMPLES - 1)];
+            let v3 = |v: glam::Vec2| Vec3::new(v.x, 0.0, v.y);
+            (
+                next_root.point_from_local(v3(o.position)),
+                next_root.vector_from_local(v3(o.direction).normalize_or_zero()),
+                next_root.vector_from_local(v3(o.velocity)),
+            )
+        };
+        for i in ROOT_POINT + 1..POINTS {
+            let (lo, hi) = (i / SAMPLE_STEP, i.div_ceil(SAMPLE_STEP).min(TRAJECTORY_SAMPLES - 1));
+            let f = (i % SAMPLE_STEP) as f32 / SAMPLE_STEP as f32;
+            let (p0, d0, v0) = sample(lo);
+            let (p1, d1, v1) = sample(hi);
+            let pos = p0.lerp(p1, f);
+            let dir = d0.lerp(d1, f).normalize_or_zero();
+            let vel = v0.lerp(v1, f);
+            let p = &mut self.points[i];
+            let pos = (p.position + vel / FPS).lerp(pos, 0.5);
+            p.position = lerp3(p.position, pos, tc);
+            p.direction = horizontal(lerp3(p.direction, dir, tc)).try_normalize().unwrap_or(p.direction);
+            p.velocity = lerp3(p.velocity, vel, tc);
+        }
+
+        // Pose: half integrated velocity, half predicted position.
+        self.net_prev_positions = self.net.positions;
+        for j in 0..JOINTS {
+            let w = features::joint_from_local(&current_root, &y.joints[j]);
+            let n = &mut self.net;
+            n.positions[j] = (n.positions[j] + w.velocity / FPS).lerp(w.position, POSE_BLEND);
+            n.forwards[j] = w.forward.try_normalize().unwrap_or(n.forwards[j]);
+            n.ups[j] = w.up.try_normalize().unwrap_or(n.ups[j]);
+            n.velocities[j] = w.velocity;
+        }
+    }
+
+    fn postprocess(&mut self) {
+        let n = &self.net;
+        for j in 0..JOINTS {
+            self.rotations[j] = post::rotation_from_axes(n.forwards[j], n.ups[j]);
+        }
+        if self.options.fixed_bone_lengths {
+            post::fix_bone_lengths(&self.rig, &n.positions, &self.rotations, &mut self.positions);
+        } else {
+            self.positions = n.positions;
+        }
+        post::aim_rotations(&self.rig, &self.positions, &mut self.rotations);
+        post::lock_paws(
+            &self.options.post,
+            &mut self.locks,
+            &self.net.positions,
+            &self.net_prev_positions,
+            self.options.ik,
+            &mut self.positions,
+            &mut self.rotations,
+        );
+        for j in 0..JOINTS {
+            self.matrices[j] = Mat4::from_rotation_translation(self.rotations[j], self.positions[j]);
+        }
+    }
+
+    pub fn options(&self) -> &CharacterOptions {
+        &self.options
+    }
+    pub fn options_mut(&mut self) -> &mut CharacterOptions {
+        &mut self.options
+    }
+    pub fn model(&self) -> &Mann {
+        &self.model
+    }
+    /// The 27 joints in network order.
+    pub fn joint_names(&self) -> &'static [&'static str] {
+        &MANN_JOINTS
+    }
+    /// World positions (metres, y up) after post-processing.
+    pub fn joint_positions(&self) -> &[Vec3] {
+        &self.positions
+    }
+    /// World transforms for skinning: rotation from the predicted axes (aimed
+    /// along the displayed bones), translation the displayed joint position.
+    pub fn joint_world_matrices(&self) -> &[Mat4] {
+        &self.matrices
+    }
+    /// World rotations of the joints (as in `joint_world_matrices`).
+    pub fn joint_rotations(&self) -> &[Quat] {
+        &self.rotations
+    }
+    /// The network's own joint positions (before post-processing).
+    pub fn network_joint_positions(&self) -> &[Vec3] {
+        &self.net.positions
+    }
+    pub fn parents(&self) -> &[Option<usize>] {
+        &self.parents
+    }
+    pub fn root_position(&self) -> Vec3 {
+        self.points[ROOT_POINT].position
+    }
+    /// Heading in radians, positive to the right of +z (as the features' yaw).
+    pub fn root_yaw_rad(&self) -> f32 {
+        let d = self.points[ROOT_POINT].direction;
+        // Right of +z is −x in this right-handed world.
+        (-d.x).atan2(d.z)
+    }
+    pub fn root_direction(&self) -> Vec3 {
+        self.points[ROOT_POINT].direction
+    }
+    pub fn speed_mps(&self) -> f32 {
+        self.points[ROOT_POINT].velocity.length()
+    }
+    pub fn trajectory(&self) -> TrajectoryView<'_> {
+        TrajectoryView::new(&self.points)
+    }
+    pub fn target_direction(&self) -> Vec3 {
+        self.target_direction
+    }
+    pub fn target_velocity(&self) -> Vec3 {
+        self.target_velocity
+    }
+    /// Action weights of the current trajectory point (idle, move, jump, sit, stand, lie).
+    pub fn action_weights(&self) -> [f32; 6] {
+        self.points[ROOT_POINT].actions
+    }
+    /// The K expert blending weights of the last evaluation.
+    pub fn gating_weights(&self) -> &[f32] {
+        &self.gating
+    }
+    /// Paw contacts: LeftHandSite, RightHandSite, LeftFootSite, RightFootSite.
+    pub fn contacts(&self) -> [bool; 4] {
+        [self.locks[0].contact, self.locks[1].contact, self.locks[2].contact, self.locks[3].contact]
+    }
+    /// Wall time of the last network evaluation (the original's "ms for NN").
+    pub fn last_network_ms(&self) -> f32 {
+        self.last_network_ms
+    }
+    /// Frames stepped since the last reset.
+    pub fn frame(&self) -> u64 {
+        self.frame
+    }
+}
+
+fn check_model(model: &Mann) -> Result<(), ControllerError> {
+    let c = model.config();
+    if c.inputs != INPUT_DIM || c.outputs != OUTPUT_DIM {
+        return Err(ControllerError::Schema(format!(
+            "the {SCHEMA} schema needs {INPUT_DIM} inputs and {OUTPUT_DIM} outputs, the model has {} and {}",
+            c.inputs, c.outputs
+        )));
+    }
+    let info = model.info();
+    if !info.schema.is_empty() && info.schema != SCHEMA {
+        return Err(ControllerError::Schema(format!("the model's schema is `{}`, expected `{SCHEMA}`", info.schema)));
+    }
+    if !info.joint_names.is_empty() && info.joint_names.iter().map(String::as_str).ne(MANN_JOINTS.iter().copied()) {
+        return Err(ControllerError::Schema(format!(
+            "the model's joints {:?} are not the 27 MANN joints in network order",
+            info.joint_names
+        )));
+    }
+    Ok(())
+}

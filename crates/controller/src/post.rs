@@ -1,0 +1,280 @@
+//! Post-processing of the network pose for display: joint rotations from
+//! the predicted axes, fixed bone lengths, paw contact detection and paw
+//! locking with two-bone leg IK. Nothing here feeds back into the network.
+
+use glam::{Mat3, Quat, Vec3};
+use motion::skeleton::mann;
+use motion::{ContactThresholds, MANN_JOINTS, Skeleton};
+
+use crate::FPS;
+
+pub const JOINTS: usize = MANN_JOINTS.len();
+
+/// Leg chains for IK: the top joint (fixed), the middle (elbow/knee), the
+/// lower (wrist/hock) and the paw site, in [`mann::PAWS`] order. The lowest
+/// segment (lower → site) stays rigid, the upper two bend in their current plane.
+pub const LEGS: [[usize; 4]; 4] = [[7, 8, 9, 10], [12, 13, 14, 15], [16, 17, 18, 19], [20, 21, 22, 23]];
+
+/// A joint's world rotation from its forward (local +Z) and up (local +Y)
+/// axes, orthonormalised around forward (as Unity's `LookRotation`).
+pub fn rotation_from_axes(forward: Vec3, up: Vec3) -> Quat {
+    let f = forward.try_normalize().unwrap_or(Vec3::Z);
+    let x = up.cross(f).try_normalize().unwrap_or_else(|| f.any_orthonormal_vector());
+    let y = f.cross(x);
+    Quat::from_mat3(&Mat3::from_cols(x, y, f)).normalize()
+}
+
+/// Skeleton facts the post-processing needs, computed once.
+#[derive(Debug, Clone)]
+pub struct Rig {
+    pub parents: [Option<usize>; JOINTS],
+    pub offsets: [Vec3; JOINTS],
+    pub lengths: [f32; JOINTS],
+    /// The one child whose bone the joint's rotation must point along, for
+    /// joints with exactly one non-zero-length child bone.
+    pub aim_child: [Option<usize>; JOINTS],
+}
+
+impl Rig {
+    pub fn mann() -> Self {
+        let s = Skeleton::mann();
+        let mut parents = [None; JOINTS];
+        let mut offsets = [Vec3::ZERO; JOINTS];
+        let mut lengths = [0.0; JOINTS];
+        for j in 0..JOINTS {
+            parents[j] = s.parents[j];
+            offsets[j] = s.offsets[j];
+            lengths[j] = s.offsets[j].length();
+        }
+        let mut aim_child = [None; JOINTS];
+        for (p, aim) in aim_child.iter_mut().enumerate() {
+            let mut kids = (0..JOINTS).filter(|&c| parents[c] == Some(p) && lengths[c] > 1e-6);
+            if let (Some(c), None) = (kids.next(), kids.next()) {
+                *aim = Some(c);
+            }
+        }
+        Rig { parents, offsets, lengths, aim_child }
+    }
+}
+
+/// Contact state and lock of one paw.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PawLock {
+    pub contact: bool,
+    /// Where the paw is held while locked (world, on the ground).
+    pub anchor: Vec3,
+    /// 0..1: how much the IK goal follows the anchor (ramps in and out).
+    pub weight: f32,
+}
+
+/// Post-processing settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PostSettings {
+    pub thresholds: ContactThresholds,
+    /// Height of a paw site standing on the ground (m); set from the
+    /// settled idle pose on reset.
+    pub ground_m: f32,
+    /// A lock fades in over this long (the anchor is on the ground, the
+    /// predicted paw up to a few cm above it).
+    pub lock_in_s: f32,
+    /// A released lock fades out over this long, so the paw does not pop.
+    pub release_s: f32,
+    /// The anchor follows the predicted paw when they drift further apart
+    /// than this (keeps the leg from over-stretching when the network slides).
+    pub max_drift_m: f32,
+}
+
+impl Default for PostSettings {
+    fn default() -> Self {
+        PostSettings {
+            // The training labels' contact thresholds (motion::ContactThresholds).
+            thresholds: ContactThresholds::default(),
+            ground_m: 0.0,
+            lock_in_s: 0.05,
+            release_s: 0.12,
+            max_drift_m: 0.15,
+        }
+    }
+}
+
+/// Contact with hysteresis on the network's paw height and speed, like the
+/// training labels (`motion::FootContacts`).
+pub fn update_contact(was: bool, height_m: f32, speed_mps: f32, t: &ContactThresholds) -> bool {
+    if was {
+        height_m <= t.height_off_m && speed_mps <= t.speed_off_mps
+    } else {
+        height_m < t.height_on_m && speed_mps < t.speed_on_mps
+    }
+}
+
+/// Positions with the skeleton's bone lengths: each bone keeps the network's
+/// direction (parent → child) and gets its rest length, parents first.
+pub fn fix_bone_lengths(rig: &Rig, raw: &[Vec3; JOINTS], rot: &[Quat; JOINTS], out: &mut [Vec3; JOINTS]) {
+    out[0] = raw[0];
+    for j in 1..JOINTS {
+        let p = rig.parents[j].unwrap_or(0);
+        let len = rig.lengths[j];
+        if len < 1e-6 {
+            out[j] = out[p];
+            continue;
+        }
+        let dir = (raw[j] - raw[p]).try_normalize().unwrap_or_else(|| (rot[p] * rig.offsets[j]) / len);
+        out[j] = out[p] + dir * len;
+    }
+}
+
+/// Turns each joint with a single child bone so that its rest offset points
+/// along the displayed bone: skinned meshes then follow the positions.
+pub fn aim_rotations(rig: &Rig, pos: &[Vec3; JOINTS], rot: &mut [Quat; JOINTS]) {
+    for p in 0..JOINTS {
+        if let Some(c) = rig.aim_child[p] {
+            let from = (rot[p] * rig.offsets[c]).try_normalize();
+            let to = (pos[c] - pos[p]).try_normalize();
+            if let (Some(from), Some(to)) = (from, to) {
+                rot[p] = (Quat::from_rotation_arc(from, to) * rot[p]).normalize();
+            }
+        }
+    }
+}
+
+/// Two-bone IK on one leg: moves the paw site to `goal` by bending the
+/// upper two bones in their current plane (the top joint stays put, the
+/// lowest segment stays rigid), and turns the rotations of the top and
+/// middle joints with their bones.
+pub fn solve_leg(chain: [usize; 4], goal: Vec3, pos: &mut [Vec3; JOINTS], rot: &mut [Quat; JOINTS]) {
+    let [top, mid, low, site] = chain;
+    let (a, b, c) = (pos[top], pos[mid], pos[low]);
+    let paw = pos[site] - c;
+    let target = goal - paw;
+    let (l1, l2) = ((b - a).length(), (c - b).length());
+    if l1 < 1e-6 || l2 < 1e-6 {
+        return;
+    }
+    let to_target = target - a;
+    let Some(u) = to_target.try_normalize() else { return };
+    // Keep a little slack at full stretch and fold, where the knee direction is undefined.
+    let d = to_target.length().clamp((l1 - l2).abs() + 1e-4, l1 + l2 - 1e-4);
+    let cos_a = ((l1 * l1 + d * d - l2 * l2) / (2.0 * l1 * d)).clamp(-1.0, 1.0);
+    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+    // The knee stays on the side it was: the old knee's offset from the new hip→paw line.
+    let side = (b - a) - u * (b - a).dot(u);
+    let perp = side.try_normalize().unwrap_or_else(|| u.any_orthonormal_vector());
+    let new_b = a + l1 * (cos_a * u + sin_a * perp);
+    let new_c = a + u * d;
+    let turn = |from: Vec3, to: Vec3| match (from.try_normalize(), to.try_normalize()) {
+        (Some(f), Some(t)) => Quat::from_rotation_arc(f, t),
+        _ => Quat::IDENTITY,
+    };
+    rot[top] = (turn(b - a, new_b - a) * rot[top]).normalize();
+    rot[mid] = (turn(c - b, new_c - new_b) * rot[mid]).normalize();
+    pos[mid] = new_b;
+    pos[low] = new_c;
+    pos[site] = new_c + paw;
+}
+
+/// Contact detection and paw locking for one frame. `raw` are the
+/// network's positions (this and the previous frame), `pos`/`rot` the
+/// display pose, changed in place when `ik` is on.
+#[allow(clippy::too_many_arguments)]
+pub fn lock_paws(
+    s: &PostSettings,
+    locks: &mut [PawLock; 4],
+    raw: &[Vec3; JOINTS],
+    raw_prev: &[Vec3; JOINTS],
+    ik: bool,
+    pos: &mut [Vec3; JOINTS],
+    rot: &mut [Quat; JOINTS],
+) {
+    let dt = 1.0 / FPS;
+    for (i, &paw) in mann::PAWS.iter().enumerate() {
+        let l = &mut locks[i];
+        let height = raw[paw].y - s.ground_m;
+        let speed = (raw[paw] - raw_prev[paw]).length() * FPS;
+        let was = l.contact;
+        l.contact = update_contact(was, height, speed, &s.thresholds);
+        if !ik {
+            l.weight = 0.0;
+            continue;
+        }
+        let shown = pos[paw];
+        if l.contact && (!was || l.weight == 0.0) {
+            l.anchor = Vec3::new(shown.x, s.ground_m, shown.z);
+        }
+        l.weight = if l.contact {
+            (l.weight + dt / s.lock_in_s.max(dt)).min(1.0)
+        } else {
+            (l.weight - dt / s.release_s.max(dt)).max(0.0)
+        };
+        if l.weight <= 0.0 {
+            continue;
+        }
+        let flat = Vec3::new(shown.x - l.anchor.x, 0.0, shown.z - l.anchor.z);
+        let drift = flat.length();
+        if drift > s.max_drift_m {
+            l.anchor += flat * ((drift - s.max_drift_m) / drift);
+        }
+        let goal = shown.lerp(l.anchor, l.weight);
+        solve_leg(LEGS[i], goal, pos, rot);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_round_trip() {
+        let q = Quat::from_euler(glam::EulerRot::YXZ, 0.3, -0.7, 1.1);
+        let back = rotation_from_axes(q * Vec3::Z, q * Vec3::Y);
+        assert!(back.angle_between(q) < 1e-4, "{back} vs {q}");
+    }
+
+    #[test]
+    fn leg_ik_reaches_the_goal_and_keeps_lengths() {
+        let rig = Rig::mann();
+        let mut pos = [Vec3::ZERO; JOINTS];
+        let mut rot = [Quat::IDENTITY; JOINTS];
+        // A bent hind leg hanging from the hip.
+        pos[16] = Vec3::new(0.0, 0.45, 0.0);
+        pos[17] = Vec3::new(0.0, 0.32, 0.09);
+        pos[18] = Vec3::new(0.0, 0.15, 0.03);
+        pos[19] = Vec3::new(0.0, 0.04, 0.05);
+        let lens = [(pos[17] - pos[16]).length(), (pos[18] - pos[17]).length(), (pos[19] - pos[18]).length()];
+        let goal = pos[19] + Vec3::new(0.03, -0.02, -0.04);
+        solve_leg(LEGS[2], goal, &mut pos, &mut rot);
+        assert!((pos[19] - goal).length() < 1e-4, "paw at {} not {goal}", pos[19]);
+        let after = [(pos[17] - pos[16]).length(), (pos[18] - pos[17]).length(), (pos[19] - pos[18]).length()];
+        for (a, b) in lens.iter().zip(after) {
+            assert!((a - b).abs() < 1e-4);
+        }
+        // The knee stays in front (+z) of the hip→hock line, as it was.
+        assert!(pos[17].z > 0.04, "knee flipped: {}", pos[17]);
+        let _ = rig;
+    }
+
+    #[test]
+    fn contact_hysteresis() {
+        let t = ContactThresholds::default();
+        assert!(update_contact(false, 0.02, 0.1, &t));
+        assert!(!update_contact(false, 0.04, 0.1, &t));
+        assert!(update_contact(true, 0.04, 0.4, &t));
+        assert!(!update_contact(true, 0.06, 0.1, &t));
+    }
+
+    #[test]
+    fn bone_lengths_are_fixed_along_the_network_directions() {
+        let rig = Rig::mann();
+        let rest = Skeleton::mann().rest_positions();
+        let mut raw = [Vec3::ZERO; JOINTS];
+        for j in 0..JOINTS {
+            raw[j] = rest[j] * 1.2 + Vec3::new(0.0, 0.5, 0.0);
+        }
+        let rot = [Quat::IDENTITY; JOINTS];
+        let mut out = [Vec3::ZERO; JOINTS];
+        fix_bone_lengths(&rig, &raw, &rot, &mut out);
+        for j in 1..JOINTS {
+            let p = rig.parents[j].unwrap();
+            assert!(((out[j] - out[p]).length() - rig.lengths[j]).abs() < 1e-5, "{}", MANN_JOINTS[j]);
+        }
+    }
+}
