@@ -73,12 +73,12 @@ pub fn run(a: SynthArgs) -> anyhow::Result<()> {
         println!("  {name:<6} {:5.1} %  {:8.1} s", share * 100.0, share * report.seconds);
     }
     if a.report {
-        print_quality(&report);
+        print_quality(&report, elapsed);
     }
     Ok(())
 }
 
-fn print_quality(report: &quadruped_synth::CorpusReport) {
+fn print_quality(report: &quadruped_synth::CorpusReport, elapsed_s: f32) {
     let qs: Vec<_> = report.clips.iter().filter_map(|c| c.quality.as_ref()).collect();
     if qs.is_empty() {
         return;
@@ -95,7 +95,9 @@ fn print_quality(report: &quadruped_synth::CorpusReport) {
     );
     println!("  bone length error      {:.2e} m max", qs.iter().map(|q| q.bone_length_error_m).fold(0.0, f32::max));
     println!("  labeller agreement     {:.1} % of frames", weighted(&|q| q.label_agreement) * 100.0);
-    println!("  footfalls (touchdown phase in the left-hind stride: LF RF LH RH; duty; stride Hz; speed):");
+    println!("  generation speed       {:.0}x real time", report.seconds / elapsed_s.max(1e-3));
+    println!("  footfalls (touchdown phase in the left-hind stride: LF RF LH RH; duty; stride Hz; speed;");
+    println!("             canter in the right-lead form: trailing hind 0, diagonal, leading fore):");
     for gait in ["walk", "pace", "trot", "canter"] {
         let stats: Vec<_> = qs.iter().filter_map(|q| q.gaits.get(gait)).collect();
         let strides: usize = stats.iter().map(|s| s.strides).sum();

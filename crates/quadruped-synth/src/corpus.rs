@@ -81,8 +81,9 @@ pub fn labels_csv(take: &Take) -> String {
     let mut s = String::with_capacity(take.frames() * 48);
     s.push_str("frame,idle,move,jump,sit,stand,lie\n");
     for (f, w) in take.labels.iter().enumerate() {
-        // Blending can leave -1e-7; a weight file must not say "-0.000000".
-        let w = w.map(|v| v.max(0.0));
+        // Blending can leave -1e-7 or 1 + 1e-7; a weight file must not say
+        // "-0.000000" or "1.000001".
+        let w = w.map(|v| v.clamp(0.0, 1.0));
         let _ = writeln!(s, "{f},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", w[0], w[1], w[2], w[3], w[4], w[5]);
     }
     s

@@ -35,6 +35,18 @@ pub enum Activity {
 }
 
 impl Activity {
+    /// About how many seconds of its label one episode brings.
+    fn typical_seconds(self) -> f32 {
+        match self {
+            Activity::Idle => 4.5,
+            Activity::Move => 12.0,
+            Activity::Sit => 7.0,
+            Activity::Lie => 9.0,
+            Activity::Stand => 2.6,
+            Activity::Jump => 1.0,
+        }
+    }
+
     fn label(self) -> usize {
         match self {
             Activity::Idle => IDLE,
@@ -162,6 +174,8 @@ pub struct Director {
     tail_wag_amp: f32,
     tail_wag_hz: f32,
     tail_wag_phase: f32,
+    /// Which side the tail sweeps to at rest: +1 left, -1 right.
+    tail_side: f32,
     turn_in_place_s: f32,
 }
 
@@ -219,6 +233,7 @@ impl Director {
             tail_wag_amp: 0.0,
             tail_wag_hz: 2.5,
             tail_wag_phase: 0.0,
+            tail_side: 1.0,
             turn_in_place_s: 0.0,
         };
         let q = d.yaw_quat();
@@ -327,11 +342,15 @@ impl Director {
 
     // ---------------------------------------------------------------- plan
 
-    fn choose_next(&mut self) {
+    /// Seconds each label is short of its share, looking 10 s ahead.
+    fn deficit(&self) -> [f32; 6] {
         let total: f32 = self.time_per_label.iter().sum::<f32>() + 10.0;
         let share = self.mix.shares();
-        let deficit: [f32; 6] =
-            std::array::from_fn(|i| (share[i] * total - self.time_per_label[i]).max(0.0) + 0.05 * share[i] * 10.0);
+        std::array::from_fn(|i| (share[i] * total - self.time_per_label[i]).max(0.0) + 0.05 * share[i] * 10.0)
+    }
+
+    fn choose_next(&mut self) {
+        let deficit = self.deficit();
         let from = self.family();
         let prev = self.activity;
         // Which activities can follow which posture (getting up goes through Idle).
@@ -346,9 +365,9 @@ impl Director {
                 if *a == prev && matches!(a, Activity::Idle | Activity::Move) {
                     return 0.0;
                 }
-                // A jump also happens from a run, so on-the-spot jumps need only part of the deficit.
-                let k = if *a == Activity::Jump { 0.5 } else { 1.0 };
-                deficit[a.label()] * k
+                // Seconds short over the seconds one episode brings: how many
+                // episodes are missing, so short rare modes (jump, stand) keep up.
+                deficit[a.label()] / a.typical_seconds()
             })
             .collect();
         let next = allowed[self.rng.pick(&weights)];
@@ -362,7 +381,8 @@ impl Director {
         self.finishing = false;
         match next {
             Activity::Idle => {
-                self.remaining_s = self.rng.range(2.0, 7.0);
+                // Idle also fills every getting-up: keep it to what idle is short of.
+                self.remaining_s = self.rng.range(2.0, 7.0).min(self.deficit()[IDLE].max(1.5));
                 let dur = match from {
                     PostureTarget::Sit => 0.8,
                     PostureTarget::Lie => 1.3,
@@ -378,18 +398,21 @@ impl Director {
                 self.target_yaw_rate = if self.rng.chance(0.5) { 0.9 } else { -0.9 };
             }
             Activity::Move => {
-                self.remaining_s = self.rng.range(8.0, 25.0);
+                // Long runs overshoot the share of move (a take ends mid-run):
+                // cap a run at what move is short of.
+                self.remaining_s = self.rng.range(8.0, 25.0).min(self.deficit()[MOVE].max(2.0) + 4.0);
                 self.speed_hold_s = 0.0;
                 self.tail_wag_amp = self.rng.range(0.05, 0.2);
             }
             Activity::Sit => {
-                self.remaining_s = self.rng.range(4.0, 11.0);
+                self.remaining_s = self.rng.range(4.0, 11.0).min(self.deficit()[SIT].max(3.0));
                 let dur = if from == PostureTarget::Lie { 1.0 } else { 1.1 };
                 self.start_posture(PostureTarget::Sit, dur);
                 self.tail_wag_amp = if self.rng.chance(0.4) { self.rng.range(0.15, 0.4) } else { 0.0 };
+                self.tail_side = if self.rng.chance(0.5) { 1.0 } else { -1.0 };
             }
             Activity::Lie => {
-                self.remaining_s = self.rng.range(6.0, 14.0);
+                self.remaining_s = self.rng.range(6.0, 14.0).min(self.deficit()[LIE].max(4.0));
                 let dur = if from == PostureTarget::Sit { 1.2 } else { 1.6 };
                 self.start_posture(PostureTarget::Lie, dur);
                 self.tail_wag_amp = 0.0;
@@ -898,7 +921,12 @@ impl Director {
                 low -= deg(if i < 2 { 80.0 } else { 35.0 }) * (std::f32::consts::PI * u).sin();
             }
             low_dirs[i] = q * Vec3::new(0.0, -low.cos(), low.sin());
-            poles[i] = if i < 2 { -chest_dir } else { q * Vec3::Z };
+            let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+            poles[i] = if i < 2 {
+                -chest_dir
+            } else {
+                q * Vec3::new(side * posture.knee_out, posture.knee_up, 1.0).normalize()
+            };
         }
         // The shoulder blades rotate with the fore legs, lengthening their reach.
         let arm_z = posture.fore_z + 0.04;
@@ -911,7 +939,7 @@ impl Director {
         // Tail: carriage from the posture, wag and a lagging tip.
         self.tail_wag_phase += dt * self.tail_wag_hz;
         let wag = self.tail_wag_amp * (std::f32::consts::TAU * self.tail_wag_phase).sin();
-        let base_yaw = wag - bend * 0.8 + roll * 0.5;
+        let base_yaw = wag - bend * 0.8 + roll * 0.5 + self.tail_side * deg(posture.tail_side_deg);
         let tip_yaw = self.tail_tip.step(base_yaw * 1.4, 14.0, 0.35, dt);
         let tail_dir = |elev: f32, yaw: f32| q * Vec3::new(yaw.sin() * elev.cos(), elev.sin(), -yaw.cos() * elev.cos());
         let tail_dirs = [

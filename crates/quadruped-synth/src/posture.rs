@@ -33,6 +33,12 @@ pub struct Posture {
     /// Tail elevation of its two bones.
     pub tail_deg: f32,
     pub tail_tip_deg: f32,
+    /// Where the knees point besides forward: outwards and upwards (a sitting
+    /// or lying dog splays its knees; the captures show them wide of the hips).
+    pub knee_out: f32,
+    pub knee_up: f32,
+    /// How far the tail sweeps to one side when at rest (degrees; the side is chosen per episode).
+    pub tail_side_deg: f32,
     /// Forward shift of the hips when entering this posture (rearing up and
     /// sitting move the hips back over the hind paws).
     pub root_shift_z: f32,
@@ -60,6 +66,9 @@ impl Posture {
             hind_contact: l(self.hind_contact, o.hind_contact),
             tail_deg: l(self.tail_deg, o.tail_deg),
             tail_tip_deg: l(self.tail_tip_deg, o.tail_tip_deg),
+            knee_out: l(self.knee_out, o.knee_out),
+            knee_up: l(self.knee_up, o.knee_up),
+            tail_side_deg: l(self.tail_side_deg, o.tail_side_deg),
             root_shift_z: l(self.root_shift_z, o.root_shift_z),
         }
     }
@@ -107,6 +116,9 @@ pub const STANDING: Posture = Posture {
     hind_contact: 1.0,
     tail_deg: -55.0,
     tail_tip_deg: -60.0,
+    knee_out: 0.0,
+    knee_up: 0.0,
+    tail_side_deg: 0.0,
     root_shift_z: 0.0,
 };
 
@@ -122,7 +134,7 @@ pub const SIT: Posture = Posture {
     fore_z: 0.44,
     fore_y: PAW_HEIGHT_M,
     hind_x: 0.09,
-    hind_z: 0.26,
+    hind_z: 0.30,
     hind_y: PAW_HEIGHT_M,
     fore_low_deg: 45.0,
     hind_low_deg: 80.0,
@@ -130,6 +142,9 @@ pub const SIT: Posture = Posture {
     hind_contact: 1.0,
     tail_deg: -8.0,
     tail_tip_deg: -3.0,
+    knee_out: 0.8,
+    knee_up: 0.4,
+    tail_side_deg: 35.0,
     root_shift_z: -0.15,
 };
 
@@ -153,6 +168,9 @@ pub const LIE: Posture = Posture {
     hind_contact: 1.0,
     tail_deg: -30.0,
     tail_tip_deg: -10.0,
+    knee_out: 1.0,
+    knee_up: 0.6,
+    tail_side_deg: 0.0,
     root_shift_z: -0.1,
 };
 
@@ -162,13 +180,13 @@ pub const STAND: Posture = Posture {
     pelvis_pitch_deg: 68.0,
     spine_deg: 68.0,
     chest_deg: 74.0,
-    neck_deg: 62.0,
-    head_deg: 40.0,
+    neck_deg: 72.0,
+    head_deg: 62.0,
     fore_x: 0.055,
     fore_z: 0.36,
     fore_y: 0.52,
     hind_x: 0.085,
-    hind_z: 0.17,
+    hind_z: 0.19,
     hind_y: PAW_HEIGHT_M,
     fore_low_deg: 40.0,
     hind_low_deg: 50.0,
@@ -176,6 +194,9 @@ pub const STAND: Posture = Posture {
     hind_contact: 1.0,
     tail_deg: -55.0,
     tail_tip_deg: -50.0,
+    knee_out: 0.25,
+    knee_up: 0.0,
+    tail_side_deg: 0.0,
     root_shift_z: -0.25,
 };
 
@@ -214,6 +235,9 @@ pub const AIRBORNE: Posture = Posture {
     hind_contact: 0.0,
     tail_deg: -20.0,
     tail_tip_deg: -10.0,
+    knee_out: 0.0,
+    knee_up: 0.0,
+    tail_side_deg: 0.0,
     root_shift_z: 0.0,
 };
 

@@ -17,6 +17,7 @@ pub struct GaitStats {
     pub strides: usize,
     /// Touchdown phase of each paw within the left-hind stride (circular
     /// mean), paws in [`motion::Paw`] order: left fore, right fore, left hind (0), right hind.
+    /// Canter strides are given in the right-lead form ([`canter_right_lead_form`]).
     pub phase_offsets: [f32; 4],
     pub duty_factor: f32,
     pub stride_hz: f32,
@@ -146,6 +147,9 @@ fn gait_stats(take: &Take, kin: &Kinematics) -> BTreeMap<String, GaitStats> {
             }
         }
         if complete {
+            if g == Gait::Canter {
+                phases = canter_right_lead_form(phases);
+            }
             let e = acc.entry(g).or_default();
             e.0.push(phases);
             e.1.push(s);
@@ -167,6 +171,20 @@ fn gait_stats(take: &Take, kin: &Kinematics) -> BTreeMap<String, GaitStats> {
         .collect()
 }
 
+/// A canter stride's touchdown phases (relative to the left hind) in the
+/// right-lead form: trailing hind 0, then the leading hind with the
+/// trailing fore, then the leading fore. A left-lead stride (the right hind
+/// trails, so it lands before the left hind: phase > 0.5) is mirrored, so
+/// strides of both leads average to one meaningful figure.
+pub fn canter_right_lead_form(phases: [f32; 4]) -> [f32; 4] {
+    let [lf, rf, lh, rh] = phases;
+    if rh <= 0.5 {
+        return phases;
+    }
+    let rel = |p: f32| (p - rh).rem_euclid(1.0);
+    [rel(rf), rel(lf), 0.0, rel(lh)]
+}
+
 /// Mean of phases in [0, 1) on the circle.
 pub fn circular_mean(phases: impl Iterator<Item = f32>) -> f32 {
     let (mut s, mut c) = (0.0f32, 0.0f32);
@@ -184,23 +202,26 @@ pub fn phase_distance(a: f32, b: f32) -> f32 {
     d.min(1.0 - d)
 }
 
-/// Mean root-space pose (x right, y up, z forward, as in
-/// `poses/reference-poses.json`) over the frames whose ground-truth weight
-/// of `action` is at least 0.999; `None` when there are none.
-pub fn mean_root_space_pose(take: &Take, action: Action) -> Option<Vec<glam::Vec3>> {
+/// Sum of the root-space poses (x right, y up, z forward, as in
+/// `poses/reference-poses.json`) of the frames `select` accepts, and their count.
+pub fn root_space_pose_sum(take: &Take, select: impl Fn(usize) -> bool) -> (Vec<glam::Vec3>, usize) {
     let kin = take.clip.kinematics();
     let root = RootTrajectory::from_kinematics(&kin);
     let mut sum = vec![glam::Vec3::ZERO; kin.joints];
     let mut count = 0usize;
-    for f in 0..kin.frames() {
-        if take.labels[f][action.index()] < 0.999 {
-            continue;
-        }
+    for f in (0..kin.frames()).filter(|&f| select(f)) {
         let r = &root.frames[f];
         for (j, s) in sum.iter_mut().enumerate() {
             *s += r.point_to_local(kin.position(f, j));
         }
         count += 1;
     }
+    (sum, count)
+}
+
+/// Mean root-space pose over the frames whose ground-truth weight of
+/// `action` is at least 0.999; `None` when there are none.
+pub fn mean_root_space_pose(take: &Take, action: Action) -> Option<Vec<glam::Vec3>> {
+    let (sum, count) = root_space_pose_sum(take, |f| take.labels[f][action.index()] >= 0.999);
     (count > 0).then(|| sum.into_iter().map(|s| s / count as f32).collect())
 }

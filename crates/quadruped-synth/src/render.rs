@@ -121,7 +121,43 @@ pub fn scatter(
                 continue;
             }
             let (cx, cy) = (px(x), py(y));
-            line(&mut img, (cx - 2.0, cy), (cx + 2.0, cy), Rgb(*c), 3);
+            line(&mut img, (cx, cy), (cx, cy), Rgb(*c), 4);
+        }
+    }
+    img.save(path).map_err(|e| SynthError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
+}
+
+/// Side views (forward to the right, up) of pose pairs in root space, one
+/// panel each: `reference` in grey under `pose` in colour (left limbs red,
+/// right blue). For comparing key poses with real ones.
+pub fn pose_overlay(
+    pairs: &[(&[Vec3], &[Vec3])],
+    names: &[String],
+    parents: &[Option<usize>],
+    path: &Path,
+) -> Result<(), SynthError> {
+    let (pw, ph) = (300u32, 300u32);
+    let scale = 250.0; // pixels per metre
+    let mut img = RgbImage::from_pixel(pw * pairs.len().max(1) as u32, ph, BACKGROUND);
+    for (k, (reference, pose)) in pairs.iter().enumerate() {
+        let ox = k as f32 * pw as f32 + pw as f32 * 0.3;
+        let oy = ph as f32 - 24.0;
+        let to_px = |p: Vec3| (ox + p.z * scale, oy - p.y * scale);
+        line(&mut img, (k as f32 * pw as f32 + 6.0, oy), ((k + 1) as f32 * pw as f32 - 6.0, oy), GROUND, 1);
+        for (j, parent) in parents.iter().enumerate() {
+            let Some(p) = *parent else { continue };
+            if j < reference.len() && p < reference.len() {
+                line(&mut img, to_px(reference[p]), to_px(reference[j]), Rgb([175, 175, 175]), 5);
+            }
+        }
+        for (j, parent) in parents.iter().enumerate() {
+            let Some(p) = *parent else { continue };
+            if j < pose.len() && p < pose.len() {
+                line(&mut img, to_px(pose[p]), to_px(pose[j]), joint_colour(&names[j]), 2);
+            }
+        }
+        if k > 0 {
+            line(&mut img, (k as f32 * pw as f32, 0.0), (k as f32 * pw as f32, ph as f32), Rgb([210, 210, 210]), 1);
         }
     }
     img.save(path).map_err(|e| SynthError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
