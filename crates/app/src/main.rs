@@ -1,4 +1,73 @@
-//! `mann-demo`: the interactive app.
+//! `mann-demo`: steer the MANN dog with keys or a gamepad, switch actions,
+//! and watch the experts' gating weights live.
+//!
+//! Loop: winit events → egui input / camera / keyboard → fixed 60 Hz
+//! simulation steps (`sim`) → scene (`renderer`) + egui panels (`panels`)
+//! drawn into the window surface (`gfx`). See `docs/app.md`.
+
+mod app;
+mod gfx;
+mod panels;
+mod record;
+mod sim;
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+
+/// Steer the MANN dog, switch actions and watch the experts.
+#[derive(Parser, Debug, Clone)]
+#[command(name = "mann-demo", version)]
+pub struct Args {
+    /// Model: a project `.safetensors` file or an original AI4Animation parameter folder.
+    #[arg(long, default_value_os_t = asset_path("assets/models/dog.safetensors"))]
+    pub model: PathBuf,
+    /// The glTF character to draw (its joints are matched to the network's by name).
+    #[arg(long, default_value_os_t = asset_path("assets/dog.glb"))]
+    pub character: PathBuf,
+    /// Drive the dog with a control script (JSON, as written by Record) instead of the keyboard.
+    #[arg(long)]
+    pub script: Option<PathBuf>,
+    /// Write the window (scene and panels) to this PNG, then exit; needs --exit-after-s.
+    #[arg(long, requires = "exit_after_s")]
+    pub screenshot: Option<PathBuf>,
+    /// Exit after this many simulated seconds (taking the screenshot first, if asked).
+    #[arg(long)]
+    pub exit_after_s: Option<f32>,
+    /// Window size, WIDTHxHEIGHT (logical pixels).
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    pub size: (u32, u32),
+}
+
+/// A file of the workspace: beside the sources when run from a checkout
+/// (`cargo run`), else relative to the current directory.
+fn asset_path(relative: &str) -> PathBuf {
+    let in_workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(relative);
+    if in_workspace.exists() { in_workspace } else { PathBuf::from(relative) }
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once('x').ok_or_else(|| format!("size '{s}' is not WIDTHxHEIGHT"))?;
+    let w: u32 = w.parse().map_err(|_| format!("width '{w}' is not a number"))?;
+    let h: u32 = h.parse().map_err(|_| format!("height '{h}' is not a number"))?;
+    if !(64..=8192).contains(&w) || !(64..=8192).contains(&h) {
+        return Err(format!("size {w}x{h} must be between 64x64 and 8192x8192"));
+    }
+    Ok((w, h))
+}
+
 fn main() -> anyhow::Result<()> {
-    anyhow::bail!("mann-demo is not built yet")
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,wgpu_core=warn,wgpu_hal=warn,naga=warn".into()),
+        )
+        .init();
+    let args = Args::parse();
+    if let Some(t) = args.exit_after_s
+        && !(t.is_finite() && t >= 0.0)
+    {
+        anyhow::bail!("--exit-after-s {t}: expected a non-negative number of seconds");
+    }
+    app::run(args)
 }

@@ -1,0 +1,451 @@
+//! The winit application: one window, one redraw per event-loop turn.
+//! Each frame: advance the fixed-step simulation by the elapsed time, run
+//! the egui panels, draw scene + panels, then act on the panels' requests.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use glam::Vec3;
+use renderer::lines::colors;
+use renderer::{DebugLines, Model, OrbitCamera};
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::window::{Window, WindowId};
+
+use crate::Args;
+use crate::gfx::{Drawn, EguiFrame, Gfx, Scene};
+use crate::panels::{self, FilesState, PlotBuffers, Requests, Timings, ViewOptions};
+use crate::sim::{self, Sim};
+use controller::Key;
+
+/// Opens the window and runs until it is closed (or `--exit-after-s`).
+pub fn run(args: Args) -> anyhow::Result<()> {
+    // Everything the command line names is loaded before a window opens,
+    // so a bad path is a plain error message.
+    let model = sim::load_model(&args.model)?;
+    let character =
+        Model::load(&args.character).with_context(|| format!("loading character {}", args.character.display()))?;
+    let script = match &args.script {
+        Some(p) => Some((p.clone(), sim::read_script(p)?)),
+        None => None,
+    };
+    let sim = Sim::new(model, script)?;
+    let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let files = FilesState {
+        model_path: args.model.display().to_string(),
+        character_path: args.character.display().to_string(),
+        record_dir: "recordings".into(),
+        status: None,
+    };
+    let mut app = App {
+        args,
+        sim,
+        pending_character: Some(character),
+        window: None,
+        egui_ctx: egui::Context::default(),
+        camera: OrbitCamera { distance_m: 2.6, pitch_rad: 0.3, yaw_rad: 0.8, ..OrbitCamera::default() },
+        view: ViewOptions::default(),
+        files,
+        plot: PlotBuffers::default(),
+        timings: Timings::default(),
+        adapter: String::new(),
+        lines: DebugLines::default(),
+        viewport_pt: egui::Rect::NOTHING,
+        last_frame: None,
+        stats: RunStats::default(),
+        paws: [None; 4],
+        error: None,
+    };
+    app.paws = paw_joints(app.sim.character.joint_names());
+    event_loop.run_app(&mut app).context("event loop")?;
+    if let Some(e) = app.error {
+        return Err(e);
+    }
+    if app.args.exit_after_s.is_some() {
+        let s = &app.stats;
+        let frames = s.frames.max(1) as f64;
+        println!(
+            "mann-demo: {} frames in {:.2} s, mean frame time {:.2} ms ({:.1} fps), {:.3} ms per network evaluation ({} steps), {}",
+            s.frames,
+            s.wall_s,
+            s.frame_s_sum * 1e3 / frames,
+            frames / s.frame_s_sum.max(1e-9),
+            s.network_ms_sum / s.steps.max(1) as f64,
+            s.steps,
+            app.adapter
+        );
+    }
+    Ok(())
+}
+
+struct WindowState {
+    gfx: Gfx,
+    egui: egui_winit::State,
+}
+
+#[derive(Default)]
+struct RunStats {
+    frames: u64,
+    /// Frame-to-frame times, after the first frame (shader compilation).
+    frame_s_sum: f64,
+    wall_s: f64,
+    steps: u64,
+    network_ms_sum: f64,
+}
+
+struct App {
+    args: Args,
+    sim: Sim,
+    /// The character until the window (and GPU) exists.
+    pending_character: Option<Model>,
+    window: Option<WindowState>,
+    egui_ctx: egui::Context,
+    camera: OrbitCamera,
+    view: ViewOptions,
+    files: FilesState,
+    plot: PlotBuffers,
+    timings: Timings,
+    adapter: String,
+    lines: DebugLines,
+    /// The area the panels leave for the scene (egui points).
+    viewport_pt: egui::Rect,
+    last_frame: Option<Instant>,
+    stats: RunStats,
+    /// Joint indices of the paws in contact order (left hand, right hand, left foot, right foot).
+    paws: [Option<usize>; 4],
+    error: Option<anyhow::Error>,
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.window.is_some() {
+            return;
+        }
+        if let Err(e) = self.open_window(event_loop) {
+            self.error = Some(e);
+            event_loop.exit();
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(w) = &mut self.window else { return };
+        match &event {
+            WindowEvent::CloseRequested => {
+                event_loop.exit();
+                return;
+            }
+            WindowEvent::Resized(size) => w.gfx.resize(size.width, size.height),
+            WindowEvent::RedrawRequested => {
+                if let Err(e) = self.frame(event_loop) {
+                    self.error = Some(e);
+                    event_loop.exit();
+                }
+                return;
+            }
+            WindowEvent::Focused(false) => release_all_keys(&mut self.sim),
+            _ => {}
+        }
+        let response = w.egui.on_window_event(&w.gfx.window, &event);
+        if let WindowEvent::KeyboardInput { event: key, .. } = &event {
+            // Typing into a path field must not steer the dog; releases always pass.
+            let released = key.state == ElementState::Released;
+            if (released || !(response.consumed || self.egui_ctx.egui_wants_keyboard_input()))
+                && let PhysicalKey::Code(code) = key.physical_key
+                && let Some(k) = map_key(code)
+            {
+                self.sim.keyboard.set(k, key.state == ElementState::Pressed);
+            }
+        }
+    }
+
+    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
+        if let Some(w) = &self.window {
+            w.gfx.window.request_redraw();
+        }
+    }
+}
+
+impl App {
+    fn open_window(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
+        let (width, height) = self.args.size;
+        let attributes = Window::default_attributes()
+            .with_title("mann-demo: Mode-Adaptive Neural Networks for Quadruped Motion Control")
+            .with_inner_size(winit::dpi::LogicalSize::new(width, height));
+        let window = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
+        let character = self.pending_character.take().context("the character was already uploaded")?;
+        let gfx =
+            Gfx::new(window.clone(), event_loop.owned_display_handle(), character, self.sim.character.joint_names())?;
+        self.adapter = gfx.gpu.adapter_summary();
+        let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
+        let egui = egui_winit::State::new(
+            self.egui_ctx.clone(),
+            egui::ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            None,
+            Some(max_texture),
+        );
+        self.window = Some(WindowState { gfx, egui });
+        Ok(())
+    }
+
+    fn frame(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
+        let now = Instant::now();
+        let dt_s = self.last_frame.map_or(0.0, |t| (now - t).as_secs_f64());
+        if self.last_frame.is_some() {
+            self.stats.frame_s_sum += dt_s;
+            self.stats.wall_s += dt_s;
+        }
+        self.last_frame = Some(now);
+        // A stall (window dragged, debugger) is not time the dog should catch up on.
+        let dt_s = dt_s.min(0.25);
+
+        let steps = self.sim.advance(dt_s);
+        self.count_steps(steps);
+        self.update_camera(dt_s as f32);
+
+        let Some(w) = &mut self.window else { return Ok(()) };
+        let (wpx, hpx) = w.gfx.size_px();
+        if wpx == 0 || hpx == 0 || w.gfx.window.is_minimized() == Some(true) {
+            return Ok(());
+        }
+        let ctx = self.egui_ctx.clone();
+        let input = w.egui.take_egui_input(&w.gfx.window);
+        let mut requests = Requests::default();
+        let output = ctx.run_ui(input, |ui| {
+            ui_panels(
+                ui,
+                &mut self.sim,
+                &mut self.view,
+                &mut self.files,
+                &mut self.plot,
+                &self.timings,
+                &self.adapter,
+                &mut self.camera,
+                &mut self.viewport_pt,
+                &mut requests,
+            )
+        });
+        let w = self.window.as_mut().expect("window exists");
+        w.egui.handle_platform_output(&w.gfx.window, output.platform_output);
+        let pixels_per_point = output.pixels_per_point;
+        let jobs = ctx.tessellate(output.shapes, pixels_per_point);
+        let egui_frame = EguiFrame { jobs, textures: output.textures_delta, pixels_per_point };
+
+        build_lines(&mut self.lines, &self.sim, &self.view, &self.paws);
+        let vp = self.viewport_pt;
+        let viewport_px = if vp.is_positive() {
+            [
+                vp.min.x * pixels_per_point,
+                vp.min.y * pixels_per_point,
+                vp.max.x * pixels_per_point,
+                vp.max.y * pixels_per_point,
+            ]
+        } else {
+            [0.0, 0.0, wpx as f32, hpx as f32]
+        };
+        let root = self.sim.character.root_position();
+        let scene = Scene {
+            camera: &self.camera,
+            viewport_px,
+            joint_world: self.sim.character.joint_world_matrices(),
+            show_mesh: self.view.mesh,
+            lines: &self.lines,
+            focus: Vec3::new(root.x, 0.35, root.z),
+        };
+        let due = self.args.exit_after_s.is_some_and(|t| self.sim.time_s >= t as f64);
+        let screenshot = if due { self.args.screenshot.as_deref() } else { None };
+        let drawn = w.gfx.draw(&scene, egui_frame, screenshot)?;
+        if matches!(drawn, Drawn::Frame) {
+            self.stats.frames += 1;
+            let a = 0.05;
+            self.timings.frame_ms += (dt_s as f32 * 1e3 - self.timings.frame_ms) * a;
+        }
+        if due && (screenshot.is_none() || matches!(drawn, Drawn::Frame)) {
+            event_loop.exit();
+        }
+        self.act_on(requests);
+        Ok(())
+    }
+
+    fn count_steps(&mut self, steps: u32) {
+        if steps == 0 {
+            return;
+        }
+        let ms = self.sim.character.last_network_ms();
+        self.stats.steps += steps as u64;
+        self.stats.network_ms_sum += ms as f64 * steps as f64;
+        self.timings.network_ms += (ms - self.timings.network_ms) * 0.05;
+        self.timings.steps_per_s = 60.0 * if self.sim.slow_motion { 0.25 } else { 1.0 };
+    }
+
+    fn update_camera(&mut self, dt_s: f32) {
+        let stick = self.sim.gamepads.camera_stick();
+        self.camera.orbit(-stick.x * 2.0 * dt_s, stick.y * 1.5 * dt_s);
+        if self.view.follow {
+            let root = self.sim.character.root_position();
+            self.camera.follow(Vec3::new(root.x, 0.35, root.z), dt_s, 0.25);
+        }
+    }
+
+    fn act_on(&mut self, requests: Requests) {
+        if requests.single_step {
+            self.sim.step();
+            self.count_steps(1);
+        }
+        if requests.reset {
+            self.sim.reset();
+        }
+        if let Some(path) = requests.load_model {
+            self.files.status = Some(match sim::load_model(&path).and_then(|m| self.sim.replace_model(m)) {
+                Ok(()) => (false, format!("loaded model {}", path.display())),
+                Err(e) => (true, format!("{e:#} (the current model is kept)")),
+            });
+        }
+        if let Some(path) = requests.load_character
+            && let Some(w) = &mut self.window
+        {
+            self.files.status = Some(match w.gfx.load_character(&path) {
+                Ok(()) => (false, format!("loaded character {}", path.display())),
+                Err(e) => (true, format!("{e:#} (the current character is kept)")),
+            });
+        }
+        if requests.save_recording {
+            let stem = format!("mann-demo-{}", unix_seconds());
+            let dir = PathBuf::from(self.files.record_dir.trim());
+            self.files.status = Some(match self.sim.recorder.save(&dir, &stem) {
+                Ok((bvh, script)) => (false, format!("saved {} and {}", bvh.display(), script.display())),
+                Err(e) => (true, format!("{e:#}")),
+            });
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn ui_panels(
+    ui: &mut egui::Ui,
+    sim: &mut Sim,
+    view: &mut ViewOptions,
+    files: &mut FilesState,
+    plot: &mut PlotBuffers,
+    timings: &Timings,
+    adapter: &str,
+    camera: &mut OrbitCamera,
+    viewport_pt: &mut egui::Rect,
+    requests: &mut Requests,
+) {
+    egui::Panel::left("controls").resizable(true).default_size(300.0).max_size(420.0).show(ui, |ui| {
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            ui.heading("MANN dog");
+            egui::CollapsingHeader::new("Actions").default_open(true).show(ui, |ui| panels::actions(ui, sim));
+            egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| panels::view(ui, sim, view, requests));
+            egui::CollapsingHeader::new("Network")
+                .default_open(true)
+                .show(ui, |ui| panels::network(ui, sim, timings, adapter));
+            egui::CollapsingHeader::new("Files and record")
+                .default_open(false)
+                .show(ui, |ui| panels::files(ui, sim, files, requests));
+        });
+    });
+    egui::Panel::bottom("experts").resizable(true).default_size(210.0).show(ui, |ui| {
+        ui.strong(format!("Experts: gating weights of the {} experts", sim.history.experts));
+        panels::experts(ui, sim, plot);
+    });
+    egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| {
+        let rect = ui.max_rect();
+        *viewport_pt = rect;
+        let response = ui.interact(rect, ui.scope_id().with("viewport"), egui::Sense::drag());
+        if response.dragged() {
+            let d = response.drag_delta();
+            camera.orbit(-d.x * 0.008, d.y * 0.008);
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                camera.zoom((-scroll * 0.003).exp());
+            }
+        }
+        ui.painter().text(
+            rect.right_bottom() + egui::vec2(-8.0, -6.0),
+            egui::Align2::RIGHT_BOTTOM,
+            "drag: orbit · wheel: zoom · W A S D Q E: steer",
+            egui::FontId::proportional(13.0),
+            egui::Color32::from_black_alpha(170),
+        );
+    });
+}
+
+fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Option<usize>; 4]) {
+    lines.clear();
+    let c = &sim.character;
+    if view.skeleton {
+        lines.skeleton(c.joint_positions(), c.parents(), colors::SKELETON);
+    }
+    if view.trajectory {
+        let t = c.trajectory();
+        let n = t.len();
+        let (mut p, mut d, mut v) = ([Vec3::ZERO; 12], [Vec3::ZERO; 12], [Vec3::ZERO; 12]);
+        for i in 0..n.min(12) {
+            // Lifted a little so the line is not lost in the grid.
+            p[i] = t.position(i) + Vec3::Y * 0.01;
+            d[i] = t.direction(i);
+            v[i] = t.velocity(i);
+        }
+        let n = n.min(12);
+        let velocities: &[Vec3] = if view.velocities { &v[..n] } else { &[] };
+        lines.trajectory(&p[..n], &d[..n], velocities, t.current());
+    }
+    if view.velocities {
+        let root = c.root_position();
+        lines.arrow(root, c.target_velocity(), c.target_velocity().length() * 0.5, colors::VELOCITY);
+        lines.arrow(root, c.target_direction(), 0.5, colors::TARGET);
+    }
+    if view.contacts {
+        let positions = c.joint_positions();
+        let contacts = c.contacts();
+        for (paw, in_contact) in paws.iter().zip(contacts) {
+            if let Some(j) = paw
+                && in_contact
+            {
+                let p = positions[*j];
+                lines.ring(Vec3::new(p.x, 0.003, p.z), 0.035, colors::CONTACT);
+            }
+        }
+    }
+}
+
+fn paw_joints(names: &[&str]) -> [Option<usize>; 4] {
+    ["LeftHandSite", "RightHandSite", "LeftFootSite", "RightFootSite"].map(|n| names.iter().position(|m| *m == n))
+}
+
+fn map_key(code: KeyCode) -> Option<Key> {
+    Some(match code {
+        KeyCode::KeyW => Key::W,
+        KeyCode::KeyA => Key::A,
+        KeyCode::KeyS => Key::S,
+        KeyCode::KeyD => Key::D,
+        KeyCode::KeyQ => Key::Q,
+        KeyCode::KeyE => Key::E,
+        KeyCode::AltLeft => Key::LeftAlt,
+        KeyCode::ControlLeft => Key::LeftCtrl,
+        KeyCode::ShiftLeft => Key::LeftShift,
+        KeyCode::Space => Key::Space,
+        KeyCode::KeyV => Key::V,
+        KeyCode::KeyR => Key::R,
+        KeyCode::KeyF => Key::F,
+        _ => return None,
+    })
+}
+
+fn release_all_keys(sim: &mut Sim) {
+    sim.keyboard.clear();
+}
+
+fn unix_seconds() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs())
+}

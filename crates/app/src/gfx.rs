@@ -1,0 +1,272 @@
+//! Drawing a frame: the scene (via `renderer`) into the window surface,
+//! then the egui panels on top in the same encoder; optionally the
+//! composited frame is read back for `--screenshot`.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::{Context as _, anyhow};
+use glam::{Mat4, Vec3};
+use renderer::{
+    Acquired, DebugLines, FrameData, Gpu, Lighting, Model, ModelDraw, ModelId, OffscreenTarget, OrbitCamera,
+};
+use renderer::{Pose, PoseBinding, Renderer, WindowSurface};
+use winit::window::Window;
+
+/// A glTF character bound to the network's joints.
+pub struct CharacterModel {
+    pub model: Model,
+    pub id: ModelId,
+    binding: PoseBinding,
+}
+
+/// What egui produced this frame, ready to paint.
+pub struct EguiFrame {
+    pub jobs: Vec<egui::ClippedPrimitive>,
+    pub textures: egui::TexturesDelta,
+    pub pixels_per_point: f32,
+}
+
+/// The scene of one frame.
+pub struct Scene<'a> {
+    pub camera: &'a OrbitCamera,
+    /// The part of the window not covered by panels, in physical pixels
+    /// (min x, min y, max x, max y): the camera centres the view there.
+    pub viewport_px: [f32; 4],
+    pub joint_world: &'a [Mat4],
+    pub show_mesh: bool,
+    pub lines: &'a DebugLines,
+    pub focus: Vec3,
+}
+
+pub enum Drawn {
+    Frame,
+    /// Nothing drawn (minimised, surface busy or just reconfigured).
+    Skipped,
+}
+
+pub struct Gfx {
+    pub gpu: Gpu,
+    pub surface: WindowSurface<'static>,
+    pub window: Arc<Window>,
+    renderer: Renderer,
+    egui_renderer: egui_wgpu::Renderer,
+    pub character: CharacterModel,
+    pose: Pose,
+    node_world: Vec<Mat4>,
+    palette: Vec<Mat4>,
+    lighting: Lighting,
+    /// The surface can be copied from (needed for screenshots).
+    can_read_back: bool,
+}
+
+impl Gfx {
+    pub fn new(
+        window: Arc<Window>,
+        display: winit::event_loop::OwnedDisplayHandle,
+        character: Model,
+        joint_names: &[&str],
+    ) -> anyhow::Result<Gfx> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(display)));
+        let surface = instance.create_surface(window.clone()).context("creating the window surface")?;
+        let gpu = Gpu::with_instance(instance, Some(&surface)).context("opening the GPU")?;
+        let size = window.inner_size();
+        let mut surface = WindowSurface::new(&gpu, surface, size.width, size.height);
+        // Screenshots copy from the surface texture; ask for that where the surface allows it.
+        let caps = surface.surface.get_capabilities(&gpu.adapter);
+        let can_read_back = caps.usages.contains(wgpu::TextureUsages::COPY_SRC);
+        if can_read_back {
+            surface.config.usage |= wgpu::TextureUsages::COPY_SRC;
+            surface.surface.configure(&gpu.device, &surface.config);
+        }
+        let format = surface.format();
+        tracing::info!(adapter = %gpu.adapter_summary(), ?format, "window surface");
+        let (w, h) = (surface.config.width, surface.config.height);
+        let mut renderer = Renderer::new(&gpu.device, &gpu.queue, &gpu.adapter, format, w, h);
+        let egui_renderer = egui_wgpu::Renderer::new(&gpu.device, format, egui_wgpu::RendererOptions::default());
+        let pose_names: Vec<String> = joint_names.iter().map(|s| s.to_string()).collect();
+        let character = bind_character(&mut renderer, character, &pose_names)?;
+        let pose = Pose::new(pose_names, vec![Mat4::IDENTITY; joint_names.len()]);
+        Ok(Gfx {
+            gpu,
+            surface,
+            window,
+            renderer,
+            egui_renderer,
+            character,
+            pose,
+            node_world: Vec::new(),
+            palette: Vec::new(),
+            lighting: Lighting::default(),
+            can_read_back,
+        })
+    }
+
+    /// Loads another glTF character; on error the current one stays.
+    pub fn load_character(&mut self, path: &Path) -> anyhow::Result<()> {
+        let model = Model::load(path)?;
+        let character = bind_character(&mut self.renderer, model, &self.pose.names)?;
+        self.character = character;
+        Ok(())
+    }
+
+    pub fn resize(&mut self, width: u32, height: u32) {
+        if self.surface.resize(&self.gpu.device, width, height) {
+            self.renderer.resize(width, height);
+        }
+    }
+
+    pub fn size_px(&self) -> (u32, u32) {
+        (self.surface.config.width, self.surface.config.height)
+    }
+
+    /// Draws the scene and the panels; with `screenshot`, also writes the
+    /// composited frame to that PNG before presenting it.
+    pub fn draw(&mut self, scene: &Scene, egui: EguiFrame, screenshot: Option<&Path>) -> anyhow::Result<Drawn> {
+        let EguiFrame { jobs, mut textures, pixels_per_point } = egui;
+        let frame = match self.surface.acquire(&self.gpu.device) {
+            Acquired::Frame(f) => f,
+            Acquired::Skip => {
+                drain(&mut textures, &mut self.egui_renderer, &self.gpu);
+                return Ok(Drawn::Skipped);
+            }
+            Acquired::Lost => {
+                tracing::warn!("window surface lost; creating a new one");
+                let surface =
+                    self.gpu.instance.create_surface(self.window.clone()).context("re-creating the surface")?;
+                self.surface.replace(&self.gpu.device, surface);
+                drain(&mut textures, &mut self.egui_renderer, &self.gpu);
+                return Ok(Drawn::Skipped);
+            }
+        };
+        let (w, h) = self.size_px();
+        if (frame.texture.width(), frame.texture.height()) != (w, h) {
+            // The surface changed size under us; draw the next one.
+            drain(&mut textures, &mut self.egui_renderer, &self.gpu);
+            return Ok(Drawn::Skipped);
+        }
+        let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
+
+        for (i, m) in self.pose.world.iter_mut().zip(scene.joint_world) {
+            *i = *m;
+        }
+        let c = &self.character;
+        c.binding.node_world(&c.model, &self.pose, &mut self.node_world);
+        c.model.palette_from_world(&self.node_world, Mat4::IDENTITY, &mut self.palette);
+        let draws = [ModelDraw { model: c.id, palette: &self.palette }];
+        let mut camera = scene.camera.matrices(aspect(scene.viewport_px));
+        camera.proj = viewport_shift(scene.viewport_px, w as f32, h as f32) * camera.proj;
+        let frame_data = FrameData {
+            camera,
+            lighting: self.lighting,
+            models: if scene.show_mesh { &draws[..] } else { &[] },
+            lines: scene.lines,
+            shadow_focus: (scene.focus, 1.2),
+            ground: true,
+        };
+        let device = &self.gpu.device;
+        let queue = &self.gpu.queue;
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        self.renderer.render(&mut encoder, &view, &frame_data);
+
+        for (id, deltas) in textures.set.drain() {
+            for delta in &deltas {
+                self.egui_renderer.update_texture(device, queue, id, delta);
+            }
+        }
+        let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [w, h], pixels_per_point };
+        let extra = self.egui_renderer.update_buffers(device, queue, &mut encoder, &jobs, &screen);
+        {
+            let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("egui"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            self.egui_renderer.render(&mut pass.forget_lifetime(), &jobs, &screen);
+        }
+        queue.submit(extra.into_iter().chain([encoder.finish()]));
+        for id in textures.free.drain() {
+            self.egui_renderer.free_texture(&id);
+        }
+
+        if let Some(path) = screenshot {
+            self.save_frame(&frame.texture, path)?;
+        }
+        self.window.pre_present_notify();
+        queue.present(frame);
+        Ok(Drawn::Frame)
+    }
+
+    fn save_frame(&self, texture: &wgpu::Texture, path: &Path) -> anyhow::Result<()> {
+        if !self.can_read_back {
+            return Err(anyhow!("this window surface cannot be read back (no COPY_SRC); no screenshot"));
+        }
+        let target = OffscreenTarget {
+            texture: texture.clone(),
+            view: texture.create_view(&wgpu::TextureViewDescriptor::default()),
+            width: texture.width(),
+            height: texture.height(),
+        };
+        let mut image = target.read_rgba(&self.gpu.device, &self.gpu.queue)?;
+        if matches!(texture.format(), wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb) {
+            for px in image.pixels_mut() {
+                px.0.swap(0, 2);
+            }
+        }
+        // The surface's alpha is whatever the compositor wants; a PNG should be opaque.
+        for px in image.pixels_mut() {
+            px.0[3] = 255;
+        }
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        image.save(path).with_context(|| format!("writing screenshot {}", path.display()))?;
+        tracing::info!(path = %path.display(), width = image.width(), height = image.height(), "screenshot");
+        Ok(())
+    }
+}
+
+fn bind_character(renderer: &mut Renderer, model: Model, pose_names: &[String]) -> anyhow::Result<CharacterModel> {
+    let binding = PoseBinding::new(&model, pose_names, &[]).with_context(|| {
+        format!("{}: cannot drive this character with the network's joints", model.source.display())
+    })?;
+    let id = renderer.add_model(&model);
+    tracing::info!(file = %model.source.display(), driven = binding.driven_nodes(), "character");
+    Ok(CharacterModel { model, id, binding })
+}
+
+/// Textures egui sent this frame must be applied even when nothing is drawn.
+fn drain(textures: &mut egui::TexturesDelta, renderer: &mut egui_wgpu::Renderer, gpu: &Gpu) {
+    for (id, deltas) in textures.set.drain() {
+        for delta in &deltas {
+            renderer.update_texture(&gpu.device, &gpu.queue, id, delta);
+        }
+    }
+    for id in textures.free.drain() {
+        renderer.free_texture(&id);
+    }
+}
+
+fn aspect(r: [f32; 4]) -> f32 {
+    (r[2] - r[0]).max(1.0) / (r[3] - r[1]).max(1.0)
+}
+
+/// Maps the NDC square of a projection made for the viewport rectangle `r`
+/// onto that rectangle of the whole `w`×`h` target, so the scene is framed
+/// in the space the panels leave free while still filling the window.
+fn viewport_shift(r: [f32; 4], w: f32, h: f32) -> Mat4 {
+    let sx = (r[2] - r[0]).max(1.0) / w;
+    let sy = (r[3] - r[1]).max(1.0) / h;
+    let cx = (r[0] + r[2]) / w - 1.0;
+    let cy = 1.0 - (r[1] + r[3]) / h;
+    Mat4::from_translation(Vec3::new(cx, cy, 0.0)) * Mat4::from_scale(Vec3::new(sx, sy, 1.0))
+}

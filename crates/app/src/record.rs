@@ -1,0 +1,144 @@
+//! Record: the last seconds of the dog's motion (joint world transforms)
+//! and the control signals that produced them, saved as a BVH file (for
+//! Blender and the rest of the pipeline) plus a control script.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use glam::{Mat4, Quat};
+use motion::{BvhExport, BvhImport, Clip, Skeleton};
+
+use controller::ControlSignal;
+
+/// Ring buffers of joint world transforms and control signals, one entry
+/// per 60 Hz step, allocated once.
+pub struct Recorder {
+    joints: usize,
+    capacity: usize,
+    world: Vec<Mat4>,
+    signals: Vec<Option<ControlSignal>>,
+    start: usize,
+    len: usize,
+}
+
+impl Recorder {
+    pub fn new(joints: usize, capacity: usize) -> Recorder {
+        Recorder {
+            joints,
+            capacity,
+            world: vec![Mat4::IDENTITY; joints * capacity],
+            signals: vec![None; capacity],
+            start: 0,
+            len: 0,
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.start = 0;
+        self.len = 0;
+    }
+
+    pub fn frames(&self) -> usize {
+        self.len
+    }
+
+    pub fn push(&mut self, world: &[Mat4], signal: &ControlSignal) {
+        let slot = if self.len < self.capacity {
+            self.len += 1;
+            (self.start + self.len - 1) % self.capacity
+        } else {
+            let s = self.start;
+            self.start = (self.start + 1) % self.capacity;
+            s
+        };
+        let n = self.joints;
+        self.world[slot * n..(slot + 1) * n].copy_from_slice(&world[..n]);
+        self.signals[slot] = Some(*signal);
+    }
+
+    fn frame(&self, i: usize) -> (&[Mat4], Option<&ControlSignal>) {
+        let slot = (self.start + i) % self.capacity;
+        (&self.world[slot * self.joints..(slot + 1) * self.joints], self.signals[slot].as_ref())
+    }
+
+    /// The recorded motion as a clip of the MANN skeleton: root translation
+    /// from the hips, every joint's rotation relative to its parent, rest
+    /// bone offsets (so the file has fixed bone lengths, as rigs expect).
+    pub fn to_clip(&self, skeleton: &Skeleton) -> Clip {
+        let n = self.joints;
+        let mut clip = Clip::rest(skeleton.clone(), motion::MANN_FPS, self.len);
+        for f in 0..self.len {
+            let (world, _) = self.frame(f);
+            for j in 0..n {
+                let (_, rot, pos) = world[j].to_scale_rotation_translation();
+                let local_rot = match skeleton.parents[j] {
+                    Some(p) => {
+                        let (_, parent_rot, _) = world[p].to_scale_rotation_translation();
+                        parent_rot.inverse() * rot
+                    }
+                    None => {
+                        clip.translations[f * n + j] = pos;
+                        rot
+                    }
+                };
+                clip.rotations[f * n + j] = normalized(local_rot);
+            }
+        }
+        clip
+    }
+
+    /// Writes `<stem>.bvh` and `<stem>.script.json` into `dir`; returns both paths.
+    pub fn save(&self, dir: &Path, stem: &str) -> anyhow::Result<(PathBuf, PathBuf)> {
+        if self.len == 0 {
+            anyhow::bail!("nothing recorded yet (the dog has not moved since the start or the last reset)");
+        }
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let skeleton = Skeleton::mann();
+        if skeleton.len() != self.joints {
+            anyhow::bail!("the character has {} joints, the MANN skeleton {}", self.joints, skeleton.len());
+        }
+        let clip = self.to_clip(&skeleton);
+        // The MANN captures' convention (centimetres, left-handed), so the
+        // file reads back with `BvhImport::mann_dog()` like the originals.
+        let bvh = motion::write_bvh(&clip, &BvhExport::inverse_of(&BvhImport::mann_dog()));
+        let bvh_path = dir.join(format!("{stem}.bvh"));
+        std::fs::write(&bvh_path, bvh).with_context(|| format!("writing {}", bvh_path.display()))?;
+        let script_path = dir.join(format!("{stem}.script.json"));
+        let script = self.script_json();
+        std::fs::write(&script_path, serde_json::to_string_pretty(&script)?)
+            .with_context(|| format!("writing {}", script_path.display()))?;
+        Ok((bvh_path, script_path))
+    }
+
+    /// The control signals in the `controller::Script` format (`--script`
+    /// replays them): one command whenever the signal changes.
+    pub fn script_json(&self) -> serde_json::Value {
+        let mut commands = Vec::new();
+        let mut last: Option<&ControlSignal> = None;
+        for i in 0..self.len {
+            let Some(s) = self.frame(i).1 else { continue };
+            if last == Some(s) {
+                continue;
+            }
+            last = Some(s);
+            let at_s = i as f32 / motion::MANN_FPS;
+            let mut c = serde_json::json!({
+                "at_s": (at_s * 1000.0).round() / 1000.0,
+                "move": [s.move_dir.x, s.move_dir.y],
+                "turn": s.turn,
+                "gait": s.gait.name(),
+            });
+            if let Some(a) = s.requested_action() {
+                c["action"] = a.name().into();
+            }
+            commands.push(c);
+        }
+        let duration_s = (self.len as f32 / motion::MANN_FPS).max(1.0 / motion::MANN_FPS);
+        serde_json::json!({ "duration_s": duration_s, "commands": commands })
+    }
+}
+
+fn normalized(q: Quat) -> Quat {
+    let q = q.normalize();
+    if q.is_finite() { q } else { Quat::IDENTITY }
+}

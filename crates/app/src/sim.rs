@@ -1,0 +1,277 @@
+//! The simulation side of the app: input sources → control signal → one
+//! fixed 60 Hz character step at a time, decoupled from the render rate,
+//! plus the history the Experts plot and the recorder read.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use glam::Mat4;
+
+use controller::{Character, CharacterOptions, ControlSignal, Gait, Gamepads, Keyboard, Script};
+use motion::Action;
+
+use crate::record::Recorder;
+
+/// The network's frame rate (the paper's 60 Hz).
+pub const STEP_S: f64 = 1.0 / 60.0;
+/// Seconds of gating weights the Experts plot shows.
+pub const HISTORY_S: f64 = 10.0;
+/// Seconds of motion Record saves.
+pub const RECORD_S: f64 = 20.0;
+/// More steps than this per rendered frame means the renderer cannot keep
+/// up; dropping time then is better than a spiral of ever longer frames.
+const MAX_STEPS_PER_FRAME: u32 = 8;
+/// Slow motion runs the simulation at this fraction of real time.
+const SLOW_MOTION: f64 = 0.25;
+
+/// A loaded network and where it came from (for the Network panel).
+pub struct LoadedModel {
+    pub mann: mann_core::Mann,
+    pub path: PathBuf,
+    pub name: String,
+    pub file_bytes: u64,
+}
+
+/// Loads a project safetensors file or an AI4Animation parameter folder.
+pub fn load_model(path: &Path) -> anyhow::Result<LoadedModel> {
+    let params = mann_core::io::load_model(path, None).with_context(|| format!("loading model {}", path.display()))?;
+    let mann = mann_core::Mann::new(&params, mann_core::Precision::F32)
+        .with_context(|| format!("building the network of {}", path.display()))?;
+    let file_bytes = if path.is_dir() {
+        std::fs::read_dir(path).map(|d| d.filter_map(|e| e.ok()?.metadata().ok()).map(|m| m.len()).sum()).unwrap_or(0)
+    } else {
+        std::fs::metadata(path).map(|m| m.len()).unwrap_or(0)
+    };
+    let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+    Ok(LoadedModel { mann, path: path.to_path_buf(), name, file_bytes })
+}
+
+/// Ring buffer of the last [`HISTORY_S`] seconds of gating weights.
+pub struct GatingHistory {
+    pub experts: usize,
+    capacity: usize,
+    /// `capacity × experts`, oldest first starting at `start`.
+    weights: Vec<f32>,
+    times_s: Vec<f64>,
+    start: usize,
+    len: usize,
+}
+
+impl GatingHistory {
+    pub fn new(experts: usize) -> GatingHistory {
+        let capacity = (HISTORY_S / STEP_S).round() as usize;
+        GatingHistory {
+            experts,
+            capacity,
+            weights: vec![0.0; capacity * experts],
+            times_s: vec![0.0; capacity],
+            start: 0,
+            len: 0,
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.start = 0;
+        self.len = 0;
+    }
+
+    pub fn push(&mut self, t_s: f64, gating: &[f32]) {
+        let slot = if self.len < self.capacity {
+            self.len += 1;
+            (self.start + self.len - 1) % self.capacity
+        } else {
+            let s = self.start;
+            self.start = (self.start + 1) % self.capacity;
+            s
+        };
+        let k = self.experts;
+        let n = gating.len().min(k);
+        self.weights[slot * k..slot * k + n].copy_from_slice(&gating[..n]);
+        self.times_s[slot] = t_s;
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// The `i`-th oldest sample: time and weights.
+    pub fn get(&self, i: usize) -> (f64, &[f32]) {
+        let slot = (self.start + i) % self.capacity;
+        (self.times_s[slot], &self.weights[slot * self.experts..(slot + 1) * self.experts])
+    }
+}
+
+/// Where this frame's control comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InputSource {
+    Keyboard,
+    Gamepad,
+    Script,
+}
+
+/// Requests from the Actions panel, latched until changed.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UiRequests {
+    pub action: Option<Action>,
+    pub gait: Option<Gait>,
+}
+
+pub struct Sim {
+    pub character: Character,
+    pub model_info: ModelSummary,
+    pub keyboard: Keyboard,
+    pub gamepads: Gamepads,
+    pub script: Option<(PathBuf, Script)>,
+    pub ui: UiRequests,
+    pub paused: bool,
+    pub slow_motion: bool,
+    /// Steps owed to real time, in seconds.
+    accumulator_s: f64,
+    /// Simulated seconds since start or reset (the script's clock).
+    pub time_s: f64,
+    pub steps: u64,
+    pub history: GatingHistory,
+    pub recorder: Recorder,
+    pub last_signal: ControlSignal,
+    pub source: InputSource,
+}
+
+/// What the Network panel shows about the model.
+#[derive(Clone, Debug)]
+pub struct ModelSummary {
+    pub name: String,
+    pub path: PathBuf,
+    pub file_bytes: u64,
+    pub experts: usize,
+    pub hidden: usize,
+    pub inputs: usize,
+    pub outputs: usize,
+    pub expert_weight_bytes: usize,
+}
+
+impl Sim {
+    pub fn new(model: LoadedModel, script: Option<(PathBuf, Script)>) -> anyhow::Result<Sim> {
+        let model_info = summary(&model);
+        let experts = model_info.experts;
+        let character = Character::new(model.mann, CharacterOptions::default())
+            .with_context(|| format!("model {}", model_info.path.display()))?;
+        let joints = character.joint_names().len();
+        Ok(Sim {
+            character,
+            model_info,
+            keyboard: Keyboard::new(),
+            gamepads: Gamepads::new(),
+            script,
+            ui: UiRequests::default(),
+            paused: false,
+            slow_motion: false,
+            accumulator_s: 0.0,
+            time_s: 0.0,
+            steps: 0,
+            history: GatingHistory::new(experts),
+            recorder: Recorder::new(joints, (RECORD_S / STEP_S).round() as usize),
+            last_signal: ControlSignal::IDLE,
+            source: InputSource::Keyboard,
+        })
+    }
+
+    /// Swaps in another network; the dog restarts from its rest state.
+    pub fn replace_model(&mut self, model: LoadedModel) -> anyhow::Result<()> {
+        let info = summary(&model);
+        let options = *self.character.options();
+        let character =
+            Character::new(model.mann, options).with_context(|| format!("model {}", info.path.display()))?;
+        self.character = character;
+        self.history = GatingHistory::new(info.experts);
+        self.model_info = info;
+        self.reset();
+        Ok(())
+    }
+
+    pub fn reset(&mut self) {
+        self.character.reset();
+        self.history.clear();
+        self.recorder.clear();
+        self.time_s = 0.0;
+        self.accumulator_s = 0.0;
+    }
+
+    /// Advances by `dt_s` of real time: as many fixed steps as are due.
+    /// Returns the number of steps taken.
+    pub fn advance(&mut self, dt_s: f64) -> u32 {
+        self.gamepads.poll();
+        if self.paused {
+            self.accumulator_s = 0.0;
+            return 0;
+        }
+        self.accumulator_s += dt_s * if self.slow_motion { SLOW_MOTION } else { 1.0 };
+        let mut steps = 0;
+        while self.accumulator_s >= STEP_S {
+            if steps == MAX_STEPS_PER_FRAME {
+                self.accumulator_s = 0.0;
+                break;
+            }
+            self.step();
+            self.accumulator_s -= STEP_S;
+            steps += 1;
+        }
+        steps
+    }
+
+    /// Exactly one 60 Hz step (also the View panel's single step).
+    pub fn step(&mut self) {
+        let (mut signal, source) = self.control();
+        match self.ui.action {
+            // Idle and move are what S and W do; the others are requested actions.
+            Some(Action::Idle) => signal.move_dir = glam::Vec2::ZERO,
+            Some(Action::Move) if signal.move_dir == glam::Vec2::ZERO => signal.move_dir = glam::Vec2::Y,
+            Some(Action::Move) | None => {}
+            Some(a) => signal.action = Some(a),
+        }
+        if let Some(g) = self.ui.gait {
+            signal.gait = g;
+        }
+        self.character.step(&signal);
+        self.last_signal = signal;
+        self.source = source;
+        self.time_s += STEP_S;
+        self.steps += 1;
+        self.history.push(self.time_s, self.character.gating_weights());
+        let world: &[Mat4] = self.character.joint_world_matrices();
+        self.recorder.push(world, &signal);
+    }
+
+    fn control(&self) -> (ControlSignal, InputSource) {
+        if let Some((_, script)) = &self.script
+            && (self.time_s as f32) < script.duration_s()
+        {
+            return (script.signal_at(self.time_s as f32), InputSource::Script);
+        }
+        // A connected pad at rest leaves the keyboard in charge.
+        if let Some(s) = self.gamepads.signal()
+            && s != ControlSignal::IDLE
+        {
+            return (s, InputSource::Gamepad);
+        }
+        (self.keyboard.signal(), InputSource::Keyboard)
+    }
+}
+
+fn summary(model: &LoadedModel) -> ModelSummary {
+    let c = model.mann.config();
+    ModelSummary {
+        name: model.name.clone(),
+        path: model.path.clone(),
+        file_bytes: model.file_bytes,
+        experts: c.experts,
+        hidden: c.hidden,
+        inputs: c.inputs,
+        outputs: c.outputs,
+        expert_weight_bytes: model.mann.expert_weight_bytes(),
+    }
+}
+
+/// Reads a control script for `--script`.
+pub fn read_script(path: &Path) -> anyhow::Result<Script> {
+    Script::read(path).context("reading the control script")
+}
