@@ -1,0 +1,182 @@
+//! The app end to end under a virtual X server: `mann-demo` follows a short
+//! control script, writes a screenshot of its window and exits with status
+//! 0; the screenshot shows the dog in the viewport and the panels.
+//!
+//! Needs `Xvfb` (apt package `xvfb`) and the built-in model; without them
+//! the test says it is skipped, except in CI (`CI` set), where it fails.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// `None` (skip) when a prerequisite is missing outside CI.
+fn prerequisite(what: &str, ok: bool) -> Option<()> {
+    if ok {
+        return Some(());
+    }
+    assert!(std::env::var_os("CI").is_none(), "CI must have {what}");
+    eprintln!("app_window test skipped: {what} is missing");
+    None
+}
+
+fn find_in_path(program: &str) -> Option<PathBuf> {
+    std::env::split_paths(&std::env::var_os("PATH")?).map(|d| d.join(program)).find(|p| p.is_file())
+}
+
+/// An Xvfb server on the first free display from :90; killed on drop.
+struct VirtualDisplay {
+    child: Child,
+    display: String,
+}
+
+impl VirtualDisplay {
+    fn start(xvfb: &Path) -> VirtualDisplay {
+        for n in 90..140 {
+            if Path::new(&format!("/tmp/.X{n}-lock")).exists() || Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
+                continue;
+            }
+            let mut child = Command::new(xvfb)
+                .args([format!(":{n}").as_str(), "-screen", "0", "1280x720x24", "-nolisten", "tcp"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("start Xvfb");
+            let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
+            let start = Instant::now();
+            while start.elapsed() < Duration::from_secs(10) {
+                if let Ok(Some(_)) = child.try_wait() {
+                    break; // display taken after all: try the next one
+                }
+                if socket.exists() {
+                    return VirtualDisplay { child, display: format!(":{n}") };
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        panic!("no free X display between :90 and :139 for Xvfb");
+    }
+}
+
+impl Drop for VirtualDisplay {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
+    let xvfb = find_in_path("Xvfb");
+    let Some(()) = prerequisite("Xvfb (apt install xvfb)", xvfb.is_some()) else { return };
+    let model = std::env::var_os("MANN_DEMO_TEST_MODEL")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace().join("assets/models/dog.safetensors"));
+    let Some(()) = prerequisite(&format!("the model {}", model.display()), model.exists()) else { return };
+
+    let display = VirtualDisplay::start(&xvfb.unwrap());
+    let out_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("app_window");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let shot = out_dir.join("screenshot.png");
+    let _ = std::fs::remove_file(&shot);
+    let runtime_dir = out_dir.join("xdg-runtime");
+    std::fs::create_dir_all(&runtime_dir).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&runtime_dir, std::fs::Permissions::from_mode(0o700)).unwrap();
+    }
+
+    let mut app = Command::new(env!("CARGO_BIN_EXE_mann-demo"))
+        .arg("--model")
+        .arg(&model)
+        .arg("--script")
+        .arg(workspace().join("assets/scripts/app-smoke.json"))
+        .arg("--screenshot")
+        .arg(&shot)
+        .args(["--exit-after-s", "2.5"])
+        .env("DISPLAY", &display.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_RUNTIME_DIR", &runtime_dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start mann-demo");
+    // Software rendering of a debug build is slow; a hang is still a failure.
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = app.try_wait().unwrap() {
+            break status;
+        }
+        if start.elapsed() > Duration::from_secs(300) {
+            let _ = app.kill();
+            let _ = app.wait();
+            panic!("mann-demo did not exit within 300 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let output = app.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    println!("{stdout}");
+    assert!(status.success(), "mann-demo exited with {status}\nstdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(stdout.contains("frames in"), "no frame-time summary on stdout:\n{stdout}");
+
+    let image = image::open(&shot).unwrap_or_else(|e| panic!("{}: {e}", shot.display())).to_rgb8();
+    assert_eq!(image.dimensions(), (1280, 720), "the screenshot is not the 1280×720 window");
+    let (w, h) = image.dimensions();
+
+    // Left panel (egui's dark theme with light text): dark background, some
+    // bright glyph pixels, and real structure.
+    let panel = region(&image, 0, 0, 220, h - 20);
+    assert!(panel.mean_luma < 80.0, "the left panel is not there (mean luma {:.0})", panel.mean_luma);
+    assert!(panel.bright_share > 0.01, "the left panel has no text ({:.3} bright)", panel.bright_share);
+    assert!(panel.luma_std > 15.0, "the left panel is flat (luma σ {:.1})", panel.luma_std);
+
+    // Bottom panel: the expert plot's coloured lines.
+    let plot = region(&image, 360, h - 190, w - 240, h - 30);
+    assert!(plot.saturated_share > 0.01, "no coloured plot lines in the Experts panel ({:.4})", plot.saturated_share);
+
+    // Viewport centre: the dog (a warm brown coat) on the grey ground and sky.
+    let view = region(&image, 420, 60, w - 60, h - 240);
+    assert!(view.luma_std > 10.0, "the viewport is flat: only the clear colour? (σ {:.1})", view.luma_std);
+    assert!(view.warm_share > 0.01, "no dog in the viewport ({:.4} of its pixels are coat-coloured)", view.warm_share);
+}
+
+struct Stats {
+    mean_luma: f64,
+    luma_std: f64,
+    bright_share: f64,
+    saturated_share: f64,
+    warm_share: f64,
+}
+
+fn region(image: &image::RgbImage, x0: u32, y0: u32, x1: u32, y1: u32) -> Stats {
+    let (mut n, mut sum, mut sum2, mut bright, mut saturated, mut warm) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let [r, g, b] = image.get_pixel(x, y).0.map(f64::from);
+            let luma = 0.299 * r + 0.587 * g + 0.114 * b;
+            n += 1.0;
+            sum += luma;
+            sum2 += luma * luma;
+            bright += f64::from(u8::from(luma > 150.0));
+            let spread = r.max(g).max(b) - r.min(g).min(b);
+            saturated += f64::from(u8::from(spread > 80.0));
+            warm += f64::from(u8::from(r - b > 40.0 && r > g));
+        }
+    }
+    let mean = sum / n;
+    Stats {
+        mean_luma: mean,
+        luma_std: (sum2 / n - mean * mean).max(0.0).sqrt(),
+        bright_share: bright / n,
+        saturated_share: saturated / n,
+        warm_share: warm / n,
+    }
+}
