@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 mod dataset;
+mod eval;
 mod labels;
 mod make_dog;
 mod model;
@@ -46,6 +47,8 @@ enum Command {
     MakeDog(make_dog::Args),
     /// Drive the dog headless with a control script; one CSV row per 60 Hz frame.
     Rollout(rollout::Args),
+    /// Measure a model in the character loop (slip, speed, poses, stability, expert use).
+    Eval(eval::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -65,5 +68,6 @@ fn main() -> anyhow::Result<()> {
         Command::Render(a) => render::run(a),
         Command::MakeDog(a) => make_dog::run(a),
         Command::Rollout(a) => rollout::run(a),
+        Command::Eval(a) => eval::run(a),
     }
 }

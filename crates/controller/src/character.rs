@@ -66,6 +66,9 @@ pub mod constants {
 }
 use constants::*;
 
+/// Output values beyond this (metres, m/s, degrees/s) mean the network diverged.
+const MAX_OUTPUT_MAGNITUDE: f32 = 1e4;
+
 const IDLE: usize = 0;
 const MOVE: usize = 1;
 const JUMP: usize = 2;
@@ -132,6 +135,8 @@ pub struct Character {
     points: Box<[TrajectoryPoint; POINTS]>,
     target_direction: Vec3,
     target_velocity: Vec3,
+    /// The heading to keep while there is no turn input (captured when turning stops).
+    held_heading: Option<Vec3>,
     trajectory_correction: f32,
     pid: Pid,
     net: NetPose,
@@ -142,6 +147,7 @@ pub struct Character {
     matrices: [Mat4; JOINTS],
     last_network_ms: f32,
     frame: u64,
+    rejected_frames: u64,
 }
 
 impl std::fmt::Debug for Character {
@@ -197,6 +203,7 @@ impl Character {
             points: Box::new([TrajectoryPoint::standing(Vec3::ZERO, Vec3::Z); POINTS]),
             target_direction: Vec3::Z,
             target_velocity: Vec3::ZERO,
+            held_heading: None,
             trajectory_correction: 1.0,
             pid: Pid::default(),
             net: NetPose {
@@ -212,6 +219,7 @@ impl Character {
             matrices: [Mat4::IDENTITY; JOINTS],
             last_network_ms: 0.0,
             frame: 0,
+            rejected_frames: 0,
         };
         c.parents = c.rig.parents;
         c.reset();
@@ -238,6 +246,7 @@ impl Character {
         self.points.fill(start);
         self.target_direction = Vec3::Z;
         self.target_velocity = Vec3::ZERO;
+        self.held_heading = None;
         self.trajectory_correction = 1.0;
         self.pid.reset();
         self.locks = [PawLock::default(); 4];
@@ -268,6 +277,7 @@ impl Character {
         self.locks = [PawLock::default(); 4];
         self.postprocess();
         self.frame = 0;
+        self.rejected_frames = 0;
     }
 
     /// Moves and turns everything so that the root is at the origin facing +z.
@@ -288,6 +298,7 @@ impl Character {
             p.velocity = vec_local(p.velocity);
         }
         self.target_direction = vec_local(self.target_direction);
+        self.held_heading = self.held_heading.map(vec_local);
         self.target_velocity = vec_local(self.target_velocity);
         for j in 0..JOINTS {
             self.net.positions[j] = to_local(self.net.positions[j]);
@@ -386,7 +397,16 @@ impl Character {
 
         // Targets, eased.
         let heading = current.direction;
-        let td = lerp3(self.target_direction, turn_right(heading, turn * TURN_DEG), gain);
+        // Without turn input the heading is held where turning stopped: the
+        // original followed the current heading, which lets the network's
+        // small yaw bias drift the dog off a straight line.
+        let goal = if turn != 0.0 {
+            self.held_heading = None;
+            turn_right(heading, turn * TURN_DEG)
+        } else {
+            *self.held_heading.get_or_insert(heading)
+        };
+        let td = lerp3(self.target_direction, goal, gain);
         self.target_direction = horizontal(td).try_normalize().unwrap_or(heading);
         let frame = RootFrame { position: Vec3::ZERO, forward: self.target_direction };
         self.target_velocity = lerp3(self.target_velocity, frame.vector_from_local(mv), gain);
@@ -458,6 +478,15 @@ impl Character {
         self.last_network_ms = started.elapsed().as_secs_f32() * 1000.0;
         if let Err(e) = evaluated {
             tracing::error!("network evaluation failed: {e}");
+            return;
+        }
+        // A diverging network (e.g. untrained weights) must not poison the
+        // state: such a frame is skipped and counted.
+        if !self.output.iter().all(|v| v.is_finite() && v.abs() < MAX_OUTPUT_MAGNITUDE) {
+            if self.rejected_frames == 0 {
+                tracing::warn!("network output is not finite or out of range; keeping the previous state");
+            }
+            self.rejected_frames += 1;
             return;
         }
         let Ok(y) = features::decode_output(&self.output) else { return };
@@ -629,6 +658,11 @@ impl Character {
     /// Frames stepped since the last reset.
     pub fn frame(&self) -> u64 {
         self.frame
+    }
+    /// Frames whose network output was not finite or out of range and was
+    /// ignored, since the last reset (0 for a sound model).
+    pub fn rejected_frames(&self) -> u64 {
+        self.rejected_frames
     }
 }
 

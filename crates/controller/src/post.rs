@@ -82,6 +82,8 @@ pub struct PostSettings {
     /// The anchor follows the predicted paw when they drift further apart
     /// than this (keeps the leg from over-stretching when the network slides).
     pub max_drift_m: f32,
+    /// With IK on, no paw site goes below this height (the floor).
+    pub floor_m: f32,
 }
 
 impl Default for PostSettings {
@@ -90,9 +92,10 @@ impl Default for PostSettings {
             // The training labels' contact thresholds (motion::ContactThresholds).
             thresholds: ContactThresholds::default(),
             ground_m: 0.0,
-            lock_in_s: 0.05,
-            release_s: 0.12,
+            lock_in_s: 0.08,
+            release_s: 0.15,
             max_drift_m: 0.15,
+            floor_m: 0.0,
         }
     }
 }
@@ -197,8 +200,11 @@ pub fn lock_paws(
             continue;
         }
         let shown = pos[paw];
-        if l.contact && (!was || l.weight == 0.0) {
-            l.anchor = Vec3::new(shown.x, s.ground_m, shown.z);
+        if l.contact && !was {
+            // A new contact anchors where the paw is shown now: the predicted
+            // paw, or, while an old lock still fades out, its blended position.
+            let at = shown.lerp(l.anchor, l.weight * l.weight * (3.0 - 2.0 * l.weight));
+            l.anchor = Vec3::new(at.x, s.ground_m, at.z);
         }
         l.weight = if l.contact {
             (l.weight + dt / s.lock_in_s.max(dt)).min(1.0)
@@ -206,6 +212,9 @@ pub fn lock_paws(
             (l.weight - dt / s.release_s.max(dt)).max(0.0)
         };
         if l.weight <= 0.0 {
+            if shown.y < s.floor_m {
+                solve_leg(LEGS[i], Vec3::new(shown.x, s.floor_m, shown.z), pos, rot);
+            }
             continue;
         }
         let flat = Vec3::new(shown.x - l.anchor.x, 0.0, shown.z - l.anchor.z);
@@ -213,7 +222,10 @@ pub fn lock_paws(
         if drift > s.max_drift_m {
             l.anchor += flat * ((drift - s.max_drift_m) / drift);
         }
-        let goal = shown.lerp(l.anchor, l.weight);
+        // Smoothstep: the paw eases into and out of its lock without a velocity jump.
+        let w = l.weight * l.weight * (3.0 - 2.0 * l.weight);
+        let mut goal = shown.lerp(l.anchor, w);
+        goal.y = goal.y.max(s.floor_m);
         solve_leg(LEGS[i], goal, pos, rot);
     }
 }

@@ -147,6 +147,8 @@ fn runs_the_ai4animation_reference_folder() {
     for _ in 0..600 {
         c.step(&s);
     }
-    assert!(c.joint_positions().iter().all(|p| p.is_finite()));
+    // Random weights may diverge; the loop must stay finite regardless.
+    assert!(c.joint_positions().iter().all(|p| p.is_finite()), "{} frames rejected", c.rejected_frames());
+    assert!(c.joint_world_matrices().iter().all(|m| m.is_finite()));
     assert!(c.last_network_ms() > 0.0);
 }
