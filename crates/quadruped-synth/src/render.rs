@@ -51,7 +51,8 @@ pub fn skeleton_strip(
     path: &Path,
 ) -> Result<(), SynthError> {
     let root = RootTrajectory::from_kinematics(kin);
-    let (pw, ph) = (260u32, 240u32);
+    // Tall enough for the rearing dog's head (about 0.95 m).
+    let (pw, ph) = (260u32, 270u32);
     let scale = 230.0; // pixels per metre
     let mut img = RgbImage::from_pixel(pw * frames.len().max(1) as u32, ph, BACKGROUND);
     for (k, &f) in frames.iter().enumerate() {
