@@ -223,8 +223,15 @@ mod tests {
         };
         let dir = tempfile::tempdir().unwrap();
         let clips = ["D1_003_KAN01_001", "D1_004_KAN01_001"].map(|c| data.join(format!("mocap/mann-dog/{c}.bvh")));
-        run(Args { clips: clips.to_vec(), rig: None, mirror: true, output: dir.path().into(), export_txt: true })
-            .unwrap();
+        run(Args {
+            clips: clips.to_vec(),
+            rig: None,
+            mirror: true,
+            output: dir.path().into(),
+            export_txt: true,
+            auto_labels: false,
+        })
+        .unwrap();
         let manifest: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.path().join("manifest.json")).unwrap()).unwrap();
         let rows = manifest["rows"].as_u64().unwrap() as usize;
@@ -265,7 +272,14 @@ mod tests {
         let bad = dir.path().join("bad.bvh");
         std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0\n").unwrap();
         let out = dir.path().join("out");
-        let err = run(Args { clips: vec![bad], rig: None, mirror: false, output: out.clone(), export_txt: false });
+        let err = run(Args {
+            clips: vec![bad],
+            rig: None,
+            mirror: false,
+            output: out.clone(),
+            export_txt: false,
+            auto_labels: false,
+        });
         assert!(format!("{:#}", err.unwrap_err()).contains("bad.bvh:4"));
         assert!(!out.join("manifest.json").exists() && !out.join("input.f32").exists());
     }

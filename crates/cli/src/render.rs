@@ -1,18 +1,30 @@
-//! `mann render`: draw a character offscreen (bind pose) and write a PNG;
-//! `--bench N` also times N frames.
+//! `mann render`: draw a character offscreen and write a PNG, in its bind
+//! pose or, with `--script S.json --at-s T`, in the pose of a headless
+//! rollout at time T; `--bench N` also times N frames.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, anyhow};
+use anyhow::{Context, anyhow, bail};
 use clap::Args as ClapArgs;
-use renderer::{DebugLines, Model, Snapshot, View};
+use controller::{Character, CharacterOptions, FPS, Script};
+use renderer::glam::{Mat4, Vec3};
+use renderer::{DebugLines, Model, Pose, PoseBinding, Snapshot, View};
 
 #[derive(ClapArgs)]
 pub struct Args {
     /// The glTF character to draw.
     #[arg(long, default_value = "assets/dog.glb")]
     pub character: PathBuf,
+    /// Model for `--script` (.safetensors or AI4Animation folder) [default: the built-in dog model].
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Control script (JSON, as for `mann rollout`): pose the dog from a headless rollout.
+    #[arg(long, requires = "at_s")]
+    pub script: Option<PathBuf>,
+    /// Time (s) of the rollout to show.
+    #[arg(long, requires = "script")]
+    pub at_s: Option<f32>,
     /// Image size, WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),
@@ -44,14 +56,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::load(&args.character)?;
     let (width, height) = args.size;
     let mut snap = Snapshot::new(model, width, height)?;
-    let world = snap.model.rest_world();
-    let camera = snap.camera(args.view);
     let mut lines = DebugLines::default();
-    if args.skeleton {
-        let positions: Vec<_> = world.iter().map(|m| m.w_axis.truncate()).collect();
-        let parents: Vec<_> = snap.model.nodes.iter().map(|n| n.parent).collect();
-        lines.skeleton(&positions, &parents, renderer::lines::colors::SKELETON);
-    }
+    let world = match (&args.script, args.at_s) {
+        (Some(script), Some(t)) => {
+            let rollout = rollout_pose(&args, script, t)?;
+            let world = bind_rollout(&snap.model, &rollout)?;
+            // Frame and shadow the dog where it walked to.
+            let shift = Vec3::new(rollout.root.x, 0.0, rollout.root.z);
+            snap.bounds = (snap.bounds.0 + shift, snap.bounds.1 + shift);
+            if args.skeleton {
+                let positions: Vec<Vec3> = rollout.pose.world.iter().map(|m| m.w_axis.truncate()).collect();
+                lines.skeleton(&positions, &rollout.parents, renderer::lines::colors::SKELETON);
+            }
+            world
+        }
+        _ => {
+            let world = snap.model.rest_world();
+            if args.skeleton {
+                let positions: Vec<_> = world.iter().map(|m| m.w_axis.truncate()).collect();
+                let parents: Vec<_> = snap.model.nodes.iter().map(|n| n.parent).collect();
+                lines.skeleton(&positions, &parents, renderer::lines::colors::SKELETON);
+            }
+            world
+        }
+    };
+    let camera = snap.camera(args.view);
     let image = snap.render(&world, &camera, &lines)?;
     image.save(&args.output).with_context(|| format!("writing {}", args.output.display()))?;
     tracing::info!(path = %args.output.display(), width, height, adapter = %snap.gpu.adapter_summary(), "rendered");
@@ -68,4 +97,86 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{ms:.2} ms per frame ({width}x{height}, {frames} frames, {})", snap.gpu.adapter_summary());
     }
     Ok(())
+}
+
+/// The character's pose after a headless rollout.
+struct Rollout {
+    pose: Pose,
+    /// The pose right after `reset`: standing idle at the origin.
+    standing: Pose,
+    parents: Vec<Option<usize>>,
+    root: Vec3,
+}
+
+/// Runs `script` from a reset for the frames up to `t_s`, as `mann rollout` does.
+fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow::Result<Rollout> {
+    let script = Script::read(script_path)?;
+    if !t_s.is_finite() || t_s < 0.0 || t_s > script.duration_s() {
+        bail!("--at-s {t_s} is outside {} (0–{} s)", script_path.display(), script.duration_s());
+    }
+    let model = args.model.clone().unwrap_or_else(controller::default_model_path);
+    let mut character = Character::load(&model, CharacterOptions::default())?;
+    character.reset();
+    let names: Vec<String> = character.joint_names().iter().map(|n| n.to_string()).collect();
+    let standing = Pose::new(names.clone(), character.joint_world_matrices().to_vec());
+    // Frame f shows the state after the step at f / 60 s (as in `mann rollout`).
+    let frames = ((t_s * FPS).round() as usize).max(1);
+    for f in 0..frames {
+        character.step(&script.signal_at(f as f32 / FPS));
+    }
+    tracing::info!(frames, model = %model.display(), root = ?character.root_position(), "rolled out");
+    Ok(Rollout {
+        standing,
+        pose: Pose::new(names, character.joint_world_matrices().to_vec()),
+        parents: character.parents().to_vec(),
+        root: character.root_position(),
+    })
+}
+
+/// Node world transforms of `model` for the rollout's pose. The joint
+/// frames of the controller's pose follow the motion crate's convention,
+/// which no glTF rig needs to share (the project dog's head frame and the
+/// whole of the shared Dog.glb differ), so the binding is aligned to the
+/// character's own standing pose right after `reset` (idle at the origin,
+/// facing +z): that pose maps onto the model's bind posture, a standing dog.
+fn bind_rollout(model: &Model, rollout: &Rollout) -> anyhow::Result<Vec<Mat4>> {
+    let mut binding = PoseBinding::new(model, &rollout.pose.names, &[])
+        .with_context(|| format!("binding the rollout's pose to {}", model.source.display()))?;
+    binding.align_rotations_to_reference(model, &rollout.standing);
+    let mut world = Vec::new();
+    binding.node_world(model, &rollout.pose, &mut world);
+    Ok(world)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rollout_in_its_standing_pose_shows_the_bind_pose_where_the_dog_stands() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/dog.glb");
+        let model = Model::load(&path).unwrap();
+        let names: Vec<String> = renderer::dog::MANN_JOINTS.iter().map(|(n, _)| n.to_string()).collect();
+        // A standing pose in some other frame convention (every joint turned
+        // by its own rotation), then the same pose walked 2 m forward.
+        let rest = Pose::rest_of(&model);
+        let standing: Vec<Mat4> = names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| rest.get(n).unwrap() * Mat4::from_rotation_x(0.3 * i as f32))
+            .collect();
+        let walked: Vec<Mat4> = standing.iter().map(|m| Mat4::from_translation(Vec3::Z * 2.0) * *m).collect();
+        let rollout = Rollout {
+            pose: Pose::new(names.clone(), walked),
+            standing: Pose::new(names.clone(), standing),
+            parents: vec![],
+            root: Vec3::Z * 2.0,
+        };
+        let world = bind_rollout(&model, &rollout).unwrap();
+        for n in &names {
+            let i = model.node_index(n).unwrap();
+            let want = Mat4::from_translation(Vec3::Z * 2.0) * model.rest_world()[i];
+            assert!(world[i].abs_diff_eq(want, 1e-4), "{n}: {} vs {want}", world[i]);
+        }
+    }
 }

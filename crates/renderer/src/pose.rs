@@ -89,6 +89,22 @@ impl PoseBinding {
         }
     }
 
+    /// Like [`align_to_reference`](Self::align_to_reference), but corrects
+    /// only the joint frames' orientation: a driven node then sits exactly
+    /// at its pose joint's position. For a source skeleton whose proportions
+    /// differ from the model's, this keeps the posed joints where the source
+    /// puts them instead of carrying the bind-posture offsets along.
+    pub fn align_rotations_to_reference(&mut self, model: &Model, reference: &Pose) {
+        let rest = model.rest_world();
+        for (n, d) in self.driver.iter().enumerate() {
+            if let Some(j) = d {
+                let mut c = reference.world[*j].inverse() * rest[n];
+                c.w_axis = glam::Vec4::W;
+                self.correction[n] = c;
+            }
+        }
+    }
+
     /// Number of model nodes that a pose drives.
     pub fn driven_nodes(&self) -> usize {
         self.driver.iter().filter(|d| d.is_some()).count()
