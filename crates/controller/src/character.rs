@@ -410,7 +410,9 @@ impl Character {
         self.target_direction = horizontal(td).try_normalize().unwrap_or(heading);
         let frame = RootFrame { position: Vec3::ZERO, forward: self.target_direction };
         self.target_velocity = lerp3(self.target_velocity, frame.vector_from_local(mv), gain);
-        let correction = mv.normalize_or_zero().length().max(turn.abs());
+        // |move.normalized| as in Unity, which treats lengths below 1e-5 as zero.
+        let moving_intent = if mv.length() > 1e-5 { 1.0 } else { 0.0 };
+        let correction = f32::max(moving_intent, turn.abs());
         self.trajectory_correction = lerp(self.trajectory_correction, correction, gain);
 
         // Future points: blended toward the targets, more so further ahead.
