@@ -183,16 +183,20 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhImport) -> Result<Clip, Bv
     let frame_time: f32 = time_line
         .strip_prefix("Frame Time:")
         .and_then(|v| v.trim().parse().ok())
-        .filter(|t: &f32| t.is_finite() && *t > 0.0)
-        .ok_or_else(|| header_err(motion_line + 3, "expected `Frame Time: T` with T > 0"))?;
+        // 1 Hz to 10 kHz: beyond that a file is broken, and resampling it to
+        // 60 Hz would ask for absurd amounts of memory.
+        .filter(|t: &f32| (1e-4..=1.0).contains(t))
+        .ok_or_else(|| header_err(motion_line + 3, "expected `Frame Time: T` with 0.0001 s <= T <= 1 s"))?;
 
     let n = parsed.names.len();
     let total: usize = parsed.channels.iter().map(|c| c.len()).sum();
     let mirror = options.handedness == Handedness::LeftHanded;
     let s = options.unit_scale;
     let offsets: Vec<Vec3> = parsed.offsets.iter().map(|o| to_world(*o * s, mirror)).collect();
-    let mut translations = Vec::with_capacity(frames * n);
-    let mut rotations = Vec::with_capacity(frames * n);
+    // The declared count is not trusted for allocation: each frame needs a line.
+    let capacity = frames.min(lines.len()).saturating_mul(n);
+    let mut translations = Vec::with_capacity(capacity);
+    let mut rotations = Vec::with_capacity(capacity);
     let mut values = Vec::with_capacity(total);
     let mut found = 0;
     for (i, l) in lines.iter().enumerate().skip(motion_line + 3) {

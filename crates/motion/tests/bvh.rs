@@ -277,3 +277,68 @@ fn truncated_real_files_never_panic() {
     }
     assert!(errors > 100, "truncations should be rejected, {errors} were");
 }
+
+#[test]
+fn hostile_headers_are_errors_not_allocations() {
+    let lines: Vec<&str> = TWO_JOINTS.lines().collect();
+    let with = |line: usize, replacement: &str| {
+        let mut l = lines.clone();
+        l[line - 1] = replacement;
+        l.join("\n")
+    };
+    // A frame count far beyond the lines present: missing frames, not a huge buffer.
+    let (_, kind) = error_of(&with(17, "Frames: 18446744073709551615"));
+    assert_eq!(kind, BvhErrorKind::MissingFrames { expected: usize::MAX, found: 3 });
+    // Frame times that would resample 3 frames into billions, or are not a rate.
+    for t in ["1e9", "2", "1e-40", "0", "inf"] {
+        let (line, kind) = error_of(&with(18, &format!("Frame Time: {t}")));
+        assert!(matches!(kind, BvhErrorKind::MotionHeader(_)), "{t}: {kind:?}");
+        assert_eq!(line, 18, "{t}");
+    }
+    // The limits themselves are accepted.
+    for t in ["1", "0.0001"] {
+        parse_bvh(&with(18, &format!("Frame Time: {t}")), "ok.bvh", &raw()).unwrap_or_else(|e| panic!("{t}: {e}"));
+    }
+}
+
+#[test]
+fn no_single_token_edit_of_a_valid_file_panics() {
+    // Every token of a small valid file replaced by each of a few hostile
+    // values, and every line deleted: the parser must answer Ok or Err.
+    let lines: Vec<&str> = TWO_JOINTS.lines().collect();
+    let replacements =
+        ["", "{", "}", "NaN", "-1", "1e39", "99999999999999999999", "End", "JOINT", "CHANNELS", "MOTION"];
+    let mut cases = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        let mut l = lines.clone();
+        l.remove(i);
+        cases.push(l.join("\n"));
+        let tokens: Vec<&str> = line.split_whitespace().collect();
+        for t in 0..tokens.len() {
+            for r in replacements {
+                let mut edited = tokens.clone();
+                edited[t] = r;
+                let mut l = lines.clone();
+                let joined = edited.join(" ");
+                l[i] = &joined;
+                cases.push(l.join("\n"));
+            }
+        }
+    }
+    let mut rejected = 0;
+    for text in &cases {
+        let imports = [raw(), BvhImport { target_fps: Some(60.0), ..raw() }];
+        for import in &imports {
+            match std::panic::catch_unwind(|| parse_bvh(text, "edit.bvh", import)) {
+                Ok(Err(e)) => {
+                    assert!(e.line >= 1 && e.line <= lines.len() + 1, "line {} out of range: {e}", e.line);
+                    rejected += 1;
+                }
+                Ok(Ok(_)) => {}
+                Err(_) => panic!("parser panicked on:\n{text}"),
+            }
+        }
+    }
+    // Most edits break the file; the rest are valid BVH (e.g. another number).
+    assert!(rejected * 2 > cases.len(), "only {rejected} of {} edits rejected", 2 * cases.len());
+}

@@ -111,3 +111,23 @@ fn identity_retargeting_of_a_mann_clip_reproduces_it() {
     // Twist comes from the calibrated lateral, not the capture: close, not exact.
     assert!(axis_deg < 15.0, "joint up axes differ by {axis_deg}° on average");
 }
+
+#[test]
+fn rig_maps_read_from_json_as_from_toml_and_bad_files_name_the_problem() {
+    let map = labrador_map();
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("labrador.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&map).unwrap()).unwrap();
+    assert_eq!(RigMap::read(&json).unwrap(), map);
+    // Malformed and incomplete maps: errors naming the file and the problem.
+    let broken = dir.path().join("broken.json");
+    std::fs::write(&broken, "{\"scale\": 0.01, \"joints\": ").unwrap();
+    let e = RigMap::read(&broken).unwrap_err().to_string();
+    assert!(e.starts_with(&broken.display().to_string()) && e.contains("invalid rig map"), "{e}");
+    let mut partial = map.clone();
+    partial.joints.remove("LeftFootSite");
+    let partial_path = dir.path().join("partial.json");
+    std::fs::write(&partial_path, serde_json::to_string(&partial).unwrap()).unwrap();
+    let e = RigMap::read(&partial_path).unwrap_err().to_string();
+    assert!(e.contains("partial.json") && e.contains("LeftFootSite"), "{e}");
+}
