@@ -666,7 +666,15 @@ impl Director {
 
     fn update_root(&mut self, dt: f32) {
         if !self.in_flight() {
-            let accel = if self.target_speed > self.speed { 2.0 } else { 3.0 };
+            // A dog brakes hard in the stance after a hop, within its legs' reach.
+            let hop_landing = self.jump.is_some_and(|j| j.stage == JumpStage::Land && !j.running);
+            let accel = if self.target_speed > self.speed {
+                2.0
+            } else if hop_landing {
+                8.0
+            } else {
+                3.0
+            };
             let dv = (self.target_speed - self.speed).clamp(-accel * dt, accel * dt);
             self.speed = (self.speed + dv).max(0.0);
             let rate_acc = 4.0 * dt;
@@ -766,7 +774,11 @@ impl Director {
             let girdle = i / 2;
             match self.paws[i] {
                 PawState::Planted { at, since } => {
-                    let wants_air = posture.contact(i) < 0.9;
+                    // Landing from a hop blends the posture out of the air: the paws must
+                    // stay down, not bounce up while the blend's contact is below 0.9. (After
+                    // a running jump they are re-placed instead: planted, they would drag.)
+                    let hop_landing = self.jump.is_some_and(|j| j.stage == JumpStage::Land && !j.running);
+                    let wants_air = posture.contact(i) < 0.9 && !hop_landing;
                     if wants_air && !self.in_flight() {
                         self.paws[i] =
                             PawState::Swing { from: at, u: 0.0, dur: 0.3, height: 0.0, target: SwingTarget::Air };
