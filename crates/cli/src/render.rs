@@ -179,4 +179,62 @@ mod tests {
             assert!(world[i].abs_diff_eq(want, 1e-4), "{n}: {} vs {want}", world[i]);
         }
     }
+
+    fn args(script: &str, at_s: f32) -> Args {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        Args {
+            character: root.join("assets/dog.glb"),
+            model: None,
+            script: Some(root.join(script)),
+            at_s: Some(at_s),
+            size: (64, 48),
+            view: View::Side,
+            skeleton: false,
+            bench: None,
+            output: std::env::temp_dir().join("mann-render-test.png"),
+        }
+    }
+
+    #[test]
+    fn the_built_in_model_trots_the_project_dog_upright_with_its_ears_up() {
+        if !controller::default_model_path().exists() {
+            eprintln!("skipped: no built-in model at {}", controller::default_model_path().display());
+            return;
+        }
+        let a = args("assets/scripts/trot-sit.json", 3.0);
+        let model = Model::load(&a.character).unwrap();
+        let rollout = rollout_pose(&a, a.script.as_deref().unwrap(), 3.0).unwrap();
+        assert!(rollout.root.z > 1.0, "after 2 s of trot the dog is at {}", rollout.root);
+        let world = bind_rollout(&model, &rollout).unwrap();
+        let mut palette = Vec::new();
+        model.palette_from_world(&world, Mat4::IDENTITY, &mut palette);
+        let head = model.node_index("Head").unwrap();
+        let verts = &model.primitives[0].vertices;
+        let skinned: Vec<Vec3> = verts.iter().map(|v| renderer::skin_position(v, &palette)).collect();
+        let (lo, hi) = skinned.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), p| (l.min(*p), h.max(*p)));
+        // Paws on the ground, a dog's height, around the root.
+        assert!(lo.y.abs() < 0.06, "lowest vertex at {} m", lo.y);
+        assert!((0.45..0.9).contains(&hi.y), "highest vertex at {} m", hi.y);
+        let centre = (lo + hi) * 0.5;
+        assert!((centre.x - rollout.root.x).abs() < 0.3 && (centre.z - rollout.root.z).abs() < 0.5, "{centre}");
+        // The head frame is aligned: the bind pose's highest vertex (an ear
+        // tip) still stands well above the head joint, not flipped under it.
+        let mut rest_palette = Vec::new();
+        model.palette_from_world(&model.rest_world(), Mat4::IDENTITY, &mut rest_palette);
+        let ear = (0..verts.len())
+            .max_by(|&a, &b| {
+                let y = |k: usize| renderer::skin_position(&verts[k], &rest_palette).y;
+                y(a).total_cmp(&y(b))
+            })
+            .unwrap();
+        let head_y = world[head].w_axis.y;
+        assert!(skinned[ear].y > head_y + 0.05, "ear tip at {} m, head joint at {head_y} m", skinned[ear].y);
+    }
+
+    #[test]
+    fn a_time_outside_the_script_is_an_error_naming_it() {
+        let a = args("assets/scripts/trot-sit.json", 99.0);
+        let e = run(a).unwrap_err().to_string();
+        assert!(e.contains("--at-s 99") && e.contains("trot-sit.json"), "{e}");
+    }
 }
