@@ -7,7 +7,7 @@
 //! * stride frequency and duty factor against speed, against the Labrador
 //!   `walkrun` clips retargeted onto the MANN dog by `motion`.
 //!
-//! `MANN_SHARED_DATA=../shared/data cargo run --release -p quadruped-synth --example calibrate -- docs/img`
+//! `MANN_SHARED_DATA=../shared/data cargo run --release -p quadruped-synth --example synth_calibration -- docs/img`
 //!
 //! The synthetic side is the first 20 clips of `mann synth --seed 1`
 //! (40 minutes). The table measures both sides' strides with `motion`'s
