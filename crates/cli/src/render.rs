@@ -34,6 +34,10 @@ pub struct Args {
     /// Draw the skeleton on top.
     #[arg(long)]
     pub skeleton: bool,
+    /// With `--script`: also draw the root trajectory (past blue, future
+    /// green, directions and velocities), paw contacts and the target direction.
+    #[arg(long, requires = "script")]
+    pub debug: bool,
     /// Also render this many frames and report the mean frame time.
     #[arg(long)]
     pub bench: Option<usize>,
@@ -67,6 +71,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if args.skeleton {
                 let positions: Vec<Vec3> = rollout.pose.world.iter().map(|m| m.w_axis.truncate()).collect();
                 lines.skeleton(&positions, &rollout.parents, renderer::lines::colors::SKELETON);
+            }
+            if args.debug {
+                lines.depth_tested.extend_from_slice(&rollout.debug.depth_tested);
+                lines.overlay.extend_from_slice(&rollout.debug.overlay);
             }
             world
         }
@@ -106,6 +114,8 @@ struct Rollout {
     standing: Pose,
     parents: Vec<Option<usize>>,
     root: Vec3,
+    /// Trajectory, contacts and target direction at the shown frame.
+    debug: DebugLines,
 }
 
 /// Runs `script` from a reset for the frames up to `t_s`, as `mann rollout` does.
@@ -125,7 +135,18 @@ fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow:
         character.step(&script.signal_at(f as f32 / FPS));
     }
     tracing::info!(frames, model = %model.display(), root = ?character.root_position(), "rolled out");
+    let t = character.trajectory();
+    let points: Vec<Vec3> = (0..t.len()).map(|i| t.position(i)).collect();
+    let directions: Vec<Vec3> = (0..t.len()).map(|i| t.direction(i)).collect();
+    let velocities: Vec<Vec3> = (0..t.len()).map(|i| t.velocity(i)).collect();
+    let mut debug = DebugLines::default();
+    debug.trajectory(&points, &directions, &velocities, t.current());
+    let joints = character.joint_positions();
+    let paws = motion::skeleton::mann::PAWS.map(|j| joints[j]);
+    debug.contacts(&paws, &character.contacts());
+    debug.arrow(character.root_position(), character.target_direction(), 0.5, renderer::lines::colors::TARGET);
     Ok(Rollout {
+        debug,
         standing,
         pose: Pose::new(names, character.joint_world_matrices().to_vec()),
         parents: character.parents().to_vec(),
@@ -171,6 +192,7 @@ mod tests {
             standing: Pose::new(names.clone(), standing),
             parents: vec![],
             root: Vec3::Z * 2.0,
+            debug: DebugLines::default(),
         };
         let world = bind_rollout(&model, &rollout).unwrap();
         for n in &names {
@@ -190,6 +212,7 @@ mod tests {
             size: (64, 48),
             view: View::Side,
             skeleton: false,
+            debug: false,
             bench: None,
             output: std::env::temp_dir().join("mann-render-test.png"),
         }
