@@ -58,12 +58,16 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::load(&args.character)?;
+    // Roll out before starting the GPU, so a bad script or model fails fast.
+    let rollout = match (&args.script, args.at_s) {
+        (Some(script), Some(t)) => Some(rollout_pose(&args, script, t)?),
+        _ => None,
+    };
     let (width, height) = args.size;
     let mut snap = Snapshot::new(model, width, height)?;
     let mut lines = DebugLines::default();
-    let world = match (&args.script, args.at_s) {
-        (Some(script), Some(t)) => {
-            let rollout = rollout_pose(&args, script, t)?;
+    let world = match rollout {
+        Some(rollout) => {
             let world = bind_rollout(&snap.model, &rollout)?;
             // Frame and shadow the dog where it walked to.
             let shift = Vec3::new(rollout.root.x, 0.0, rollout.root.z);
@@ -78,7 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             world
         }
-        _ => {
+        None => {
             let world = snap.model.rest_world();
             if args.skeleton {
                 let positions: Vec<_> = world.iter().map(|m| m.w_axis.truncate()).collect();
