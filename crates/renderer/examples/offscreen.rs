@@ -71,8 +71,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!(
-        "{}: {width}x{height}, {triangles} triangles, 4x MSAA, {frames} frames: render {:.2} ms, render + readback {:.2} ms (medians)",
+        "{}: {width}x{height}, {triangles} triangles, {}x MSAA, {frames} frames: render {:.2} ms, render + readback {:.2} ms (medians)",
         snap.gpu.adapter_summary(),
+        snap.renderer.sample_count(),
         median_ms(render_only),
         median_ms(with_readback)
     );
