@@ -378,6 +378,7 @@ fn evaluate_model(
     }
     let n = signals.len().max(1) as f64;
     let hips_std = (hips_sq / n - (hips_sum / n).powi(2)).max(0.0).sqrt();
+    let rejected = ik.rejected_frames();
     let after = probe(&mut ik);
     ik.reset();
     let fresh = probe(&mut ik);
@@ -412,7 +413,8 @@ fn evaluate_model(
         "poses": pose_rows,
         "jumps": jump_rows,
         "long_run": {
-            "seconds": long_run_s, "finite": finite, "first_bad_frame": first_bad, "hips_height_std_m": hips_std,
+            "seconds": long_run_s, "finite": finite, "first_bad_frame": first_bad, "rejected_frames": rejected,
+            "hips_height_std_m": hips_std,
             "trot_mps_after": after.0, "trot_mps_fresh": fresh.0, "sit_hips_m_after": after.1, "sit_hips_m_fresh": fresh.1,
         },
         "gating": {"mean_per_mode": mean_gating, "l1_distance": distances},
@@ -494,9 +496,10 @@ fn markdown(r: &Value) -> String {
         );
     }
     s += &format!(
-        "\nLong run: {} s of random input, finite: {}, hips height std {} m; trot probe {} m/s after (fresh {}), sit hips {} m after (fresh {}).\n\n",
+        "\nLong run: {} s of random input, finite: {}, frames with diverged network output: {}, hips height std {} m; trot probe {} m/s after (fresh {}), sit hips {} m after (fresh {}).\n\n",
         fmt(&g("/long_run/seconds"), 0),
         g("/long_run/finite"),
+        g("/long_run/rejected_frames"),
         fmt(&g("/long_run/hips_height_std_m"), 3),
         fmt(&g("/long_run/trot_mps_after"), 2),
         fmt(&g("/long_run/trot_mps_fresh"), 2),
