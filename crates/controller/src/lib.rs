@@ -51,5 +51,8 @@ pub const DEFAULT_MODEL: &str = "assets/models/dog.safetensors";
 /// directory. The file may be missing; [`Character::load`] says so.
 pub fn default_model_path() -> PathBuf {
     let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(DEFAULT_MODEL);
-    if workspace.exists() { workspace } else { PathBuf::from(DEFAULT_MODEL) }
+    match workspace.canonicalize() {
+        Ok(found) => found,
+        Err(_) => PathBuf::from(DEFAULT_MODEL),
+    }
 }

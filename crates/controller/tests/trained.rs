@@ -181,3 +181,28 @@ fn ten_minutes_of_random_input_stay_stable() {
     run(&mut c, &request(Action::Sit), 180);
     assert!(c.joint_positions()[0].y < 0.2, "sits with hips at {} m after 10 minutes", c.joint_positions()[0].y);
 }
+
+#[test]
+fn turn_plus_one_turns_right() {
+    let Some(mut c) = character(true) else { return };
+    run(&mut c, &TROT, 120);
+    let right = ControlSignal { turn: 1.0, ..TROT };
+    run(&mut c, &right, 90);
+    // +yaw is to the right; the dog's right of +z is −x in this right-handed world.
+    let yaw = c.root_yaw_rad().to_degrees();
+    assert!(yaw > 60.0, "yaw after 1.5 s of full right turn: {yaw}°");
+    assert!(c.root_position().x < -0.3, "turned toward {}", c.root_position());
+    // A jump request from standing first runs, then jumps.
+    c.reset();
+    let jump = ControlSignal { action: Some(Action::Jump), ..ControlSignal::IDLE };
+    let mut jumped_at = None;
+    for f in 0..240 {
+        c.step(&jump);
+        if c.action_weights()[Action::Jump.index()] > 0.5 {
+            jumped_at = Some((f, c.speed_mps()));
+            break;
+        }
+    }
+    let (f, speed) = jumped_at.expect("a requested jump happens within 4 s");
+    assert!(f > 20 && speed > 0.5, "jumped at frame {f} at {speed} m/s: it needs a run-up");
+}
