@@ -202,11 +202,17 @@ impl App {
             self.stats.wall_s += dt_s;
         }
         self.last_frame = Some(now);
+        let frame_ms = dt_s as f32 * 1e3;
         // A stall (window dragged, debugger) is not time the dog should catch up on.
         let dt_s = dt_s.min(0.25);
 
         let steps = self.sim.advance(dt_s);
         self.count_steps(steps);
+        if dt_s > 0.0 {
+            // Below 60 (15 in slow motion) the renderer cannot keep up and the dog runs slow.
+            let rate = steps as f32 / dt_s as f32;
+            self.timings.steps_per_s += (rate - self.timings.steps_per_s) * 0.05;
+        }
         self.update_camera(dt_s as f32);
 
         let Some(w) = &mut self.window else { return Ok(()) };
@@ -264,7 +270,7 @@ impl App {
         if matches!(drawn, Drawn::Frame) {
             self.stats.frames += 1;
             let a = 0.05;
-            self.timings.frame_ms += (dt_s as f32 * 1e3 - self.timings.frame_ms) * a;
+            self.timings.frame_ms += (frame_ms - self.timings.frame_ms) * a;
         }
         if due && (screenshot.is_none() || matches!(drawn, Drawn::Frame)) {
             event_loop.exit();
@@ -281,7 +287,6 @@ impl App {
         self.stats.steps += steps as u64;
         self.stats.network_ms_sum += ms as f64 * steps as f64;
         self.timings.network_ms += (ms - self.timings.network_ms) * 0.05;
-        self.timings.steps_per_s = 60.0 * if self.sim.slow_motion { 0.25 } else { 1.0 };
     }
 
     fn update_camera(&mut self, dt_s: f32) {

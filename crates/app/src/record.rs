@@ -142,3 +142,66 @@ fn normalized(q: Quat) -> Quat {
     let q = q.normalize();
     if q.is_finite() { q } else { Quat::IDENTITY }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    /// World transforms of the MANN rest pose walked along +z and bent at one joint.
+    fn frames(count: usize) -> Vec<Vec<Mat4>> {
+        let skeleton = Skeleton::mann();
+        let n = skeleton.len();
+        (0..count)
+            .map(|f| {
+                let mut clip = Clip::rest(skeleton.clone(), motion::MANN_FPS, 1);
+                clip.translations[0] += Vec3::new(0.0, 0.0, f as f32 * 0.02);
+                clip.rotations[3] = Quat::from_rotation_x(f as f32 * 0.01);
+                clip.world_transforms(0)
+                    .iter()
+                    .take(n)
+                    .map(|t| Mat4::from_rotation_translation(t.rotation, t.position))
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn saved_bvh_reads_back_as_the_recorded_motion_and_the_script_parses() {
+        let skeleton = Skeleton::mann();
+        let mut rec = Recorder::new(skeleton.len(), 30);
+        let walk = ControlSignal { move_dir: glam::Vec2::Y, ..ControlSignal::IDLE };
+        let sit = ControlSignal { action: Some(motion::Action::Sit), ..ControlSignal::IDLE };
+        let recorded = frames(40);
+        for (i, world) in recorded.iter().enumerate() {
+            rec.push(world, if i < 30 { &walk } else { &sit });
+        }
+        // The ring keeps the last 30 frames.
+        assert_eq!(rec.frames(), 30);
+        let dir = std::env::temp_dir().join(format!("mann-demo-record-{}", std::process::id()));
+        let (bvh, script) = rec.save(&dir, "take").expect("save");
+        let clip = motion::read_bvh(&bvh, &BvhImport::mann_dog()).expect("read back");
+        assert_eq!(clip.frames(), 30);
+        for f in [0, 29] {
+            let back = clip.world_transforms(f);
+            let want = &recorded[10 + f];
+            for (j, t) in back.iter().enumerate() {
+                let d = t.position.distance(want[j].w_axis.truncate());
+                assert!(d < 1e-3, "frame {f} joint {j}: {d} m off");
+            }
+        }
+        let text = std::fs::read_to_string(&script).unwrap();
+        let script = controller::Script::from_json_str(&text).expect("the script is a controller script");
+        assert!((script.duration_s() - 0.5).abs() < 1e-3);
+        assert_eq!(script.signal_at(0.0), walk);
+        assert_eq!(script.signal_at(0.4).requested_action(), Some(motion::Action::Sit));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn saving_nothing_is_an_error() {
+        let rec = Recorder::new(27, 10);
+        let err = rec.save(Path::new("unused"), "x").unwrap_err();
+        assert!(err.to_string().contains("nothing recorded"), "{err}");
+    }
+}

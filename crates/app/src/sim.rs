@@ -34,6 +34,12 @@ pub struct LoadedModel {
 
 /// Loads a project safetensors file or an AI4Animation parameter folder.
 pub fn load_model(path: &Path) -> anyhow::Result<LoadedModel> {
+    if !path.exists() {
+        anyhow::bail!(
+            "no model at {}: pass --model with a project .safetensors file or an AI4Animation parameter folder",
+            path.display()
+        );
+    }
     let params = mann_core::io::load_model(path, None).with_context(|| format!("loading model {}", path.display()))?;
     let mann = mann_core::Mann::new(&params, mann_core::Precision::F32)
         .with_context(|| format!("building the network of {}", path.display()))?;
