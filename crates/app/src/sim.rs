@@ -281,3 +281,79 @@ fn summary(model: &LoadedModel) -> ModelSummary {
 pub fn read_script(path: &Path) -> anyhow::Result<Script> {
     Script::read(path).context("reading the control script")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn built_in() -> Option<LoadedModel> {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/models/dog.safetensors");
+        if !path.exists() {
+            assert!(std::env::var_os("CI").is_none(), "CI must have {}", path.display());
+            eprintln!("skipped: no built-in model at {}", path.display());
+            return None;
+        }
+        Some(load_model(&path).expect("the built-in model loads"))
+    }
+
+    #[test]
+    fn steps_are_fixed_60_hz_whatever_the_frame_rate() {
+        let Some(model) = built_in() else { return };
+        let mut sim = Sim::new(model, None).unwrap();
+        sim.gamepads = Gamepads::inert();
+        // 100 ms of wall time is 6 steps; the 4 ms left carry over.
+        assert_eq!(sim.advance(0.104), 6);
+        assert_eq!(sim.advance(0.0134), 1);
+        assert_eq!(sim.steps, 7);
+        assert!((sim.time_s - 7.0 * STEP_S).abs() < 1e-9);
+        // A long stall runs at most MAX_STEPS_PER_FRAME and forgets the rest.
+        assert_eq!(sim.advance(1.0), MAX_STEPS_PER_FRAME);
+        assert_eq!(sim.advance(0.001), 0);
+        sim.paused = true;
+        assert_eq!(sim.advance(0.5), 0);
+        sim.paused = false;
+        sim.slow_motion = true;
+        assert_eq!(sim.advance(0.2), 3, "a quarter of 0.2 s is 3 steps");
+        assert_eq!(sim.history.len(), sim.steps as usize);
+        assert_eq!(sim.recorder.frames(), sim.steps as usize);
+        sim.reset();
+        assert_eq!((sim.time_s, sim.history.len(), sim.recorder.frames()), (0.0, 0, 0));
+    }
+
+    #[test]
+    fn a_bad_model_is_an_error_naming_the_file_and_the_dog_keeps_running() {
+        let Some(model) = built_in() else { return };
+        let mut sim = Sim::new(model, None).unwrap();
+        sim.gamepads = Gamepads::inert();
+        sim.advance(0.5);
+        let before = (sim.time_s, sim.character.root_position(), sim.model_info.name.clone());
+        let bad = std::env::temp_dir().join(format!("mann-demo-bad-{}.safetensors", std::process::id()));
+        std::fs::write(&bad, b"not a model").unwrap();
+        for path in [bad.clone(), PathBuf::from("/no/such/model.safetensors")] {
+            let err = load_model(&path).and_then(|m| sim.replace_model(m)).unwrap_err();
+            assert!(format!("{err:#}").contains(&path.display().to_string()), "{err:#}");
+        }
+        std::fs::remove_file(&bad).ok();
+        assert_eq!((sim.time_s, sim.character.root_position(), sim.model_info.name.clone()), before);
+        assert_eq!(sim.advance(STEP_S * 1.5), 1, "still steps after the failed loads");
+    }
+
+    #[test]
+    fn the_ui_holds_actions_and_gaits_over_the_keys() {
+        let Some(model) = built_in() else { return };
+        let mut sim = Sim::new(model, None).unwrap();
+        sim.gamepads = Gamepads::inert();
+        sim.ui.action = Some(Action::Sit);
+        sim.ui.gait = Some(Gait::Canter);
+        sim.step();
+        assert_eq!(sim.last_signal.action, Some(Action::Sit));
+        assert_eq!(sim.last_signal.gait, Gait::Canter);
+        sim.ui = UiRequests { action: Some(Action::Move), gait: None };
+        sim.step();
+        assert_eq!(sim.last_signal.move_dir, glam::Vec2::Y, "move walks forward like W");
+        sim.keyboard.set(controller::Key::W, true);
+        sim.ui.action = Some(Action::Idle);
+        sim.step();
+        assert_eq!(sim.last_signal.move_dir, glam::Vec2::ZERO, "idle stops like S");
+    }
+}
