@@ -178,8 +178,9 @@ impl App {
             .with_inner_size(winit::dpi::LogicalSize::new(width, height));
         let window = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
         let character = self.pending_character.take().context("the character was already uploaded")?;
-        let gfx =
+        let mut gfx =
             Gfx::new(window.clone(), event_loop.owned_display_handle(), character, self.sim.character.joint_names())?;
+        gfx.align_to_standing(&self.sim.standing);
         self.adapter = gfx.gpu.adapter_summary();
         let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
         let egui = egui_winit::State::new(
@@ -308,7 +309,12 @@ impl App {
         }
         if let Some(path) = requests.load_model {
             self.files.status = Some(match sim::load_model(&path).and_then(|m| self.sim.replace_model(m)) {
-                Ok(()) => (false, format!("loaded model {}", path.display())),
+                Ok(()) => {
+                    if let Some(w) = &mut self.window {
+                        w.gfx.align_to_standing(&self.sim.standing);
+                    }
+                    (false, format!("loaded model {}", path.display()))
+                }
                 Err(e) => (true, format!("{e:#} (the current model is kept)")),
             });
         }

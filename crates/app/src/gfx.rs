@@ -56,6 +56,8 @@ pub struct Gfx {
     node_world: Vec<Mat4>,
     palette: Vec<Mat4>,
     lighting: Lighting,
+    /// The pose the binding is aligned to, kept for characters loaded later.
+    standing: Option<Pose>,
     /// The surface can be copied from (needed for screenshots).
     can_read_back: bool,
 }
@@ -99,6 +101,7 @@ impl Gfx {
             node_world: Vec::new(),
             palette: Vec::new(),
             lighting: Lighting::default(),
+            standing: None,
             can_read_back,
         })
     }
@@ -108,7 +111,24 @@ impl Gfx {
         let model = Model::load(path)?;
         let character = bind_character(&mut self.renderer, model, &self.pose.names)?;
         self.character = character;
+        if let Some(standing) = self.standing.take() {
+            self.align_to(standing);
+        }
         Ok(())
+    }
+
+    /// Aligns the character's joint frames to the network's standing pose
+    /// (`Sim::standing`), so that pose shows the model's bind posture; the
+    /// project dog's head frame and the whole of the shared Dog.glb follow
+    /// other conventions than the network's joints.
+    pub fn align_to(&mut self, standing: Pose) {
+        self.character.binding.align_rotations_to_reference(&self.character.model, &standing);
+        self.standing = Some(standing);
+    }
+
+    /// [`align_to`](Self::align_to) from the network's joint matrices.
+    pub fn align_to_standing(&mut self, standing: &[Mat4]) {
+        self.align_to(Pose::new(self.pose.names.clone(), standing.to_vec()));
     }
 
     pub fn resize(&mut self, width: u32, height: u32) {
