@@ -10,6 +10,19 @@ use motion::{BvhExport, BvhImport, Clip, Skeleton};
 
 use controller::ControlSignal;
 
+/// The slot a ring of `capacity` writes next, advancing `start`/`len`: the
+/// oldest entry is overwritten once the ring is full.
+pub fn ring_push(start: &mut usize, len: &mut usize, capacity: usize) -> usize {
+    if *len < capacity {
+        *len += 1;
+        (*start + *len - 1) % capacity
+    } else {
+        let s = *start;
+        *start = (*start + 1) % capacity;
+        s
+    }
+}
+
 /// Ring buffers of joint world transforms and control signals, one entry
 /// per 60 Hz step, allocated once.
 pub struct Recorder {
@@ -43,14 +56,7 @@ impl Recorder {
     }
 
     pub fn push(&mut self, world: &[Mat4], signal: &ControlSignal) {
-        let slot = if self.len < self.capacity {
-            self.len += 1;
-            (self.start + self.len - 1) % self.capacity
-        } else {
-            let s = self.start;
-            self.start = (self.start + 1) % self.capacity;
-            s
-        };
+        let slot = crate::record::ring_push(&mut self.start, &mut self.len, self.capacity);
         let n = self.joints;
         self.world[slot * n..(slot + 1) * n].copy_from_slice(&world[..n]);
         self.signals[slot] = Some(*signal);

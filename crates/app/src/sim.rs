@@ -82,14 +82,7 @@ impl GatingHistory {
     }
 
     pub fn push(&mut self, t_s: f64, gating: &[f32]) {
-        let slot = if self.len < self.capacity {
-            self.len += 1;
-            (self.start + self.len - 1) % self.capacity
-        } else {
-            let s = self.start;
-            self.start = (self.start + 1) % self.capacity;
-            s
-        };
+        let slot = crate::record::ring_push(&mut self.start, &mut self.len, self.capacity);
         let k = self.experts;
         let n = gating.len().min(k);
         self.weights[slot * k..slot * k + n].copy_from_slice(&gating[..n]);

@@ -7,35 +7,7 @@ fn mann() -> Command {
     Command::new(env!("CARGO_BIN_EXE_mann"))
 }
 
-const JOINTS: [&str; 27] = [
-    "Hips",
-    "Spine",
-    "Spine1",
-    "Neck",
-    "Head",
-    "HeadSite",
-    "LeftShoulder",
-    "LeftArm",
-    "LeftForeArm",
-    "LeftHand",
-    "LeftHandSite",
-    "RightShoulder",
-    "RightArm",
-    "RightForeArm",
-    "RightHand",
-    "RightHandSite",
-    "LeftUpLeg",
-    "LeftLeg",
-    "LeftFoot",
-    "LeftFootSite",
-    "RightUpLeg",
-    "RightLeg",
-    "RightFoot",
-    "RightFootSite",
-    "Tail",
-    "Tail1",
-    "Tail1Site",
-];
+use motion::MANN_JOINTS as JOINTS;
 
 #[test]
 fn rollout_writes_one_row_per_frame_with_the_documented_header() {
