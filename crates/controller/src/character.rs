@@ -69,12 +69,12 @@ use constants::*;
 /// Output values beyond this (metres, m/s, degrees/s) mean the network diverged.
 const MAX_OUTPUT_MAGNITUDE: f32 = 1e4;
 
-const IDLE: usize = 0;
-const MOVE: usize = 1;
-const JUMP: usize = 2;
-const SIT: usize = 3;
-const STAND: usize = 4;
-const LIE: usize = 5;
+const IDLE: usize = Action::Idle as usize;
+const MOVE: usize = Action::Move as usize;
+const JUMP: usize = Action::Jump as usize;
+const SIT: usize = Action::Sit as usize;
+const STAND: usize = Action::Stand as usize;
+const LIE: usize = Action::Lie as usize;
 
 /// Post-processing switches and settings.
 #[derive(Debug, Clone, Copy, PartialEq)]

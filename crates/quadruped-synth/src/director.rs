@@ -14,12 +14,12 @@ use crate::rng::{Rng, SmoothNoise};
 use crate::take::{ModeMix, Take, TakeConfig};
 
 const GRAVITY: f32 = 9.81;
-const IDLE: usize = 0;
-const MOVE: usize = 1;
-const JUMP: usize = 2;
-const SIT: usize = 3;
-const STAND: usize = 4;
-const LIE: usize = 5;
+const IDLE: usize = motion::Action::Idle as usize;
+const MOVE: usize = motion::Action::Move as usize;
+const JUMP: usize = motion::Action::Jump as usize;
+const SIT: usize = motion::Action::Sit as usize;
+const STAND: usize = motion::Action::Stand as usize;
+const LIE: usize = motion::Action::Lie as usize;
 
 /// What the handler asks for next.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
