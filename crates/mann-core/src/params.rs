@@ -123,6 +123,16 @@ impl MannParameters {
 
     /// The trained tensors (all but the normalisation statistics), in a fixed
     /// order: gating layers 0–2 (weight, bias), then expert layers 0–2.
+    pub fn trainable(&self) -> [&[f32]; 12] {
+        let [g0, g1, g2] = &self.gating;
+        let [e0, e1, e2] = &self.experts;
+        [
+            &g0.weight, &g0.bias, &g1.weight, &g1.bias, &g2.weight, &g2.bias, &e0.weight, &e0.bias, &e1.weight,
+            &e1.bias, &e2.weight, &e2.bias,
+        ]
+    }
+
+    /// The trainable tensors, in the order of [`Self::TRAINABLE_NAMES`].
     pub fn trainable_mut(&mut self) -> [&mut Vec<f32>; 12] {
         let [g0, g1, g2] = &mut self.gating;
         let [e0, e1, e2] = &mut self.experts;

@@ -91,7 +91,8 @@ pub struct Workspace {
     h: [Vec<f32>; 2],
     // Backward buffers.
     d_s: Vec<f32>,
-    d_z: Vec<f32>,
+    /// Per expert layer: kept for a weight update after the backward pass.
+    d_z: [Vec<f32>; 3],
     d_in: Vec<f32>,
     d_alpha: Vec<f32>,
     d_g: Vec<f32>,
@@ -114,7 +115,7 @@ impl Workspace {
             s: [vec![0.0; b * h], vec![0.0; b * h], vec![0.0; b * o]],
             h: [vec![0.0; b * h], vec![0.0; b * h]],
             d_s: vec![0.0; b * widest],
-            d_z: vec![0.0; b * k * widest],
+            d_z: [vec![0.0; b * k * h], vec![0.0; b * k * h], vec![0.0; b * k * o]],
             d_in: vec![0.0; b * i.max(h)],
             d_alpha: vec![0.0; b * k],
             d_g: vec![0.0; b * gh.max(k)],
@@ -129,6 +130,14 @@ impl Workspace {
     /// The batch's gating weights, B × K.
     pub fn gating(&self) -> &[f32] {
         &self.alpha
+    }
+
+    /// Expert layer `l`'s output gradient `dZ` (rows × K·out) and its input
+    /// after dropout (rows × in), from the last [`backward`].
+    pub(crate) fn expert_share(&self, c: &MannConfig, l: usize, rows: usize) -> crate::kernels::Share<'_> {
+        let (n_in, out) = [(c.inputs, c.hidden), (c.hidden, c.hidden), (c.hidden, c.outputs)][l];
+        let x = if l == 0 { &self.x_in[..rows * n_in] } else { &self.h[l - 1][..rows * n_in] };
+        crate::kernels::Share { dz: &self.d_z[l][..rows * c.experts * out], x, n: rows }
     }
 }
 
@@ -231,6 +240,19 @@ pub fn mse(p: &MannParameters, y: &[f32], rows: usize, ws: &Workspace) -> f64 {
 /// Backward pass after [`forward`] and [`loss`]: writes the gradient of every
 /// trainable tensor into `grad` (overwriting it).
 pub fn backward(p: &MannParameters, rows: usize, masks: &MaskView<'_>, ws: &mut Workspace, grad: &mut MannParameters) {
+    backward_impl(p, rows, masks, ws, grad, true);
+}
+
+/// [`backward`], optionally leaving the expert weights' gradients unwritten
+/// (the trainer's fused update computes them from the workspace instead).
+pub(crate) fn backward_impl(
+    p: &MannParameters,
+    rows: usize,
+    masks: &MaskView<'_>,
+    ws: &mut Workspace,
+    grad: &mut MannParameters,
+    expert_weights: bool,
+) {
     let c = &p.config;
     let (k, g, gh) = (c.experts, c.gating_inputs(), c.gating_hidden);
     ws.d_alpha[..rows * k].fill(0.0);
@@ -240,7 +262,7 @@ pub fn backward(p: &MannParameters, rows: usize, masks: &MaskView<'_>, ws: &mut 
         let ko = k * out;
         let z = &ws.z[l][..rows * ko];
         let d_s = &ws.d_s[..rows * out];
-        let d_z = &mut ws.d_z[..rows * ko];
+        let d_z = &mut ws.d_z[l][..rows * ko];
         for r in 0..rows {
             let ds = &d_s[r * out..(r + 1) * out];
             for j in 0..k {
@@ -259,7 +281,9 @@ pub fn backward(p: &MannParameters, rows: usize, masks: &MaskView<'_>, ws: &mut 
         }
         let input: &[f32] = if l == 0 { &ws.x_in[..rows * n_in] } else { &ws.h[l - 1][..rows * n_in] };
         let ge = &mut grad.experts[l];
-        gemm(M::new(d_z, rows, ko).t(), M::new(input, rows, n_in), 0.0, &mut ge.weight);
+        if expert_weights {
+            kernels::weight_grad(d_z, ko, input, n_in, rows, &mut ge.weight);
+        }
         ge.bias.fill(0.0);
         for dzr in d_z.chunks_exact(ko) {
             ge.bias.iter_mut().zip(dzr).for_each(|(b, &d)| *b += d);

@@ -68,29 +68,88 @@ impl AdamState {
 
     /// One AdamW step over all tensors; `eta` and `decay` from the schedule.
     pub fn update(&mut self, cfg: &AdamWrConfig, eta: f32, decay: f32, params: &mut [&mut Vec<f32>], grads: &[&[f32]]) {
-        use rayon::prelude::*;
+        let step = self.begin(cfg, eta, decay);
+        for (i, (p, g)) in params.iter_mut().zip(grads).enumerate() {
+            self.apply(&step, i, p, &[g]);
+        }
+    }
+
+    /// Counts a step and returns its constants; then every tensor is updated
+    /// once, by [`Self::apply`] or by a kernel that applies [`AdamStep`]
+    /// itself (the fused expert-weight update).
+    pub fn begin(&mut self, cfg: &AdamWrConfig, eta: f32, decay: f32) -> AdamStep {
         self.step += 1;
         let t = self.step as i32;
-        let c1 = 1.0 / (1.0 - cfg.beta1.powi(t));
-        let c2 = 1.0 / (1.0 - cfg.beta2.powi(t));
-        let (b1, b2, eps, lr) = (cfg.beta1, cfg.beta2, cfg.epsilon, cfg.learning_rate);
-        for (((p, g), m), v) in params.iter_mut().zip(grads).zip(&mut self.m).zip(&mut self.v) {
-            // 16 k elements per task: big enough to amortise scheduling,
-            // small enough to split the 22 MB of expert weights over both cores.
-            const CHUNK: usize = 1 << 14;
-            p.par_chunks_mut(CHUNK)
-                .zip(g.par_chunks(CHUNK))
-                .zip(m.par_chunks_mut(CHUNK))
-                .zip(v.par_chunks_mut(CHUNK))
-                .for_each(|(((p, g), m), v)| {
-                    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                        *m = b1 * *m + (1.0 - b1) * g;
-                        *v = b2 * *v + (1.0 - b2) * g * g;
-                        let step = lr * (*m * c1) / ((*v * c2).sqrt() + eps) + decay * *p;
-                        *p -= eta * step;
-                    }
-                });
+        AdamStep {
+            beta1: cfg.beta1,
+            beta2: cfg.beta2,
+            c1: 1.0 / (1.0 - cfg.beta1.powi(t)),
+            c2: 1.0 / (1.0 - cfg.beta2.powi(t)),
+            epsilon: cfg.epsilon,
+            lr: cfg.learning_rate,
+            eta,
+            decay,
         }
+    }
+
+    /// Updates tensor `i` with the sum of the gradient `parts` (one per
+    /// worker), in parallel over chunks.
+    pub fn apply(&mut self, step: &AdamStep, i: usize, p: &mut [f32], parts: &[&[f32]]) {
+        use rayon::prelude::*;
+        // 16 k elements per task: big enough to amortise scheduling,
+        // small enough to split the 22 MB of expert weights over both cores.
+        const CHUNK: usize = 1 << 14;
+        let (m, v) = (&mut self.m[i], &mut self.v[i]);
+        p.par_chunks_mut(CHUNK).zip(m.par_chunks_mut(CHUNK)).zip(v.par_chunks_mut(CHUNK)).enumerate().for_each(
+            |(j, ((p, m), v))| {
+                let at = j * CHUNK..j * CHUNK + p.len();
+                let pmv = p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut());
+                // One and two parts (one or two threads) are the common cases;
+                // written out so the loops vectorise.
+                match parts {
+                    [g] => pmv.zip(&g[at]).for_each(|(((p, m), v), &g)| step.element(p, g, m, v)),
+                    [g0, g1] => pmv
+                        .zip(&g0[at.clone()])
+                        .zip(&g1[at])
+                        .for_each(|((((p, m), v), &a), &b)| step.element(p, a + b, m, v)),
+                    _ => pmv.enumerate().for_each(|(e, ((p, m), v))| {
+                        let g = parts.iter().map(|g| g[at.start + e]).sum();
+                        step.element(p, g, m, v)
+                    }),
+                }
+            },
+        );
+    }
+
+    /// The moments of tensor `i`, for a kernel that updates it itself.
+    pub fn moments_mut(&mut self, i: usize) -> (&mut [f32], &mut [f32]) {
+        (&mut self.m[i], &mut self.v[i])
+    }
+}
+
+/// The constants of one AdamW step (bias corrections of step `t`, schedule
+/// multiplier and decay).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamStep {
+    pub beta1: f32,
+    pub beta2: f32,
+    pub c1: f32,
+    pub c2: f32,
+    pub epsilon: f32,
+    pub lr: f32,
+    pub eta: f32,
+    pub decay: f32,
+}
+
+impl AdamStep {
+    /// One parameter's update; vector kernels repeat these operations in
+    /// this order (no fused multiply-adds), so both give the same bits.
+    #[inline]
+    pub fn element(&self, p: &mut f32, g: f32, m: &mut f32, v: &mut f32) {
+        *m = self.beta1 * *m + (1.0 - self.beta1) * g;
+        *v = self.beta2 * *v + (1.0 - self.beta2) * g * g;
+        let step = self.lr * (*m * self.c1) / ((*v * self.c2).sqrt() + self.epsilon) + self.decay * *p;
+        *p -= self.eta * step;
     }
 }
 

@@ -12,8 +12,9 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::statistics;
+use crate::kernels;
 use crate::network::{self, MaskView, Masks, Workspace};
-use crate::optim::{AdamState, AdamWrConfig};
+use crate::optim::{AdamState, AdamStep, AdamWrConfig};
 use crate::{Dataset, Rng, TrainError};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -98,6 +99,8 @@ pub struct Trainer {
     params: MannParameters,
     adam: AdamState,
     pool: rayon::ThreadPool,
+    /// The fused expert-weight update ([`kernels::weight_grad_adam`]).
+    fused: bool,
     train_rows: Vec<usize>,
     validation_rows: Vec<usize>,
     /// Normalised copies of the dataset rows.
@@ -176,7 +179,8 @@ impl Trainer {
         let mut p = params;
         let adam = adam.unwrap_or_else(|| AdamState::new(&p.trainable_mut().map(|t| t.len())));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one thread");
-        Self { state, params: p, adam, pool, train_rows, validation_rows, x, y }
+        let fused = kernels::fused_available();
+        Self { state, params: p, adam, pool, fused, train_rows, validation_rows, x, y }
     }
 
     pub fn params(&self) -> &MannParameters {
@@ -211,6 +215,15 @@ impl Trainer {
             .map_err(|e| TrainError::Config(format!("cannot start {threads} threads: {e}")))?;
         Ok(())
     }
+    /// Chooses the fused AVX-512 expert-weight update (the default where the
+    /// CPU has it) or the general one (gradients written, summed, then
+    /// applied); returns whether the fused one is in use. Both compute the
+    /// same step up to the order of float additions.
+    pub fn set_fused_update(&mut self, on: bool) -> bool {
+        self.fused = on && kernels::fused_available();
+        self.fused
+    }
+
     pub fn threads(&self) -> usize {
         self.pool.current_num_threads()
     }
@@ -301,7 +314,7 @@ impl Trainer {
                 let chunk = &order[i * b..((i + 1) * b).min(order.len())];
                 let n = chunk.len();
                 let masks = Masks::sample(&c, b, cfg.keep_prob, &mut masks_rng);
-                let (params, x, y) = (&self.params, &self.x, &self.y);
+                let (params, x, y, fused) = (&self.params, &self.x, &self.y, self.fused);
                 let used = n.div_ceil(share);
                 let loss_sum: f64 = self.pool.install(|| {
                     use rayon::prelude::*;
@@ -316,7 +329,7 @@ impl Trainer {
                             let view = masks.view(&c, t * share..t * share + m);
                             network::forward(params, &w.x[..m * c.inputs], m, &view, &mut w.ws);
                             let l = network::loss(params, &w.y[..m * c.outputs], m, n, &mut w.ws);
-                            network::backward(params, m, &view, &mut w.ws, &mut w.grads);
+                            network::backward_impl(params, m, &view, &mut w.ws, &mut w.grads, !fused);
                             l as f64 * m as f64
                         })
                         .sum()
@@ -325,16 +338,13 @@ impl Trainer {
                 if !loss.is_finite() {
                     return Err(TrainError::Diverged { epoch: self.state.epoch, batch: i, loss });
                 }
-                let (first, rest) = workers.split_at_mut(1);
-                let grads = &mut first[0].grads;
-                self.pool.install(|| sum_into(grads, &mut rest[..used - 1]));
                 let epoch_f = self.state.epoch as f64 + i as f64 / batches as f64;
                 let (eta, cycle) = cfg.optimizer.schedule(epoch_f);
                 let decay = cfg.optimizer.weight_decay * (1.0 / (batches as f32 * cycle)).sqrt();
-                let grads: Vec<&[f32]> = grads.trainable_mut().into_iter().map(|t| &t[..]).collect();
-                let mut params = self.params.trainable_mut();
-                let adam = &mut self.adam;
-                self.pool.install(|| adam.update(&cfg.optimizer, eta, decay, &mut params, &grads));
+                let step = self.adam.begin(&cfg.optimizer, eta, decay);
+                let shares: Vec<usize> = (0..used).map(|t| share.min(n - t * share)).collect();
+                let (params, adam, fused) = (&mut self.params, &mut self.adam, self.fused);
+                self.pool.install(|| update(params, adam, &step, &workers[..used], &shares, fused));
                 self.state.adam_step = self.adam.step;
                 self.state.train_loss_sum += loss as f64 * n as f64;
                 self.state.batch += 1;
@@ -490,23 +500,48 @@ impl Trainer {
     }
 }
 
-/// Adds the other workers' gradients into `total`, in parallel over chunks.
-fn sum_into(total: &mut MannParameters, others: &mut [Worker]) {
+/// The tensors whose gradients [`kernels::weight_grad_adam`] computes and
+/// applies itself: the expert weights, in `trainable` order.
+const FUSED_TENSORS: [usize; 3] = [6, 8, 10];
+
+/// One AdamW step from the workers' backward passes (`rows[w]` rows each).
+/// With `fused`, the expert weights' gradients were not written: each
+/// 32-row block of an expert layer gets its gradient from every worker's
+/// share and its update in one pass, both cores splitting the blocks.
+fn update(
+    p: &mut MannParameters,
+    adam: &mut AdamState,
+    step: &AdamStep,
+    workers: &[Worker],
+    rows: &[usize],
+    fused: bool,
+) {
     use rayon::prelude::*;
-    if others.is_empty() {
+    let parts: Vec<[&[f32]; 12]> = workers.iter().map(|w| w.grads.trainable()).collect();
+    for (i, t) in p.trainable_mut().into_iter().enumerate() {
+        if !(fused && FUSED_TENSORS.contains(&i)) {
+            let g: Vec<&[f32]> = parts.iter().map(|w| w[i]).collect();
+            adam.apply(step, i, t, &g);
+        }
+    }
+    if !fused {
         return;
     }
-    let mut other_tensors: Vec<[&mut Vec<f32>; 12]> = others.iter_mut().map(|w| w.grads.trainable_mut()).collect();
-    for (i, t) in total.trainable_mut().into_iter().enumerate() {
-        let sources: Vec<&[f32]> = other_tensors.iter_mut().map(|o| &o[i][..]).collect();
-        const CHUNK: usize = 1 << 14;
-        t.par_chunks_mut(CHUNK).enumerate().for_each(|(j, dst)| {
-            for src in &sources {
-                for (d, s) in dst.iter_mut().zip(&src[j * CHUNK..]) {
-                    *d += s;
-                }
-            }
-        });
+    let c = p.config.clone();
+    for (l, &t) in FUSED_TENSORS.iter().enumerate() {
+        let shares: Vec<kernels::Share<'_>> =
+            workers.iter().zip(rows).map(|(w, &n)| w.ws.expert_share(&c, l, n)).collect();
+        let e = &mut p.experts[l];
+        let (ko, n_in) = (c.experts * e.outputs, e.inputs);
+        let (m, v) = adam.moments_mut(t);
+        const RB: usize = 32;
+        let block = RB * n_in;
+        e.weight
+            .par_chunks_mut(block)
+            .zip(m.par_chunks_mut(block))
+            .zip(v.par_chunks_mut(block))
+            .enumerate()
+            .for_each(|(b, ((w, m), v))| kernels::weight_grad_adam(&shares, ko, n_in, b * RB, w, m, v, step));
     }
 }
 

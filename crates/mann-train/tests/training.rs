@@ -128,3 +128,42 @@ fn two_threads_give_the_same_model_as_one() {
     let (va, vb) = (a.validation_loss().unwrap(), b.validation_loss().unwrap());
     assert!((va - vb).abs() < 1e-3 * va.max(1e-3), "{va} vs {vb}");
 }
+
+#[test]
+fn fused_expert_update_matches_the_general_one() {
+    let data = toy();
+    let stop = AtomicBool::new(false);
+    // 23 hidden units and 3 experts: 69 rows per expert layer (a partial
+    // block and tile), 12 and 23 columns (masked vectors); a batch of 15
+    // splits unevenly over threads, and the epoch ends on a partial batch.
+    let cfg = TrainConfig { hidden: 23, batch_size: 15, ..config(2) };
+    for threads in [1, 2, 3] {
+        let mut general = Trainer::new(cfg.clone(), &data).unwrap();
+        general.set_threads(threads).unwrap();
+        assert!(!general.set_fused_update(false));
+        general.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+        let mut fused = Trainer::new(cfg.clone(), &data).unwrap();
+        fused.set_threads(threads).unwrap();
+        if !fused.set_fused_update(true) {
+            eprintln!("skipped: this CPU has no AVX-512, so the fused update never runs");
+            return;
+        }
+        fused.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+        let (pa, pb) = (general.params(), fused.params());
+        let mut moved = 0.0f32;
+        for (name, (a, b)) in
+            mann_core::MannParameters::TRAINABLE_NAMES.iter().zip(pa.trainable().into_iter().zip(pb.trainable()))
+        {
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() < 1e-4, "{threads} threads, {name}: {x} vs {y}");
+            }
+        }
+        let init = Trainer::new(cfg.clone(), &data).unwrap();
+        for (a, b) in init.params().experts[1].weight.iter().zip(&pb.experts[1].weight) {
+            moved = moved.max((a - b).abs());
+        }
+        assert!(moved > 1e-3, "the fused update moved the expert weights ({moved})");
+        let (va, vb) = (general.validation_loss().unwrap(), fused.validation_loss().unwrap());
+        assert!((va - vb).abs() < 1e-3 * va.max(1e-3), "{threads} threads: {va} vs {vb}");
+    }
+}
