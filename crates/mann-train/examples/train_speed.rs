@@ -1,5 +1,6 @@
 //! Training throughput on random rows of the paper's sizes:
-//! `cargo run --release -p mann-train --example train_speed -- [experts] [hidden] [batches]`.
+//! `cargo run --release -p mann-train --example train_speed -- [experts] [hidden] [batches] [threads] [general]`
+//! (`general`: the general update instead of the fused AVX-512 one).
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
@@ -18,10 +19,14 @@ fn main() {
     let cfg = TrainConfig { experts, hidden, epochs: 1000, validation_fraction: 0.0, ..Default::default() };
     let mut t = Trainer::new(cfg, &data).unwrap();
     t.set_threads(*args.get(3).unwrap_or(&2)).unwrap();
+    let fused = t.set_fused_update(!std::env::args().any(|a| a == "general"));
     let stop = AtomicBool::new(false);
     t.train(Some(5), &stop, |_| {}, |_| Ok(())).unwrap();
     let start = Instant::now();
     t.train(Some(batches), &stop, |_| {}, |_| Ok(())).unwrap();
     let s = start.elapsed().as_secs_f64();
-    println!("{{\"experts\":{experts},\"hidden\":{hidden},\"samples_per_s\":{:.1}}}", (batches * 32) as f64 / s);
+    println!(
+        "{{\"experts\":{experts},\"hidden\":{hidden},\"fused\":{fused},\"samples_per_s\":{:.1}}}",
+        (batches * 32) as f64 / s
+    );
 }
