@@ -1,25 +1,24 @@
-//! The two products of a training step that touch the big expert weight
+//! The products of a training step that touch the big expert weight
 //! matrices `W` (R × C, row-major) themselves:
 //!
 //! * forward, `Z = X·Wᵀ` (N × R): dot products of input rows with weight rows;
-//! * backward into the layer input, `dX = dZ·W` (N × C): sums of weight rows.
+//! * backward into the layer input, `dX = dZ·W` (N × C): sums of weight rows;
+//! * the weight gradient `dW = dZᵀ·X` (R × C), alone ([`weight_grad`]) or
+//!   fused with the AdamW step ([`weight_grad_adam`]).
 //!
 //! A general GEMM (`matrixmultiply`) first copies `W` into its own panel
 //! layout on every call — 22 MB read and written per product, which profiled
-//! as a third of a paper-sized training step. These kernels read `W` in
-//! place, one block of rows at a time, and run every character of the
-//! thread's share over that block while it is in L1, so `W` streams from
-//! memory exactly once per product.
-//!
-//! The weight gradient `dW = dZᵀ·X` (R × C) has an inner dimension of only
-//! the thread's share of the batch; the general GEMM packs both operands and
-//! allocates its packing buffers on every call (large enough to be mapped
-//! and unmapped each time, which showed as TLB shootdowns in the profile).
-//! [`weight_grad`] writes it directly from the operands instead.
+//! as a third of a paper-sized training step — and allocates its packing
+//! buffers each time (large enough to be mapped and unmapped, which showed
+//! as TLB shootdowns). These kernels read `W` in place, one block of rows at
+//! a time, and run every sample of the thread's share over that block while
+//! it is in L1, so `W` streams from memory once per product. The weight
+//! gradient, whose inner dimension is only the batch, is written straight
+//! from the operands, or not written at all by the fused update.
 //!
 //! Each product has an AVX-512 version (32 registers, 16 lanes, masked
-//! tails) and an AVX2/FMA version; without either they fall back to the
-//! general GEMM.
+//! tails); forward and backward also have an AVX2/FMA version. Otherwise
+//! they fall back to the general GEMM, and the trainer to the unfused update.
 
 use crate::gemm::{M, gemm};
 use crate::optim::AdamStep;

@@ -215,6 +215,7 @@ impl Trainer {
             .map_err(|e| TrainError::Config(format!("cannot start {threads} threads: {e}")))?;
         Ok(())
     }
+
     /// Chooses the fused AVX-512 expert-weight update (the default where the
     /// CPU has it) or the general one (gradients written, summed, then
     /// applied); returns whether the fused one is in use. Both compute the
@@ -529,6 +530,7 @@ fn update(
     }
     let c = p.config.clone();
     for (l, &t) in FUSED_TENSORS.iter().enumerate() {
+        debug_assert_eq!(MannParameters::TRAINABLE_NAMES[t], format!("experts.{l}.weight"));
         let shares: Vec<kernels::Share<'_>> =
             workers.iter().zip(rows).map(|(w, &n)| w.ws.expert_share(&c, l, n)).collect();
         let e = &mut p.experts[l];
