@@ -61,7 +61,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         paws: [None; 4],
         error: None,
     };
-    app.paws = paw_joints(app.sim.character.joint_names());
+    app.paws = motion::rig::find_paw_sites(app.sim.character.joint_names());
     event_loop.run_app(&mut app).context("event loop")?;
     if let Some(e) = app.error {
         return Err(e);
@@ -428,10 +428,6 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
             }
         }
     }
-}
-
-fn paw_joints(names: &[&str]) -> [Option<usize>; 4] {
-    ["LeftHandSite", "RightHandSite", "LeftFootSite", "RightFootSite"].map(|n| names.iter().position(|m| *m == n))
 }
 
 fn map_key(code: KeyCode) -> Option<Key> {

@@ -12,7 +12,7 @@ use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
 use controller::{Action, Character, CharacterOptions, ControlSignal, FPS, Gait, Script};
 use glam::{Vec2, Vec3};
-use motion::{MANN_JOINTS, RootFrame};
+use motion::{ActionWeights, MANN_JOINTS, PawPenetration, PawSlip, RootFrame};
 use serde_json::{Value, json};
 
 #[derive(ClapArgs, Debug)]
@@ -41,7 +41,7 @@ struct Frame {
     root: RootFrame,
     target_direction: Vec3,
     speed: f32,
-    actions: [f32; 6],
+    actions: ActionWeights,
     gating: Vec<f32>,
     contacts: [bool; 4],
     joints: [Vec3; 27],
@@ -76,34 +76,26 @@ fn rollout(c: &mut Character, script: &Script) -> Vec<Frame> {
 
 const PAWS: [usize; 4] = motion::skeleton::mann::PAWS;
 
-/// Mean horizontal paw speed over consecutive frames in contact (m/s) and the sample count.
-fn slip(frames: &[Frame]) -> (f64, usize) {
-    let (mut sum, mut n) = (0.0f64, 0usize);
+/// Horizontal paw speed over consecutive frames in contact.
+fn slip(frames: &[Frame]) -> PawSlip {
+    let mut slip = PawSlip::default();
     for w in frames.windows(2) {
-        for (i, &p) in PAWS.iter().enumerate() {
-            if w[0].contacts[i] && w[1].contacts[i] {
-                let d = w[1].joints[p] - w[0].joints[p];
-                sum += (Vec2::new(d.x, d.z).length() * FPS) as f64;
-                n += 1;
-            }
-        }
+        let paws = |f: &Frame| PAWS.map(|p| f.joints[p]);
+        slip.add_paws(paws(&w[0]), paws(&w[1]), w[0].contacts, w[1].contacts, FPS);
     }
-    (sum, n)
+    slip
 }
 
-/// Deepest paw below the floor (m) and paw-frames below it.
-fn penetration(frames: &[Frame]) -> (f32, usize, usize) {
-    let (mut deepest, mut below, mut all) = (0.0f32, 0, 0);
+/// Paws below the floor (y = 0).
+fn penetration(frames: &[Frame]) -> PawPenetration {
+    let mut pen = PawPenetration::default();
     for f in frames {
         for &p in &PAWS {
-            let y = f.joints[p].y;
-            deepest = deepest.max(-y);
             // 1 mm tolerance: IK puts paws exactly on the floor, give or take rounding.
-            below += (y < -0.001) as usize;
-            all += 1;
+            pen.add(f.joints[p].y, 0.0, 0.001);
         }
     }
-    (deepest, below, all)
+    pen
 }
 
 /// Sum of joint jerk magnitudes (m/s³) and the sample count.
@@ -222,25 +214,14 @@ fn probe(c: &mut Character) -> (f32, f32) {
     (speed, c.joint_positions()[0].y)
 }
 
+/// The mode of a frame whose dominant action weighs more than 0.9: the
+/// action's name, or the commanded gait's while moving.
 fn mode_of(f: &Frame) -> Option<&'static str> {
-    let a = f.actions;
-    let top = (0..6).max_by(|&i, &j| a[i].total_cmp(&a[j]))?;
-    if a[top] < 0.9 {
+    let top = f.actions.dominant();
+    if f.actions[top] < 0.9 {
         return None;
     }
-    Some(match top {
-        0 => "idle",
-        1 => match f.signal.gait {
-            Gait::Walk => "walk",
-            Gait::Pace => "pace",
-            Gait::Trot => "trot",
-            Gait::Canter => "canter",
-        },
-        2 => "jump",
-        3 => "sit",
-        4 => "stand",
-        _ => "lie",
-    })
+    Some(if top == Action::Move { f.signal.gait.name() } else { top.name() })
 }
 
 fn evaluate_model(
@@ -252,16 +233,12 @@ fn evaluate_model(
     let mut ik = Character::load(model, CharacterOptions::default())?;
     let mut raw = Character::load(model, CharacterOptions { ik: false, ..Default::default() })?;
     let k = ik.gating_weights().len();
-    let (mut slip_ik, mut slip_raw, mut jerk_ik, mut jerk_raw) = ((0.0, 0), (0.0, 0), (0.0, 0), (0.0, 0));
-    let (mut pen_ik, mut pen_raw) = ((0.0f32, 0, 0), (0.0f32, 0, 0));
+    let (mut slip_ik, mut slip_raw) = (PawSlip::default(), PawSlip::default());
+    let (mut jerk_ik, mut jerk_raw) = ((0.0, 0), (0.0, 0));
+    let (mut pen_ik, mut pen_raw) = (PawPenetration::default(), PawPenetration::default());
     let add = |a: &mut (f64, usize), b: (f64, usize)| {
         a.0 += b.0;
         a.1 += b.1;
-    };
-    let addp = |a: &mut (f32, usize, usize), b: (f32, usize, usize)| {
-        a.0 = a.0.max(b.0);
-        a.1 += b.1;
-        a.2 += b.2;
     };
     let mut speed_rows = Vec::new();
     let mut pose_rows = Vec::new();
@@ -272,12 +249,12 @@ fn evaluate_model(
     for (name, script) in scripts {
         let a = rollout(&mut ik, script);
         let b = rollout(&mut raw, script);
-        add(&mut slip_ik, slip(&a));
-        add(&mut slip_raw, slip(&b));
+        slip_ik.merge(&slip(&a));
+        slip_raw.merge(&slip(&b));
         add(&mut jerk_ik, jerk(&a));
         add(&mut jerk_raw, jerk(&b));
-        addp(&mut pen_ik, penetration(&a));
-        addp(&mut pen_raw, penetration(&b));
+        pen_ik.merge(&penetration(&a));
+        pen_raw.merge(&penetration(&b));
         for f in &a {
             if let Some(m) = mode_of(f) {
                 let e = gating.entry(m).or_insert_with(|| (vec![0.0; k], 0));
@@ -398,10 +375,14 @@ fn evaluate_model(
         "model": model.display().to_string(),
         "experts": k,
         "hidden": ik.model().config().hidden,
-        "slip_cm_per_s": {"ik": mean(slip_ik) * 100.0, "no_ik": mean(slip_raw) * 100.0, "contact_samples": slip_ik.1},
+        "slip_cm_per_s": {
+            "ik": slip_ik.mean_mps().unwrap_or(f64::NAN) * 100.0,
+            "no_ik": slip_raw.mean_mps().unwrap_or(f64::NAN) * 100.0,
+            "contact_samples": slip_ik.samples,
+        },
         "penetration": {
-            "ik": {"deepest_cm": pen_ik.0 * 100.0, "share_below_floor": pen_ik.1 as f64 / pen_ik.2.max(1) as f64},
-            "no_ik": {"deepest_cm": pen_raw.0 * 100.0, "share_below_floor": pen_raw.1 as f64 / pen_raw.2.max(1) as f64},
+            "ik": {"deepest_cm": pen_ik.deepest_m * 100.0, "share_below_floor": pen_ik.share_below()},
+            "no_ik": {"deepest_cm": pen_raw.deepest_m * 100.0, "share_below_floor": pen_raw.share_below()},
         },
         "jerk_m_per_s3": {"ik": mean(jerk_ik), "no_ik": mean(jerk_raw)},
         "speed": speed_rows,

@@ -49,7 +49,7 @@ pub fn header(experts: usize, joints: &[&str]) -> String {
     for k in 0..experts {
         h.push_str(&format!(",gate_{k}"));
     }
-    for paw in ["LeftHandSite", "RightHandSite", "LeftFootSite", "RightFootSite"] {
+    for paw in motion::PAW_SITES {
         h.push_str(&format!(",contact_{paw}"));
     }
     for j in joints {

@@ -642,7 +642,7 @@ impl Character {
         self.target_velocity
     }
     /// Action weights of the current trajectory point (idle, move, jump, sit, stand, lie).
-    pub fn action_weights(&self) -> [f32; 6] {
+    pub fn action_weights(&self) -> ActionWeights {
         self.points[ROOT_POINT].actions
     }
     /// The K expert blending weights of the last evaluation.

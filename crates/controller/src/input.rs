@@ -5,45 +5,11 @@
 use glam::Vec2;
 use motion::Action;
 
-/// Locomotion gait level. The speed is what the target velocity aims for
-/// at full stick deflection (or a held key).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
-pub enum Gait {
-    Walk,
-    /// The default when no modifier is held, as in the original demo.
-    #[default]
-    Pace,
-    Trot,
-    Canter,
-}
-
-impl Gait {
-    pub const ALL: [Gait; 4] = [Gait::Walk, Gait::Pace, Gait::Trot, Gait::Canter];
-
-    /// Target speed in m/s: the synthetic corpus' typical speed of each gait
-    /// (`quadruped-synth`'s `Gait::default_speed_mps`).
-    pub fn speed_mps(self) -> f32 {
-        match self {
-            Gait::Walk => 0.7,
-            Gait::Pace => 1.2,
-            Gait::Trot => 2.0,
-            Gait::Canter => 4.0,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Gait::Walk => "walk",
-            Gait::Pace => "pace",
-            Gait::Trot => "trot",
-            Gait::Canter => "canter",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Gait> {
-        Gait::ALL.into_iter().find(|g| g.name() == name)
-    }
-}
+/// Locomotion gait level: `motion`'s [`Gait`]. Its [`Gait::speed_mps`] is
+/// what the target velocity aims for at full stick deflection (or a held
+/// key); [`Gait::Pace`], the default, is what no modifier gives, as in the
+/// original demo.
+pub use motion::Gait;
 
 /// What the user asks for in one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -3,17 +3,12 @@
 //! locking with two-bone leg IK. Nothing here feeds back into the network.
 
 use glam::{Mat3, Quat, Vec3};
-use motion::skeleton::mann;
+use motion::rig::{LEGS, Leg, LegIk};
 use motion::{ContactThresholds, MANN_JOINTS, Skeleton};
 
 use crate::FPS;
 
 pub const JOINTS: usize = MANN_JOINTS.len();
-
-/// Leg chains for IK: the top joint (fixed), the middle (elbow/knee), the
-/// lower (wrist/hock) and the paw site, in [`mann::PAWS`] order. The lowest
-/// segment (lower → site) stays rigid, the upper two bend in their current plane.
-pub const LEGS: [[usize; 4]; 4] = [[7, 8, 9, 10], [12, 13, 14, 15], [16, 17, 18, 19], [20, 21, 22, 23]];
 
 /// A joint's world rotation from its forward (local +Z) and up (local +Y)
 /// axes, orthonormalised around forward (as Unity's `LookRotation`).
@@ -140,39 +135,37 @@ pub fn aim_rotations(rig: &Rig, pos: &[Vec3; JOINTS], rot: &mut [Quat; JOINTS]) 
     }
 }
 
-/// Two-bone IK on one leg: moves the paw site to `goal` by bending the
-/// upper two bones in their current plane (the top joint stays put, the
-/// lowest segment stays rigid), and turns the rotations of the top and
-/// middle joints with their bones.
-pub fn solve_leg(chain: [usize; 4], goal: Vec3, pos: &mut [Vec3; JOINTS], rot: &mut [Quat; JOINTS]) {
-    let [top, mid, low, site] = chain;
-    let (a, b, c) = (pos[top], pos[mid], pos[low]);
-    let paw = pos[site] - c;
-    let target = goal - paw;
+/// Two-bone IK on one leg ([`LegIk`]): moves the paw site to `goal` by
+/// bending the upper two bones in their current plane (the top joint stays
+/// put, the lowest segment stays rigid), and turns the rotations of the top
+/// and middle joints with their bones.
+pub fn solve_leg(leg: &Leg, goal: Vec3, pos: &mut [Vec3; JOINTS], rot: &mut [Quat; JOINTS]) {
+    let (a, b, c) = (pos[leg.top], pos[leg.mid], pos[leg.low]);
     let (l1, l2) = ((b - a).length(), (c - b).length());
     if l1 < 1e-6 || l2 < 1e-6 {
         return;
     }
-    let to_target = target - a;
-    let Some(u) = to_target.try_normalize() else { return };
-    // Keep a little slack at full stretch and fold, where the knee direction is undefined.
-    let d = to_target.length().clamp((l1 - l2).abs() + 1e-4, l1 + l2 - 1e-4);
-    let cos_a = ((l1 * l1 + d * d - l2 * l2) / (2.0 * l1 * d)).clamp(-1.0, 1.0);
-    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-    // The knee stays on the side it was: the old knee's offset from the new hip→paw line.
-    let side = (b - a) - u * (b - a).dot(u);
-    let perp = side.try_normalize().unwrap_or_else(|| u.any_orthonormal_vector());
-    let new_b = a + l1 * (cos_a * u + sin_a * perp);
-    let new_c = a + u * d;
+    let solved = LegIk {
+        top_ws: a,
+        paw_target_ws: goal,
+        foot_ws: pos[leg.site] - c,
+        upper_len_m: l1,
+        lower_len_m: l2,
+        // The knee stays on the side it was.
+        pole_ws: b - a,
+        // A little slack at full stretch, where the knee direction is undefined.
+        max_reach_m: l1 + l2 - 1e-4,
+    }
+    .solve();
     let turn = |from: Vec3, to: Vec3| match (from.try_normalize(), to.try_normalize()) {
         (Some(f), Some(t)) => Quat::from_rotation_arc(f, t),
         _ => Quat::IDENTITY,
     };
-    rot[top] = (turn(b - a, new_b - a) * rot[top]).normalize();
-    rot[mid] = (turn(c - b, new_c - new_b) * rot[mid]).normalize();
-    pos[mid] = new_b;
-    pos[low] = new_c;
-    pos[site] = new_c + paw;
+    rot[leg.top] = (turn(b - a, solved.mid_ws - a) * rot[leg.top]).normalize();
+    rot[leg.mid] = (turn(c - b, solved.low_ws - solved.mid_ws) * rot[leg.mid]).normalize();
+    pos[leg.mid] = solved.mid_ws;
+    pos[leg.low] = solved.low_ws;
+    pos[leg.site] = solved.paw_ws;
 }
 
 /// Contact detection and paw locking for one frame. `raw` are the
@@ -189,7 +182,8 @@ pub fn lock_paws(
     rot: &mut [Quat; JOINTS],
 ) {
     let dt = 1.0 / FPS;
-    for (i, &paw) in mann::PAWS.iter().enumerate() {
+    for (i, leg) in LEGS.iter().enumerate() {
+        let paw = leg.site;
         let l = &mut locks[i];
         let height = raw[paw].y - s.ground_m;
         let speed = (raw[paw] - raw_prev[paw]).length() * FPS;
@@ -213,7 +207,7 @@ pub fn lock_paws(
         };
         if l.weight <= 0.0 {
             if shown.y < s.floor_m {
-                solve_leg(LEGS[i], Vec3::new(shown.x, s.floor_m, shown.z), pos, rot);
+                solve_leg(leg, Vec3::new(shown.x, s.floor_m, shown.z), pos, rot);
             }
             continue;
         }
@@ -226,7 +220,7 @@ pub fn lock_paws(
         let w = l.weight * l.weight * (3.0 - 2.0 * l.weight);
         let mut goal = shown.lerp(l.anchor, w);
         goal.y = goal.y.max(s.floor_m);
-        solve_leg(LEGS[i], goal, pos, rot);
+        solve_leg(leg, goal, pos, rot);
     }
 }
 
@@ -253,7 +247,7 @@ mod tests {
         pos[19] = Vec3::new(0.0, 0.04, 0.05);
         let lens = [(pos[17] - pos[16]).length(), (pos[18] - pos[17]).length(), (pos[19] - pos[18]).length()];
         let goal = pos[19] + Vec3::new(0.03, -0.02, -0.04);
-        solve_leg(LEGS[2], goal, &mut pos, &mut rot);
+        solve_leg(&LEGS[2], goal, &mut pos, &mut rot);
         assert!((pos[19] - goal).length() < 1e-4, "paw at {} not {goal}", pos[19]);
         let after = [(pos[17] - pos[16]).length(), (pos[18] - pos[17]).length(), (pos[19] - pos[18]).length()];
         for (a, b) in lens.iter().zip(after) {

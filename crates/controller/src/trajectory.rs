@@ -33,7 +33,7 @@ impl TrajectoryPoint {
             direction,
             velocity: Vec3::ZERO,
             speed: 0.0,
-            actions: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            actions: ActionWeights([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         }
     }
 

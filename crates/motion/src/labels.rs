@@ -35,13 +35,124 @@ impl Action {
         }
     }
 
-    pub fn index(self) -> usize {
+    /// Position in [`Action::ALL`], in [`ActionWeights`] and in the network's action inputs.
+    pub const fn index(self) -> usize {
         self as usize
     }
 }
 
-/// Soft action weights of one frame (sum 1), in [`Action::ALL`] order.
-pub type ActionWeights = [f32; 6];
+/// Soft action weights of one frame, in [`Action::ALL`] order (sum 1 once
+/// [normalised](ActionWeights::normalise)). Indexed by [`Action`], or by
+/// position through the array it dereferences to.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ActionWeights(pub [f32; 6]);
+
+impl ActionWeights {
+    /// Weight 1 on `action`, 0 on the others.
+    pub fn one_hot(action: Action) -> Self {
+        let mut w = ActionWeights::default();
+        w[action] = 1.0;
+        w
+    }
+
+    /// The action with the largest weight; of equal weights the first in
+    /// [`Action::ALL`] order.
+    pub fn dominant(&self) -> Action {
+        let mut best = 0;
+        for i in 1..6 {
+            if self.0[i] > self.0[best] {
+                best = i;
+            }
+        }
+        Action::ALL[best]
+    }
+
+    /// As [`dominant`](Self::dominant), but of equal weights the last in
+    /// [`Action::ALL`] order wins. The generator's mode bookkeeping counts
+    /// frames this way; its plan, hence its random stream and every corpus
+    /// made so far, depends on it.
+    pub fn dominant_last_of_ties(&self) -> Action {
+        let best = (0..6).max_by(|&a, &b| self.0[a].total_cmp(&self.0[b])).unwrap_or(0);
+        Action::ALL[best]
+    }
+
+    pub fn sum(&self) -> f32 {
+        self.0.iter().sum()
+    }
+
+    /// Scales the weights to sum 1; weights that sum to (almost) nothing stay as they are.
+    pub fn normalise(&mut self) {
+        let sum = self.sum();
+        if sum > 1e-6 {
+            self.0.iter_mut().for_each(|v| *v /= sum);
+        }
+    }
+
+    /// The weights scaled to sum 1 (see [`normalise`](Self::normalise)).
+    pub fn normalised(mut self) -> Self {
+        self.normalise();
+        self
+    }
+}
+
+impl From<[f32; 6]> for ActionWeights {
+    fn from(w: [f32; 6]) -> Self {
+        ActionWeights(w)
+    }
+}
+
+impl From<ActionWeights> for [f32; 6] {
+    fn from(w: ActionWeights) -> Self {
+        w.0
+    }
+}
+
+impl std::ops::Deref for ActionWeights {
+    type Target = [f32; 6];
+    fn deref(&self) -> &[f32; 6] {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for ActionWeights {
+    fn deref_mut(&mut self) -> &mut [f32; 6] {
+        &mut self.0
+    }
+}
+
+impl std::ops::Index<Action> for ActionWeights {
+    type Output = f32;
+    fn index(&self, action: Action) -> &f32 {
+        &self.0[action.index()]
+    }
+}
+
+impl std::ops::IndexMut<Action> for ActionWeights {
+    fn index_mut(&mut self, action: Action) -> &mut f32 {
+        &mut self.0[action.index()]
+    }
+}
+
+impl std::ops::Index<usize> for ActionWeights {
+    type Output = f32;
+    fn index(&self, i: usize) -> &f32 {
+        &self.0[i]
+    }
+}
+
+impl std::ops::IndexMut<usize> for ActionWeights {
+    fn index_mut(&mut self, i: usize) -> &mut f32 {
+        &mut self.0[i]
+    }
+}
+
+impl IntoIterator for ActionWeights {
+    type Item = f32;
+    type IntoIter = std::array::IntoIter<f32, 6>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.0.into_iter()
+    }
+}
 
 /// Thresholds of the labelling rules (metres, m/s, degrees, seconds), tuned
 /// on the shared MANN and Labrador clips for the MANN dog's proportions
@@ -135,12 +246,13 @@ impl ActionTable {
     /// Statistics from frame counts per action (in [`Action::ALL`] order).
     pub fn from_counts(counts: [usize; 6], fps: f32) -> Self {
         let total = counts.iter().sum::<usize>().max(1) as f32;
-        let s = |i: usize| ActionShare {
-            frames: counts[i],
-            seconds: counts[i] as f32 / fps,
-            share: counts[i] as f32 / total,
+        let s = |a: Action| ActionShare {
+            frames: counts[a.index()],
+            seconds: counts[a.index()] as f32 / fps,
+            share: counts[a.index()] as f32 / total,
         };
-        ActionTable { idle: s(0), locomotion: s(1), jump: s(2), sit: s(3), stand: s(4), lie: s(5) }
+        use Action::*;
+        ActionTable { idle: s(Idle), locomotion: s(Move), jump: s(Jump), sit: s(Sit), stand: s(Stand), lie: s(Lie) }
     }
 }
 
@@ -226,7 +338,7 @@ impl ActionLabels {
             if fields[0].parse::<usize>().ok() != Some(weights.len()) {
                 return Err(bad(line_no, format!("expected frame {}, found `{}`", weights.len(), fields[0])));
             }
-            let mut w = [0.0f32; 6];
+            let mut w = ActionWeights::default();
             for (k, f) in fields[1..].iter().enumerate() {
                 // Rounding in other writers can print -0.000001: allow it, as 0.
                 w[k] = f
@@ -258,16 +370,9 @@ impl ActionLabels {
         self.hard.is_empty()
     }
 
-    /// The action with the largest weight at `frame`.
+    /// The action with the largest weight at `frame` ([`ActionWeights::dominant`]).
     pub fn dominant(&self, frame: usize) -> Action {
-        let w = &self.weights[frame];
-        let mut best = 0;
-        for i in 1..6 {
-            if w[i] > w[best] {
-                best = i;
-            }
-        }
-        Action::ALL[best]
+        self.weights[frame].dominant()
     }
 
     /// Frames, seconds and share per action, by dominant weight.
@@ -305,9 +410,9 @@ fn soften(hard: &[Action], radius: usize) -> Vec<ActionWeights> {
     (0..n)
         .map(|i| {
             let w = &hard[i.saturating_sub(radius)..(i + radius + 1).min(n)];
-            let mut out = [0.0; 6];
-            for a in w {
-                out[a.index()] += 1.0 / w.len() as f32;
+            let mut out = ActionWeights::default();
+            for &a in w {
+                out[a] += 1.0 / w.len() as f32;
             }
             out
         })

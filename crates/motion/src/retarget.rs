@@ -10,12 +10,13 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use glam::{Mat3, Quat, Vec3};
+use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::bvh::{BvhImport, Handedness};
 use crate::clip::{Clip, MANN_FPS};
+use crate::rig::{LEGS, Leg, LegIk, align};
 use crate::skeleton::{MANN_JOINTS, Skeleton, mann};
 
 /// Which source joint drives each MANN joint, and how to read the source.
@@ -254,40 +255,25 @@ fn aim_rest(j: usize, pelvis_aim: PelvisAim, rest: &[Vec3]) -> Option<Vec3> {
     })
 }
 
-/// Leg chains solved by IK: upper joint, middle joint, lower joint, paw site.
-const LEGS: [[usize; 4]; 4] = [[7, 8, 9, 10], [12, 13, 14, 15], [16, 17, 18, 19], [20, 21, 22, 23]];
-
 /// Two-bone IK for one leg so that its paw lands on the (scaled) source paw:
-/// the lowest bone keeps the source's direction, the two upper bones bend in
-/// the source's plane. Returns the bone direction of the chain's three joints.
-fn leg_ik(target: &Skeleton, chain: &[usize; 4], top: Vec3, s: &[Vec3; 27]) -> [(usize, Vec3); 3] {
-    let [j0, j1, j2, j3] = *chain;
+/// the lowest bone keeps the source's direction, the two upper bones bend
+/// towards where the source's middle joint (knee, elbow) points. Returns the
+/// bone direction of the chain's three joints.
+fn leg_ik(target: &Skeleton, leg: &Leg, top: Vec3, s: &[Vec3; 27]) -> [(usize, Vec3); 3] {
+    let [j0, j1, j2, j3] = leg.chain();
     let (l1, l2, l3) = (target.bone_length(j1), target.bone_length(j2), target.bone_length(j3));
     let foot_dir = (s[j3] - s[j2]).try_normalize().unwrap_or(Vec3::NEG_Y);
-    let goal = s[j3] - foot_dir * l3;
-    let to_goal = goal - top;
-    let u = to_goal.try_normalize().unwrap_or(Vec3::NEG_Y);
-    let dist = to_goal.length().clamp((l1 - l2).abs() + 1e-4, l1 + l2 - 1e-4);
-    // Bend towards where the source's middle joint (knee, elbow) points.
-    let pole = s[j1] - s[j0];
-    let v = (pole - u * pole.dot(u)).try_normalize().unwrap_or_else(|| u.any_orthonormal_vector());
-    let along = (l1 * l1 - l2 * l2 + dist * dist) / (2.0 * dist);
-    let across = (l1 * l1 - along * along).max(0.0).sqrt();
-    let knee = top + u * along + v * across;
-    let ankle = top + u * dist;
-    [(j0, knee - top), (j1, ankle - knee), (j2, foot_dir)]
-}
-
-/// Rotation taking the rest frame (aim `a`, lateral `l`) to (aim `d`, lateral `m`).
-fn align(a: Vec3, l: Vec3, d: Vec3, m: Vec3) -> Option<Quat> {
-    let basis = |x: Vec3, y: Vec3| -> Option<Mat3> {
-        let x = x.try_normalize()?;
-        let y = (y - x * y.dot(x)).try_normalize()?;
-        Some(Mat3::from_cols(x, y, x.cross(y)))
-    };
-    let from = basis(a, l)?;
-    let to = basis(d, m)?;
-    Some(Quat::from_mat3(&(to * from.transpose())).normalize())
+    let solved = LegIk {
+        top_ws: top,
+        paw_target_ws: s[j3],
+        foot_ws: foot_dir * l3,
+        upper_len_m: l1,
+        lower_len_m: l2,
+        pole_ws: s[j1] - s[j0],
+        max_reach_m: l1 + l2 - 1e-4,
+    }
+    .solve();
+    [(j0, solved.mid_ws - top), (j1, solved.low_ws - solved.mid_ws), (j2, foot_dir)]
 }
 
 /// Retarget a clip onto the MANN dog with `map`. The clip keeps its frame
@@ -320,9 +306,9 @@ pub fn retarget(source: &Clip, map: &RigMap) -> Result<Clip, RigMapError> {
                 target.parents[j].map(|p| (world[p], pos[p])).unwrap_or((Quat::IDENTITY, Vec3::ZERO));
             pos[j] = if j == mann::HIPS { s[j] } else { parent_pos + parent_rot * target.offsets[j] };
             if map.leg_ik
-                && let Some(chain) = LEGS.iter().find(|c| c[0] == j)
+                && let Some(leg) = LEGS.iter().find(|l| l.top == j)
             {
-                for (k, d) in leg_ik(&target, chain, pos[j], &s) {
+                for (k, d) in leg_ik(&target, leg, pos[j], &s) {
                     ik_dir[k] = Some(d);
                 }
             }

@@ -2,24 +2,18 @@
 //! bone directions of spine, neck, head and tail, paw targets) to local
 //! joint rotations on the MANN skeleton. Every joint gets a rotation only,
 //! over the skeleton's rest offsets, so forward kinematics keeps the bone
-//! lengths exactly; the legs are solved by 3-segment IK.
+//! lengths exactly; the legs are solved by `motion`'s leg IK ([`LegIk`]),
+//! the foot segment first swung into reach.
 
-use glam::{Mat3, Quat, Vec3};
+use glam::{Quat, Vec3};
+use motion::rig::{LEGS, Leg, LegIk, align};
 use motion::Skeleton;
 
-/// Joint indices of the MANN skeleton used here (see [`motion::MANN_JOINTS`]).
+/// Joint indices of the MANN skeleton used here (`motion`'s [`motion::skeleton::mann`]).
 pub mod joint {
-    pub const HIPS: usize = 0;
-    pub const SPINE: usize = 1;
-    pub const SPINE1: usize = 2;
-    pub const NECK: usize = 3;
-    pub const HEAD: usize = 4;
-    pub const LEFT_SHOULDER: usize = 6;
-    pub const RIGHT_SHOULDER: usize = 11;
-    pub const TAIL: usize = 24;
-    pub const TAIL1: usize = 25;
-    /// Each leg: top joint (shoulder or hip), middle (elbow, knee), lower (wrist, hock), paw site.
-    pub const LEGS: [[usize; 4]; 4] = [[7, 8, 9, 10], [12, 13, 14, 15], [16, 17, 18, 19], [20, 21, 22, 23]];
+    pub use motion::skeleton::mann::{
+        HEAD, HIPS, LEFT_SHOULDER, NECK, RIGHT_SHOULDER, SPINE, SPINE1, TAIL, TAIL1,
+    };
 }
 
 /// Each joint's lateral axis in its own frame (the joint-space direction of
@@ -137,12 +131,12 @@ impl PoseSolver {
         for j in 1..sk.len() {
             let p = sk.parents[j].unwrap_or(0);
             pos[j] = pos[p] + world_rot[p] * sk.offsets[j];
-            if let Some(leg) = LEGS.iter().position(|l| l[0] == j) {
-                let chain = LEGS[leg];
-                let (dirs, miss) = self.leg_ik(&chain, pos[j], body.paws[leg], body.low_dirs[leg], body.poles[leg]);
-                paw_miss_m[leg] = miss;
-                for (k, d) in chain.iter().take(3).zip(dirs) {
-                    dir[*k] = Some(d);
+            if let Some(i) = LEGS.iter().position(|l| l.top == j) {
+                let leg = &LEGS[i];
+                let (dirs, miss) = self.leg_ik(leg, pos[j], body.paws[i], body.low_dirs[i], body.poles[i]);
+                paw_miss_m[i] = miss;
+                for (k, d) in [leg.top, leg.mid, leg.low].into_iter().zip(dirs) {
+                    dir[k] = Some(d);
                 }
             }
             let lateral = if j <= 15 { body.fore_left } else { body.hind_left };
@@ -163,9 +157,9 @@ impl PoseSolver {
     /// 3-segment leg IK: the lowest segment keeps its given direction (bent
     /// towards the top when the paw is far), the upper two bend towards the
     /// pole. Returns the three bone directions and how far the paw misses.
-    fn leg_ik(&self, chain: &[usize; 4], top: Vec3, paw: Vec3, low_dir: Vec3, pole: Vec3) -> ([Vec3; 3], f32) {
+    fn leg_ik(&self, leg: &Leg, top: Vec3, paw: Vec3, low_dir: Vec3, pole: Vec3) -> ([Vec3; 3], f32) {
         let sk = &self.skeleton;
-        let (l1, l2, l3) = (sk.bone_length(chain[1]), sk.bone_length(chain[2]), sk.bone_length(chain[3]));
+        let (l1, l2, l3) = (sk.bone_length(leg.mid), sk.bone_length(leg.low), sk.bone_length(leg.site));
         let max_upper = (l1 + l2) * 0.995;
         let mut d3 = low_dir.try_normalize().unwrap_or(Vec3::NEG_Y);
         let straight = (paw - top).try_normalize().unwrap_or(Vec3::NEG_Y);
@@ -176,28 +170,16 @@ impl PoseSolver {
             }
             d3 = d3.lerp(straight, 0.3).normalize();
         }
-        let ankle_goal = paw - d3 * l3;
-        let to_goal = ankle_goal - top;
-        let u = to_goal.try_normalize().unwrap_or(Vec3::NEG_Y);
-        let dist = to_goal.length().clamp((l1 - l2).abs() + 1e-4, max_upper);
-        let v = (pole - u * pole.dot(u)).try_normalize().unwrap_or_else(|| u.any_orthonormal_vector());
-        let along = (l1 * l1 - l2 * l2 + dist * dist) / (2.0 * dist);
-        let across = (l1 * l1 - along * along).max(0.0).sqrt();
-        let knee = top + u * along + v * across;
-        let ankle = top + u * dist;
-        let miss = (ankle + d3 * l3 - paw).length();
-        ([knee - top, ankle - knee, d3], miss)
+        let solved = LegIk {
+            top_ws: top,
+            paw_target_ws: paw,
+            foot_ws: d3 * l3,
+            upper_len_m: l1,
+            lower_len_m: l2,
+            pole_ws: pole,
+            max_reach_m: max_upper,
+        }
+        .solve();
+        ([solved.mid_ws - top, solved.low_ws - solved.mid_ws, d3], solved.miss_m)
     }
-}
-
-/// Rotation taking the rest frame (aim `a`, lateral `l`) to (aim `d`, lateral `m`).
-pub fn align(a: Vec3, l: Vec3, d: Vec3, m: Vec3) -> Option<Quat> {
-    let basis = |x: Vec3, y: Vec3| -> Option<Mat3> {
-        let x = x.try_normalize()?;
-        let y = (y - x * y.dot(x)).try_normalize()?;
-        Some(Mat3::from_cols(x, y, x.cross(y)))
-    };
-    let from = basis(a, l)?;
-    let to = basis(d, m)?;
-    Some(Quat::from_mat3(&(to * from.transpose())).normalize())
 }

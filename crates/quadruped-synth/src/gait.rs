@@ -1,50 +1,25 @@
 //! Gaits: footfall phase offsets, duty factors and stride frequency, chosen
 //! from speed.
 
-use serde::Serialize;
+pub use motion::Gait;
 
-/// Paw order everywhere in this crate: [`motion::Paw`]'s (left fore, right
-/// fore, left hind, right hind).
-pub const PAW_NAMES: [&str; 4] = ["LeftHand", "RightHand", "LeftFoot", "RightFoot"];
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Gait {
-    /// 4-beat lateral sequence: left hind, left fore, right hind, right fore.
-    Walk,
-    /// Lateral pairs together.
-    Pace,
-    /// Diagonal pairs together.
-    Trot,
-    /// 3-beat: trailing hind, then the diagonal pair, then the leading fore.
-    Canter,
-}
-
-impl Gait {
-    pub const ALL: [Gait; 4] = [Gait::Walk, Gait::Pace, Gait::Trot, Gait::Canter];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Gait::Walk => "walk",
-            Gait::Pace => "pace",
-            Gait::Trot => "trot",
-            Gait::Canter => "canter",
-        }
-    }
-
-    /// The demo's speed level for this gait (m/s).
-    pub fn default_speed_mps(self) -> f32 {
-        match self {
-            Gait::Walk => 0.7,
-            Gait::Pace => 1.2,
-            Gait::Trot => 2.0,
-            Gait::Canter => 4.0,
-        }
-    }
-
+/// The generator's footfall pattern of a [`Gait`]: phase offsets, duty
+/// factor and the speed bands that pick it. Paws in [`motion::Paw`] order
+/// (left fore, right fore, left hind, right hind).
+pub trait GaitPattern: Sized {
     /// Touchdown phase of each paw within the stride (left hind at 0).
     /// `right_lead` picks the canter's leading fore leg.
-    pub fn offsets(self, right_lead: bool) -> [f32; 4] {
+    fn offsets(self, right_lead: bool) -> [f32; 4];
+
+    /// Fraction of the stride each paw is on the ground.
+    fn duty_factor(self, speed_mps: f32) -> f32;
+
+    /// Gait for a speed, with hysteresis around the current one.
+    fn for_speed(speed_mps: f32, current: Self) -> Self;
+}
+
+impl GaitPattern for Gait {
+    fn offsets(self, right_lead: bool) -> [f32; 4] {
         match self {
             Gait::Walk => [0.25, 0.75, 0.0, 0.5],
             Gait::Pace => [0.0, 0.5, 0.0, 0.5],
@@ -55,8 +30,7 @@ impl Gait {
         }
     }
 
-    /// Fraction of the stride each paw is on the ground.
-    pub fn duty_factor(self, speed_mps: f32) -> f32 {
+    fn duty_factor(self, speed_mps: f32) -> f32 {
         match self {
             // Walking dogs: about 0.7 slow, 0.62 brisk.
             Gait::Walk => (0.74 - 0.12 * speed_mps).clamp(0.62, 0.72),
@@ -66,8 +40,7 @@ impl Gait {
         }
     }
 
-    /// Gait for a speed, with hysteresis around the current one.
-    pub fn for_speed(speed_mps: f32, current: Gait) -> Gait {
+    fn for_speed(speed_mps: f32, current: Gait) -> Gait {
         const BANDS: [(Gait, f32, f32); 4] =
             [(Gait::Walk, 0.0, 0.95), (Gait::Pace, 0.95, 1.55), (Gait::Trot, 1.55, 3.0), (Gait::Canter, 3.0, 99.0)];
         let margin = 0.08;

@@ -97,7 +97,7 @@ impl Posture {
 pub const PAW_HEIGHT_M: f32 = 0.02;
 
 /// Standing square, the base of idle and of locomotion.
-pub const STANDING: Posture = Posture {
+pub const SQUARE: Posture = Posture {
     hips_y: 0.46,
     pelvis_pitch_deg: 0.0,
     spine_deg: -8.0,
@@ -175,7 +175,7 @@ pub const LIE: Posture = Posture {
 };
 
 /// Rearing up on the hind legs, fore paws held in front of the chest.
-pub const STAND: Posture = Posture {
+pub const REARING: Posture = Posture {
     hips_y: 0.27,
     pelvis_pitch_deg: 68.0,
     spine_deg: 68.0,
@@ -211,7 +211,7 @@ pub const CROUCH: Posture = Posture {
     hind_z: -0.08,
     tail_deg: -35.0,
     tail_tip_deg: -30.0,
-    ..STANDING
+    ..SQUARE
 };
 
 /// In flight: legs tucked, fore paws reaching, head looking at the landing.
@@ -241,7 +241,7 @@ pub const AIRBORNE: Posture = Posture {
     root_shift_z: 0.0,
 };
 
-/// Moving: the standing posture adjusted for a gait at `speed_mps` (head
+/// Moving: the square posture adjusted for a gait at `speed_mps` (head
 /// lower at the trot, tail carried higher as speed rises).
 pub fn locomotion(speed_mps: f32) -> Posture {
     let s = (speed_mps / 4.0).clamp(0.0, 1.0);
@@ -255,6 +255,6 @@ pub fn locomotion(speed_mps: f32) -> Posture {
         hind_x: 0.042 - 0.012 * s,
         tail_deg: -25.0 + 25.0 * s,
         tail_tip_deg: -12.0 + 25.0 * s,
-        ..STANDING
+        ..SQUARE
     }
 }

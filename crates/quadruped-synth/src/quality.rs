@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use motion::skeleton::mann;
-use motion::{Action, ActionLabels, Kinematics, LabelRules, RootTrajectory};
+use motion::{Action, ActionLabels, Kinematics, LabelRules, PawPenetration, PawSlip, RootTrajectory};
 use serde::Serialize;
 
 use crate::gait::Gait;
@@ -57,19 +57,14 @@ pub fn measure(take: &Take) -> QualityReport {
     let kin = take.clip.kinematics();
     let n = kin.frames();
     let fps = kin.fps;
-    let (mut slip_sum, mut slip_n, mut slip_max) = (0.0f64, 0usize, 0.0f32);
-    let mut penetration = 0.0f32;
+    let (mut slip, mut penetration) = (PawSlip::default(), PawPenetration::default());
+    let paws = |f: usize| mann::PAWS.map(|paw| kin.position(f, paw));
     for f in 0..n {
-        for (i, &paw) in mann::PAWS.iter().enumerate() {
-            let p = kin.position(f, paw);
-            penetration = penetration.max(PAW_HEIGHT_M - p.y);
-            if f > 0 && take.contacts[f][i] && take.contacts[f - 1][i] {
-                let d = p - kin.position(f - 1, paw);
-                let v = (d.x * d.x + d.z * d.z).sqrt() * fps;
-                slip_sum += v as f64;
-                slip_n += 1;
-                slip_max = slip_max.max(v);
-            }
+        for p in paws(f) {
+            penetration.add(p.y, PAW_HEIGHT_M, 0.0);
+        }
+        if f > 0 {
+            slip.add_paws(paws(f - 1), paws(f), take.contacts[f - 1], take.contacts[f], fps);
         }
     }
     let sk = &take.clip.skeleton;
@@ -89,9 +84,9 @@ pub fn measure(take: &Take) -> QualityReport {
     QualityReport {
         frames: n,
         seconds: n as f32 / fps,
-        contact_paw_speed_cm_s: (slip_sum / slip_n.max(1) as f64) as f32 * 100.0,
-        contact_paw_speed_max_cm_s: slip_max * 100.0,
-        max_penetration_cm: penetration.max(0.0) * 100.0,
+        contact_paw_speed_cm_s: slip.mean_mps().unwrap_or(0.0) as f32 * 100.0,
+        contact_paw_speed_max_cm_s: slip.max_mps * 100.0,
+        max_penetration_cm: penetration.deepest_m * 100.0,
         bone_length_error_m: bone_err,
         gaits: gait_stats(take, &kin),
         label_agreement: agree as f32 / n.max(1) as f32,

@@ -1,6 +1,6 @@
 //! Takes: what the director generates, and how to ask for one.
 
-use motion::{Action, ActionWeights, Clip};
+use motion::{Action, ActionWeights, Clip, MANN_FPS, Skeleton};
 use serde::Serialize;
 
 use crate::director::Director;
@@ -62,25 +62,37 @@ pub struct Take {
 }
 
 impl Take {
-    /// Generate a take: deterministic for a seed.
+    /// Generate a take of `config.seconds` (at least one frame): deterministic for a seed.
     pub fn generate(seed: u64, config: &TakeConfig) -> Take {
-        Director::run(seed, config)
+        let mut director = Director::new(seed, config.mix.shares());
+        let frames = (config.seconds * MANN_FPS).round().max(1.0) as usize;
+        let mut take = Take {
+            clip: Clip::rest(Skeleton::mann(), MANN_FPS, frames),
+            labels: Vec::with_capacity(frames),
+            contacts: Vec::with_capacity(frames),
+            gaits: Vec::with_capacity(frames),
+            speed_mps: Vec::with_capacity(frames),
+        };
+        let joints = take.clip.joints();
+        for f in 0..frames {
+            let frame = director.step();
+            take.clip.translations[f * joints] = frame.hips;
+            take.clip.rotations[f * joints..(f + 1) * joints].copy_from_slice(&frame.local);
+            take.labels.push(frame.labels);
+            take.contacts.push(frame.contacts);
+            take.gaits.push(frame.gait);
+            take.speed_mps.push(frame.speed);
+        }
+        take
     }
 
     pub fn frames(&self) -> usize {
         self.labels.len()
     }
 
-    /// The dominant ground-truth action of a frame.
+    /// The dominant ground-truth action of a frame ([`ActionWeights::dominant`]).
     pub fn dominant(&self, frame: usize) -> Action {
-        let w = &self.labels[frame];
-        let mut best = 0;
-        for i in 1..6 {
-            if w[i] > w[best] {
-                best = i;
-            }
-        }
-        Action::ALL[best]
+        self.labels[frame].dominant()
     }
 
     /// Share of frames per action (by dominant ground-truth weight), in [`Action::ALL`] order.
