@@ -53,7 +53,7 @@ mod tests {
         let labels = motion::ActionLabels {
             fps: 60.0,
             hard: vec![motion::Action::Sit; 90],
-            weights: vec![[0.0, 0.0, 0.0, 1.0, 0.0, 0.0]; 90],
+            weights: vec![motion::ActionWeights::one_hot(motion::Action::Sit); 90],
         };
         let report = Report { fps: 60, frames: labels.len(), actions: labels.table() };
         let v: serde_json::Value = serde_json::to_value(&report).unwrap();

@@ -64,7 +64,13 @@ pub const LEGS: [Leg; 4] = [
         low: mann::RIGHT_HAND,
         site: mann::RIGHT_HAND_SITE,
     },
-    Leg { name: "left hind", top: mann::LEFT_UP_LEG, mid: mann::LEFT_LEG, low: mann::LEFT_FOOT, site: mann::LEFT_FOOT_SITE },
+    Leg {
+        name: "left hind",
+        top: mann::LEFT_UP_LEG,
+        mid: mann::LEFT_LEG,
+        low: mann::LEFT_FOOT,
+        site: mann::LEFT_FOOT_SITE,
+    },
     Leg {
         name: "right hind",
         top: mann::RIGHT_UP_LEG,
@@ -76,8 +82,7 @@ pub const LEGS: [Leg; 4] = [
 
 /// The paw sites' joint names, in [`LEGS`] order (as in CSV headers and
 /// glTF joint lookups).
-pub const PAW_SITES: [&str; 4] =
-    [LEGS[0].site_name(), LEGS[1].site_name(), LEGS[2].site_name(), LEGS[3].site_name()];
+pub const PAW_SITES: [&str; 4] = [LEGS[0].site_name(), LEGS[1].site_name(), LEGS[2].site_name(), LEGS[3].site_name()];
 
 /// The joint indices of the paw sites in `names` (a model's or a file's
 /// joint list), in [`LEGS`] order; `None` for a site it lacks.

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use motion::Action;
-use quadruped_synth::{Gait, Take, TakeConfig, render};
+use quadruped_synth::{Gait, GaitPattern, Take, TakeConfig, render};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "docs/img".into()));

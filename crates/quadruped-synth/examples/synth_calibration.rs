@@ -21,7 +21,7 @@ use glam::Vec3;
 use motion::{Action, ContactThresholds, FootContacts, RigMap, load_mann_clip};
 use quadruped_synth::corpus::clip_seed;
 use quadruped_synth::quality::{StrideSample, root_space_pose_sum, strides};
-use quadruped_synth::{Gait, Take, TakeConfig, render, stride_frequency_hz};
+use quadruped_synth::{Gait, GaitPattern, Take, TakeConfig, render, stride_frequency_hz};
 
 type Error = Box<dyn std::error::Error>;
 /// Which frames of a take show a pose.

@@ -6,14 +6,12 @@
 //! the foot segment first swung into reach.
 
 use glam::{Quat, Vec3};
-use motion::rig::{LEGS, Leg, LegIk, align};
 use motion::Skeleton;
+use motion::rig::{LEGS, Leg, LegIk, align};
 
 /// Joint indices of the MANN skeleton used here (`motion`'s [`motion::skeleton::mann`]).
 pub mod joint {
-    pub use motion::skeleton::mann::{
-        HEAD, HIPS, LEFT_SHOULDER, NECK, RIGHT_SHOULDER, SPINE, SPINE1, TAIL, TAIL1,
-    };
+    pub use motion::skeleton::mann::{HEAD, HIPS, LEFT_SHOULDER, NECK, RIGHT_SHOULDER, SPINE, SPINE1, TAIL, TAIL1};
 }
 
 /// Each joint's lateral axis in its own frame (the joint-space direction of
