@@ -40,7 +40,7 @@ pub fn load_model(path: &Path) -> anyhow::Result<LoadedModel> {
             path.display()
         );
     }
-    let params = mann_core::io::load_model(path, None).with_context(|| format!("loading model {}", path.display()))?;
+    let params = mann_core::io::load_model(path).with_context(|| format!("loading model {}", path.display()))?;
     let mann = mann_core::Mann::new(&params, mann_core::Precision::F32)
         .with_context(|| format!("building the network of {}", path.display()))?;
     let file_bytes = if path.is_dir() {

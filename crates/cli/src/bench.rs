@@ -6,7 +6,8 @@ use std::time::Instant;
 
 use anyhow::bail;
 use clap::Args;
-use mann_core::{CrowdEvaluator, Mann, MannConfig, MannParameters, Precision, simd_kernel_name, stream_sum};
+use mann_core::bench::{simd_kernel_name, stream_sum};
+use mann_core::{CrowdEvaluator, Mann, MannConfig, MannParameters, Precision};
 
 use crate::model::{GatingIndexArgs, load};
 

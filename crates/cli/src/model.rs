@@ -17,7 +17,7 @@ pub struct GatingIndexArgs {
 
 /// Loads a project model file or an AI4Animation folder.
 pub fn load(path: &Path, gating: &GatingIndexArgs) -> anyhow::Result<MannParameters> {
-    Ok(io::load_model(path, gating.gating_indices.as_deref())?)
+    Ok(io::load_model_with(path, &io::LoadOptions { gating_indices: gating.gating_indices.clone() })?)
 }
 
 #[derive(Args, Debug)]

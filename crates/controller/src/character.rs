@@ -231,8 +231,8 @@ impl Character {
         if !path.exists() {
             return Err(ControllerError::MissingModel { path: path.to_path_buf() });
         }
-        let params = mann_core::io::load_model(path, None)?;
-        let model = Mann::new(&params, Precision::F32)?;
+        let params = mann_core::io::load_model(path)?;
+        let model = Mann::new(&params, Precision::F32).map_err(|e| e.at(path))?;
         Character::new(model, options).map_err(|e| match e {
             ControllerError::Schema(m) => ControllerError::Schema(format!("{}: {m}", path.display())),
             other => other,

@@ -1,6 +1,6 @@
 use serde::{Deserialize, Serialize};
 
-use crate::ModelError;
+use crate::ParamsError;
 
 /// The 19 gating inputs of the paper (indices into the 480-d input): the
 /// velocities of the four paws (285–287, 345–347, 393–395, 441–443), the
@@ -55,22 +55,28 @@ impl MannConfig {
         self.experts * (h * i + h + h * h + h + o * h + o)
     }
 
-    pub fn validate(&self) -> Result<(), ModelError> {
+    /// Checks that every size is at least one and every gating index lies
+    /// inside the input.
+    pub fn validate(&self) -> Result<(), ParamsError> {
         let sizes = [
             ("inputs", self.inputs),
             ("outputs", self.outputs),
             ("hidden", self.hidden),
             ("experts", self.experts),
             ("gating_hidden", self.gating_hidden),
-            ("gating inputs", self.gating_indices.len()),
+            ("gating_indices", self.gating_indices.len()),
         ];
-        for (name, value) in sizes {
+        for (field, value) in sizes {
             if value == 0 {
-                return Err(ModelError::Config(format!("{name} must be at least 1")));
+                let message = if field == "gating_indices" { "is empty" } else { "must be at least 1" };
+                return Err(ParamsError::Config { field, message: message.into() });
             }
         }
         if let Some(&bad) = self.gating_indices.iter().find(|&&i| i >= self.inputs) {
-            return Err(ModelError::Config(format!("gating index {bad} is outside the {} inputs", self.inputs)));
+            return Err(ParamsError::Config {
+                field: "gating_indices",
+                message: format!("holds {bad}, outside the {} inputs", self.inputs),
+            });
         }
         Ok(())
     }

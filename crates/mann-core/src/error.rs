@@ -1,9 +1,9 @@
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-/// Errors from reading, writing or validating a model.
+/// Errors from reading, writing or validating a model file.
 ///
-/// Every variant that concerns a file names it, so that a user who passes the
-/// wrong folder sees which file is at fault and why.
+/// Every variant names the file, so that a user who passes the wrong folder
+/// sees which file is at fault and why.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     #[error("{path}: {source}")]
@@ -18,12 +18,38 @@ pub enum ModelError {
     MissingTensor { path: PathBuf, tensor: String },
     #[error("{path}: tensor `{tensor}` expects shape {expected:?}, found {found:?}")]
     Shape { path: PathBuf, tensor: String, expected: Vec<usize>, found: Vec<usize> },
-    #[error("{path}: tensor `{tensor}` has a non-finite value ({value}) at element {index}")]
-    NotFinite { path: PathBuf, tensor: String, index: usize, value: f32 },
     #[error("{path}: metadata `{key}`: {message}")]
     Metadata { path: PathBuf, key: String, message: String },
-    #[error("invalid model configuration: {0}")]
-    Config(String),
+    /// The file was read, but the parameters it holds do not fit together.
+    #[error("{path}: {source}")]
+    Invalid {
+        path: PathBuf,
+        #[source]
+        source: ParamsError,
+    },
+}
+
+/// Sizes or parameters that do not fit together, found in memory (by
+/// [`crate::MannConfig::validate`] or [`crate::MannParameters::validate`]).
+/// Each variant names the field or tensor at fault; [`ParamsError::at`]
+/// adds the file they came from, where there is one.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamsError {
+    /// A field of [`crate::MannConfig`] is out of range.
+    #[error("`{field}` {message}")]
+    Config { field: &'static str, message: String },
+    /// A tensor's size is not the one the configuration implies.
+    #[error("tensor `{tensor}` expects shape {expected:?}, found {found:?}")]
+    Shape { tensor: String, expected: Vec<usize>, found: Vec<usize> },
+    #[error("tensor `{tensor}` has a non-finite value ({value}) at element {index}")]
+    NotFinite { tensor: String, index: usize, value: f32 },
+}
+
+impl ParamsError {
+    /// The same error, attributed to the model file `path`.
+    pub fn at(self, path: &Path) -> ModelError {
+        ModelError::Invalid { path: path.to_path_buf(), source: self }
+    }
 }
 
 /// A buffer handed to an evaluation call has the wrong length.

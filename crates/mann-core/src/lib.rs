@@ -1,11 +1,37 @@
 //! `mann-core`: the Mode-Adaptive Neural Network runtime (Zhang et al., SIGGRAPH 2018).
 //!
 //! * [`MannParameters`]: the offline form of a model (plain arrays, the
-//!   original trainer's layout), read from and written to files by [`io`].
+//!   original trainer's layout), read from and written to files by [`io`]
+//!   and checked in memory by [`MannParameters::validate`].
 //! * [`Mann`]: the runtime form, evaluated every frame with
 //!   [`Mann::evaluate`] (one character) or [`Mann::evaluate_batch`] /
 //!   [`CrowdEvaluator`] (many) into caller-owned buffers, allocating nothing.
+//!   With the `ndarray` feature, `Mann::evaluate_array` takes a batch as
+//!   `ndarray` views.
+//!
+//! ```
+//! use mann_core::{Mann, MannConfig, MannParameters, Precision};
+//!
+//! // A small random network with the paper's inputs and outputs (480 → 363),
+//! // 4 experts and 32 hidden units; a real one comes from `io::load_model`.
+//! let params = MannParameters::random(MannConfig::paper_io(4, 32), 7);
+//! let net = Mann::new(&params, Precision::F32)?;
+//! let c = net.config();
+//!
+//! // Buffers are made once; evaluating then allocates nothing.
+//! let mut scratch = net.scratch();
+//! let (mut output, mut gating) = (vec![0.0; c.outputs], vec![0.0; c.experts]);
+//! let input = vec![0.1; c.inputs];
+//! net.evaluate(&input, &mut output, &mut gating, &mut scratch)?;
+//!
+//! // The gating network blends the experts with weights that sum to one.
+//! assert!((gating.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+//! assert!(output.iter().all(|v| v.is_finite()));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
+#[cfg(feature = "ndarray")]
+mod array;
 mod config;
 mod error;
 pub mod io;
@@ -14,8 +40,15 @@ mod network;
 mod params;
 mod pool;
 
+#[cfg(feature = "ndarray")]
+pub use array::ArrayError;
 pub use config::{MannConfig, PAPER_GATING_HIDDEN, PAPER_GATING_INDICES};
-pub use error::{ModelError, ShapeError};
-pub use kernels::{simd_kernel_name, stream_sum};
+pub use error::{ModelError, ParamsError, ShapeError};
 pub use network::{CrowdEvaluator, Mann, Precision, Scratch};
 pub use params::{DenseParams, ExpertParams, MannParameters, ModelInfo};
+
+/// For benchmarks and reports: which kernels run here, and the
+/// memory-streaming floor an evaluation is compared with.
+pub mod bench {
+    pub use crate::kernels::{simd_kernel_name, stream_sum};
+}

@@ -12,7 +12,7 @@ use std::sync::Mutex;
 
 use crate::kernels::{CHUNK, PackedMatrix, round_up};
 use crate::pool::StepPool;
-use crate::{DenseParams, ExpertParams, MannConfig, MannParameters, ModelError, ModelInfo, ShapeError};
+use crate::{DenseParams, ExpertParams, MannConfig, MannParameters, ModelInfo, ParamsError, ShapeError};
 
 /// Storage precision of the expert weights. Arithmetic is always f32.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -56,7 +56,7 @@ impl Normaliser {
         let std: Vec<f32> = std.iter().map(|&s| if s == 0.0 { 1.0 } else { s }).collect();
         Self { mean: mean.to_vec(), inv_std: std.iter().map(|s| 1.0 / s).collect(), std }
     }
-    fn normalise(&self, x: &[f32], out: &mut [f32]) {
+    fn normalise<'a>(&self, x: impl IntoIterator<Item = &'a f32>, out: &mut [f32]) {
         for (((o, &x), &m), &s) in out.iter_mut().zip(x).zip(&self.mean).zip(&self.inv_std) {
             *o = (x - m) * s;
         }
@@ -218,9 +218,9 @@ pub struct Mann {
 
 impl Mann {
     /// Builds the runtime network; `params` must be valid (see
-    /// [`MannParameters::validate`]).
-    pub fn new(params: &MannParameters, precision: Precision) -> Result<Self, ModelError> {
-        params.validate(std::path::Path::new("<parameters>"))?;
+    /// [`MannParameters::validate`], whose error this returns).
+    pub fn new(params: &MannParameters, precision: Precision) -> Result<Self, ParamsError> {
+        params.validate()?;
         let c = &params.config;
         Ok(Self {
             config: c.clone(),
@@ -312,8 +312,22 @@ impl Mann {
         let c = &self.config;
         let n = input.len() / c.inputs;
         ShapeError::check("input", n * c.inputs, input.len())?;
-        ShapeError::check("output", n * c.outputs, output.len())?;
-        ShapeError::check("gating", n * c.experts, gating.len())?;
+        self.check_batch(n, output.len(), gating.len(), scratch)?;
+        self.forward(input.chunks_exact(c.inputs), output, gating, scratch);
+        Ok(())
+    }
+
+    /// Checks the output and gating lengths and the scratch for `n` characters.
+    pub(crate) fn check_batch(
+        &self,
+        n: usize,
+        output: usize,
+        gating: usize,
+        scratch: &Scratch,
+    ) -> Result<(), ShapeError> {
+        let c = &self.config;
+        ShapeError::check("output", n * c.outputs, output)?;
+        ShapeError::check("gating", n * c.experts, gating)?;
         if scratch.config != *c {
             return Err(ShapeError {
                 buffer: "scratch (made for another model size)",
@@ -324,10 +338,22 @@ impl Mann {
         if n > scratch.capacity {
             return Err(ShapeError { buffer: "scratch (characters)", expected: n, found: scratch.capacity });
         }
-        let s = scratch;
+        Ok(())
+    }
+
+    /// Evaluates one character per input row (each of I values, in any
+    /// memory layout) into row-major `output` and `gating`, whose sizes
+    /// [`Self::check_batch`] has checked.
+    pub(crate) fn forward<'a, R, X>(&self, rows: R, output: &mut [f32], gating: &mut [f32], s: &mut Scratch)
+    where
+        R: Iterator<Item = X>,
+        X: IntoIterator<Item = &'a f32>,
+    {
+        let c = &self.config;
+        let n = gating.len() / c.experts;
         let (ip, hp) = (round_up(c.inputs, CHUNK), round_up(c.hidden, CHUNK));
         let x = &mut s.x[..n * ip];
-        for (xi, xo) in input.chunks_exact(c.inputs).zip(x.chunks_exact_mut(ip)) {
+        for (xi, xo) in rows.zip(x.chunks_exact_mut(ip)) {
             self.x_norm.normalise(xi, &mut xo[..c.inputs]);
         }
         for (xo, alpha) in x.chunks_exact(ip).zip(gating.chunks_exact_mut(c.experts)) {
@@ -340,7 +366,6 @@ impl Mann {
         for y in output.chunks_exact_mut(c.outputs) {
             self.y_norm.denormalise(y);
         }
-        Ok(())
     }
 }
 
@@ -369,10 +394,10 @@ impl SplitPtr {
 
 impl CrowdEvaluator {
     /// For up to `capacity` characters on `threads` threads (1: the calling
-    /// thread only).
-    pub fn new(model: &Mann, capacity: usize, threads: usize) -> Result<Self, ModelError> {
+    /// thread only). Fails only if the operating system refuses a thread.
+    pub fn new(model: &Mann, capacity: usize, threads: usize) -> std::io::Result<Self> {
         let pool = StepPool::new(threads.max(1))
-            .map_err(|e| ModelError::Config(format!("cannot start {threads} threads: {e}")))?;
+            .map_err(|e| std::io::Error::new(e.kind(), format!("cannot start {threads} threads: {e}")))?;
         let threads = pool.threads();
         let per_thread = capacity.max(1).div_ceil(threads);
         let scratches = (0..threads).map(|_| Mutex::new(model.batch_scratch(per_thread))).collect();

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{MannConfig, ModelError};
+use crate::{MannConfig, ParamsError};
 
 /// A fully connected layer: `y = W x + b`, `W` row-major `[outputs][inputs]`.
 #[derive(Debug, Clone, PartialEq)]
@@ -132,8 +132,9 @@ impl MannParameters {
         ]
     }
 
-    /// The trainable tensors, in the order of [`Self::TRAINABLE_NAMES`].
-    pub fn trainable_mut(&mut self) -> [&mut Vec<f32>; 12] {
+    /// The trainable tensors, in the order of [`Self::TRAINABLE_NAMES`]:
+    /// their values can change, their sizes (fixed by the configuration) not.
+    pub fn trainable_mut(&mut self) -> [&mut [f32]; 12] {
         let [g0, g1, g2] = &mut self.gating;
         let [e0, e1, e2] = &mut self.experts;
         [
@@ -152,7 +153,7 @@ impl MannParameters {
         ]
     }
 
-    /// Names of the tensors of [`Self::trainable_mut`], in the same order.
+    /// Names of the tensors of [`Self::trainable`] and [`Self::trainable_mut`], in their order.
     pub const TRAINABLE_NAMES: [&'static str; 12] = [
         "gating.0.weight",
         "gating.0.bias",
@@ -192,26 +193,21 @@ impl MannParameters {
     }
 
     /// Checks that every array has the size the configuration implies and
-    /// holds only finite numbers. `origin` names the file in errors.
-    pub fn validate(&self, origin: &std::path::Path) -> Result<(), ModelError> {
+    /// holds only finite numbers. Errors name the tensor; a loader adds the
+    /// file with [`ParamsError::at`].
+    pub fn validate(&self) -> Result<(), ParamsError> {
         self.config.validate()?;
         let expected = Self::zeros(self.config.clone());
         for (have, want) in self.tensors().iter().zip(expected.tensors()) {
             if have.data.len() != want.data.len() || have.shape != want.shape {
-                return Err(ModelError::Shape {
-                    path: origin.to_path_buf(),
+                return Err(ParamsError::Shape {
                     tensor: have.name.clone(),
                     expected: want.shape.clone(),
                     found: if have.shape == want.shape { vec![have.data.len()] } else { have.shape.clone() },
                 });
             }
             if let Some((index, &value)) = have.data.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(ModelError::NotFinite {
-                    path: origin.to_path_buf(),
-                    tensor: have.name.clone(),
-                    index,
-                    value,
-                });
+                return Err(ParamsError::NotFinite { tensor: have.name.clone(), index, value });
             }
         }
         Ok(())

@@ -3,7 +3,7 @@ mod common;
 use std::path::Path;
 
 use mann_core::io::{load_ai4animation, load_model, load_safetensors, save_safetensors};
-use mann_core::{Mann, MannConfig, MannParameters, ModelError, Precision};
+use mann_core::{Mann, MannConfig, MannParameters, ModelError, ParamsError, Precision};
 
 fn sample() -> MannParameters {
     let mut p = MannParameters::random(MannConfig::paper_io(3, 24), 4);
@@ -80,7 +80,7 @@ fn ai4animation_folder_infers_sizes_and_matches_the_network() {
     for (a, b) in y.iter().zip(&ry) {
         assert!((*a as f64 - b).abs() < 1e-4 * (1.0 + b.abs()));
     }
-    assert!(load_model(dir.path(), None).is_ok(), "a folder loads as AI4Animation");
+    assert!(load_model(dir.path()).is_ok(), "a folder loads as AI4Animation");
 }
 
 #[test]
@@ -124,7 +124,8 @@ fn bad_ai4animation_folders_name_the_file() {
     q.gating[2].weight[1] = f32::NAN;
     write_ai4animation(&q, dir.path());
     let e = load_ai4animation(dir.path(), None).unwrap_err();
-    assert!(matches!(e, ModelError::NotFinite { .. }), "{e}");
+    assert!(matches!(e, ModelError::Invalid { source: ParamsError::NotFinite { .. }, .. }), "{e}");
+    assert!(e.to_string().contains(&dir.path().display().to_string()), "{e}");
     // Not a folder.
     assert!(load_ai4animation(&dir.path().join("nope"), None).is_err());
 }

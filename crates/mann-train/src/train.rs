@@ -139,7 +139,7 @@ impl Trainer {
             gating_hidden: config.gating_hidden,
             gating_indices: config.gating_indices.clone(),
         };
-        model.validate()?;
+        model.validate().map_err(|e| TrainError::Config(format!("network: {e}")))?;
         let split = data.split(config.validation_fraction, config.seed)?;
         if split.train.is_empty() {
             return Err(TrainError::Dataset("no training rows".into()));
@@ -177,7 +177,7 @@ impl Trainer {
         let x = normalise(&data.x, data.inputs, &params.x_mean, &params.x_std);
         let y = normalise(&data.y, data.outputs, &params.y_mean, &params.y_std);
         let mut p = params;
-        let adam = adam.unwrap_or_else(|| AdamState::new(&p.trainable_mut().map(|t| t.len())));
+        let adam = adam.unwrap_or_else(|| AdamState::new(&p.trainable().map(|t| t.len())));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one thread");
         let fused = kernels::fused_available();
         Self { state, params: p, adam, pool, fused, train_rows, validation_rows, x, y }
@@ -406,11 +406,11 @@ impl Trainer {
     /// state) atomically into one safetensors file.
     pub fn save_checkpoint(&self, path: &Path) -> Result<(), TrainError> {
         let file_err = |m: String| TrainError::File { path: path.to_path_buf(), message: m };
-        let mut p = self.params.clone();
+        let p = &self.params;
         let names = MannParameters::TRAINABLE_NAMES;
         let mut blobs: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
         let bytes = |v: &[f32]| v.iter().flat_map(|f| f.to_le_bytes()).collect::<Vec<u8>>();
-        for (name, t) in names.iter().zip(p.trainable_mut()) {
+        for (name, t) in names.iter().zip(p.trainable()) {
             blobs.push((format!("param.{name}"), vec![t.len()], bytes(t)));
         }
         for (i, name) in names.iter().enumerate() {
@@ -467,11 +467,11 @@ impl Trainer {
             params.info = serde_json::from_str(info).map_err(|e| file_err(format!("info: {e}")))?;
         }
         let names = MannParameters::TRAINABLE_NAMES;
-        let mut adam = AdamState::new(&params.trainable_mut().map(|t| t.len()));
+        let mut adam = AdamState::new(&params.trainable().map(|t| t.len()));
         adam.step = state.adam_step;
         for (i, (name, t)) in names.iter().zip(params.trainable_mut()).enumerate() {
             let n = t.len();
-            *t = read(&format!("param.{name}"), n)?;
+            t.copy_from_slice(&read(&format!("param.{name}"), n)?);
             adam.m[i] = read(&format!("adam_m.{name}"), n)?;
             adam.v[i] = read(&format!("adam_v.{name}"), n)?;
         }
@@ -479,7 +479,7 @@ impl Trainer {
         params.x_std = read("norm.x_std", data.inputs)?;
         params.y_mean = read("norm.y_mean", data.outputs)?;
         params.y_std = read("norm.y_std", data.outputs)?;
-        params.validate(path)?;
+        params.validate().map_err(|e| e.at(path))?;
         let split = data.split(state.config.validation_fraction, state.config.seed)?;
         if split.validation_clips != state.validation_clips {
             return Err(file_err("the dataset's clips differ from the ones this checkpoint was trained on".into()));

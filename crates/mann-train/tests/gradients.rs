@@ -40,7 +40,7 @@ fn analytic_gradients_match_finite_differences() {
     backward(&p, rows, &view, &mut ws, &mut grad);
 
     let names = MannParameters::TRAINABLE_NAMES;
-    let analytic: Vec<Vec<f32>> = grad.trainable_mut().iter().map(|t| t.to_vec()).collect();
+    let analytic: Vec<Vec<f32>> = grad.trainable().iter().map(|t| t.to_vec()).collect();
     let eps = 1e-2f32;
     for (t, name) in names.iter().enumerate() {
         let len = analytic[t].len();

@@ -78,7 +78,7 @@ pub fn load_ai4animation(dir: &Path, gating_indices: Option<&[usize]>) -> Result
         });
     }
     let config = MannConfig { inputs, outputs, hidden, experts, gating_hidden, gating_indices };
-    config.validate()?;
+    config.validate().map_err(|e| e.at(dir))?;
 
     let mut p = MannParameters::zeros(config);
     p.x_mean = x_mean;
@@ -119,6 +119,6 @@ pub fn load_ai4animation(dir: &Path, gating_indices: Option<&[usize]>) -> Result
     p.info.provenance.insert("imported_from".into(), "ai4animation".into());
     p.info.provenance.insert("source".into(), dir.display().to_string().into());
     // Name which file is wrong rather than the folder where possible.
-    p.validate(dir)?;
+    p.validate().map_err(|e| e.at(dir))?;
     Ok(p)
 }

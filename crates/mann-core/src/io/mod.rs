@@ -11,11 +11,39 @@ pub use safetensors_file::{FORMAT_VERSION, load_safetensors, save_safetensors};
 
 use crate::{MannParameters, ModelError};
 
+/// How to read a model whose files do not record everything.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// The normalised input dimensions that feed the gating network, for an
+    /// AI4Animation folder (its files do not record them). `None`: the
+    /// paper's [`crate::PAPER_GATING_INDICES`], which needs a gating network
+    /// with 19 inputs. A project model file records its own; indices given
+    /// for one must match them.
+    pub gating_indices: Option<Vec<usize>>,
+}
+
 /// Loads either kind of model: a folder is read as an AI4Animation parameter
-/// folder (gating indices: the paper's when it has 19 gating inputs, else
-/// `gating_indices` must be given), a file as the project's safetensors.
-pub fn load_model(path: &Path, gating_indices: Option<&[usize]>) -> Result<MannParameters, ModelError> {
-    if path.is_dir() { load_ai4animation(path, gating_indices) } else { load_safetensors(path) }
+/// folder with the paper's gating inputs, a file as the project's
+/// safetensors. See [`load_model_with`] for folders gated otherwise.
+pub fn load_model(path: &Path) -> Result<MannParameters, ModelError> {
+    load_model_with(path, &LoadOptions::default())
+}
+
+/// [`load_model`] with options.
+pub fn load_model_with(path: &Path, options: &LoadOptions) -> Result<MannParameters, ModelError> {
+    let indices = options.gating_indices.as_deref();
+    if path.is_dir() {
+        return load_ai4animation(path, indices);
+    }
+    let params = load_safetensors(path)?;
+    match indices {
+        Some(given) if given != params.config.gating_indices.as_slice() => Err(ModelError::Metadata {
+            path: path.to_path_buf(),
+            key: "gating_indices".into(),
+            message: format!("the file records {:?}, {given:?} were asked for", params.config.gating_indices),
+        }),
+        _ => Ok(params),
+    }
 }
 
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ModelError> {

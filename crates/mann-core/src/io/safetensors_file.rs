@@ -21,7 +21,7 @@ fn meta_err(path: &Path, key: &str, message: impl Into<String>) -> ModelError {
 
 /// Writes `params`, with expert weights in `precision`, atomically.
 pub fn save_safetensors(params: &MannParameters, path: &Path, precision: Precision) -> Result<(), ModelError> {
-    params.validate(path)?;
+    params.validate().map_err(|e| e.at(path))?;
     let c = &params.config;
     let json = |v: serde_json::Value| v.to_string();
     let mut meta = HashMap::new();
@@ -142,7 +142,7 @@ pub fn load_safetensors(path: &Path) -> Result<MannParameters, ModelError> {
         };
         *tensor_mut(&mut params, &name) = values;
     }
-    params.validate(path)?;
+    params.validate().map_err(|e| e.at(path))?;
     Ok(params)
 }
 
