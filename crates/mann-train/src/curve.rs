@@ -1,129 +1,165 @@
-//! The loss curve as a small PNG: training (blue) and validation (orange)
-//! loss per epoch on a log scale, with labelled axes. Drawn directly into an
-//! RGB buffer with a 3×5 digit font, so no plotting or font stack is needed.
+//! The loss curve as a PNG: training and validation loss per epoch on a log
+//! scale, with a legend, axis titles and labelled ticks. Values that a log
+//! axis cannot show (non-finite or not positive, e.g. after a divergence)
+//! are left out, and the plot says how many.
 
 use std::path::Path;
 
+use mann_plot::plotters::prelude::*;
+
 use crate::{EpochRecord, TrainError};
 
-const W: u32 = 640;
-const H: u32 = 400;
-const LEFT: i32 = 70;
-const RIGHT: i32 = 20;
-const TOP: i32 = 20;
-const BOTTOM: i32 = 40;
+const SIZE: (u32, u32) = (720, 440);
+const TRAIN: RGBColor = RGBColor(31, 119, 180);
+const VALIDATION: RGBColor = RGBColor(255, 127, 14);
 
-/// 3×5 glyphs for digits, '.', '-', 'e'; bit 2 is the left column.
-fn glyph(c: char) -> Option<[u8; 5]> {
-    Some(match c {
-        '0' => [7, 5, 5, 5, 7],
-        '1' => [2, 6, 2, 2, 7],
-        '2' => [7, 1, 7, 4, 7],
-        '3' => [7, 1, 7, 1, 7],
-        '4' => [5, 5, 7, 1, 1],
-        '5' => [7, 4, 7, 1, 7],
-        '6' => [7, 4, 7, 5, 7],
-        '7' => [7, 1, 1, 1, 1],
-        '8' => [7, 5, 7, 5, 7],
-        '9' => [7, 5, 7, 1, 7],
-        '.' => [0, 0, 0, 0, 2],
-        '-' => [0, 0, 7, 0, 0],
-        'e' => [0, 7, 7, 4, 7],
-        _ => return None,
+/// A loss as a tick label: plain decimals in the usual range, else 1e-5
+/// style; only 1, 2 and 5 times a power of ten are labelled.
+fn loss_label(v: f64) -> String {
+    let mantissa = v / 10f64.powf(v.log10().floor());
+    if ![1.0, 2.0, 5.0].iter().any(|m| (mantissa - m).abs() < 1e-6 * m) {
+        return String::new();
+    }
+    if (1e-3..1e4).contains(&v.abs()) {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.0e}")
+    }
+}
+
+/// The points of one series that fit on the log axis, and how many did not.
+fn plottable(history: &[EpochRecord], get: fn(&EpochRecord) -> Option<f64>) -> (Vec<(u32, f64)>, usize) {
+    let (points, skipped) = mann_plot::finite_points(
+        history.iter().filter_map(|r| get(r).map(|v| (r.epoch as f64, if v > 0.0 { v } else { f64::NAN }))),
+    );
+    (points.into_iter().map(|(e, v)| (e as u32, v)).collect(), skipped)
+}
+
+/// Draws the curve of `history` as PNG bytes.
+pub fn loss_png(history: &[EpochRecord]) -> Result<Vec<u8>, TrainError> {
+    let (train, train_skipped) = plottable(history, |r| Some(r.train_loss));
+    let (validation, validation_skipped) = plottable(history, |r| r.validation_loss);
+    let skipped = train_skipped + validation_skipped;
+    if skipped > 0 {
+        tracing::warn!("loss plot: {skipped} non-finite or non-positive losses left out");
+    }
+    let values = train.iter().chain(&validation).map(|p| p.1);
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    // Whole decades around the data (one decade when there is no data).
+    let (lo, hi) = if lo > hi { (0.1, 1.0) } else { (10f64.powf(lo.log10().floor()), 10f64.powf(hi.log10().ceil())) };
+    let hi = if hi <= lo { lo * 10.0 } else { hi };
+    // A hair wider, so that the end decades keep their tick labels.
+    let (lo, hi) = (lo * 0.99, hi * 1.01);
+    let last = history.iter().map(|r| r.epoch as u32).max().unwrap_or(1).max(2);
+    let bytes = mann_plot::png(SIZE, |area| {
+        let mut chart = ChartBuilder::on(area)
+            .caption("Loss per epoch", (mann_plot::FONT, 20))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(64)
+            .build_cartesian_2d(1u32..last, (lo..hi).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("epoch")
+            .y_desc("loss (mean squared error of normalised outputs, σ²)")
+            .y_label_formatter(&|v| loss_label(*v))
+            .x_labels(10)
+            // Every 1–9 × 10ⁿ gets a grid line and a tick, 1, 2 and 5 a label.
+            .y_labels(30)
+            .bold_line_style(RGBColor(225, 225, 225))
+            .light_line_style(TRANSPARENT)
+            .label_style((mann_plot::FONT, 14))
+            .axis_desc_style((mann_plot::FONT, 15))
+            .draw()?;
+        for (points, colour, name) in [(&train, TRAIN, "training"), (&validation, VALIDATION, "validation")] {
+            let style = colour.stroke_width(2);
+            chart
+                .draw_series(LineSeries::new(points.iter().copied(), style))?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+            // Markers too, so that a single epoch (no line) still shows.
+            chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
+        }
+        if skipped > 0 {
+            // Said in the legend, where a reader looks for what is drawn.
+            let note = format!("{skipped} losses not shown (not finite, or ≤ 0)");
+            chart
+                .draw_series(std::iter::empty::<PathElement<(u32, f64)>>())?
+                .label(note)
+                .legend(|(x, y)| Cross::new((x + 10, y), 5, RED.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font((mann_plot::FONT, 14))
+            .draw()?;
+        Ok(())
     })
-}
-
-struct Canvas {
-    img: image::RgbImage,
-}
-
-impl Canvas {
-    fn put(&mut self, x: i32, y: i32, c: [u8; 3]) {
-        if x >= 0 && y >= 0 && (x as u32) < W && (y as u32) < H {
-            self.img.put_pixel(x as u32, y as u32, image::Rgb(c));
-        }
-    }
-    fn line(&mut self, (x0, y0): (f32, f32), (x1, y1): (f32, f32), c: [u8; 3], width: i32) {
-        let steps = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as i32).max(1);
-        for i in 0..=steps {
-            let t = i as f32 / steps as f32;
-            let (x, y) = ((x0 + (x1 - x0) * t).round() as i32, (y0 + (y1 - y0) * t).round() as i32);
-            for dx in 0..width {
-                for dy in 0..width {
-                    self.put(x + dx - width / 2, y + dy - width / 2, c);
-                }
-            }
-        }
-    }
-    /// Text at 2× scale, right-aligned at `x` when `right` is set.
-    fn text(&mut self, s: &str, x: i32, y: i32, right: bool) {
-        let width = s.chars().count() as i32 * 8;
-        let x0 = if right { x - width } else { x };
-        for (i, ch) in s.chars().enumerate() {
-            let Some(g) = glyph(ch) else { continue };
-            for (row, bits) in g.iter().enumerate() {
-                for col in 0..3 {
-                    if bits & (4 >> col) != 0 {
-                        for d in 0..4 {
-                            self.put(x0 + i as i32 * 8 + col * 2 + d % 2, y + row as i32 * 2 + d / 2, [40, 40, 40]);
-                        }
-                    }
-                }
-            }
-        }
-    }
+    .map_err(|e| TrainError::Plot(e.to_string()))?;
+    Ok(bytes)
 }
 
 /// Writes the curve of `history` to `path` (atomically).
 pub fn write_loss_png(history: &[EpochRecord], path: &Path) -> Result<(), TrainError> {
-    let mut c = Canvas { img: image::RgbImage::from_pixel(W, H, image::Rgb([255, 255, 255])) };
-    let values: Vec<f64> = history
-        .iter()
-        .flat_map(|r| std::iter::once(r.train_loss).chain(r.validation_loss))
-        .filter(|v| *v > 0.0)
-        .collect();
-    let (lo, hi) = values.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-    let (lo, hi) = if values.is_empty() {
-        (0.1, 1.0)
-    } else {
-        (lo.log10().floor(), hi.log10().ceil().max(lo.log10().floor() + 1.0))
-    };
-    let epochs = history.len().max(2) as f32;
-    let (pw, ph) = ((W as i32 - LEFT - RIGHT) as f32, (H as i32 - TOP - BOTTOM) as f32);
-    let px = |e: f32| LEFT as f32 + (e - 1.0) / (epochs - 1.0) * pw;
-    let py = |v: f64| TOP as f32 + ((hi - v.max(1e-30).log10()) / (hi - lo)) as f32 * ph;
-    // Decade grid lines and labels.
-    let mut d = lo;
-    while d <= hi + 1e-9 {
-        let y = py(10f64.powf(d));
-        c.line((LEFT as f32, y), (W as f32 - RIGHT as f32, y), [225, 225, 225], 1);
-        c.text(&format!("1e{}", d as i32), LEFT - 6, y as i32 - 5, true);
-        d += 1.0;
-    }
-    // Axes and epoch ticks.
-    c.line((LEFT as f32, TOP as f32), (LEFT as f32, TOP as f32 + ph), [60, 60, 60], 1);
-    c.line((LEFT as f32, TOP as f32 + ph), (LEFT as f32 + pw, TOP as f32 + ph), [60, 60, 60], 1);
-    let step = (history.len() / 8).max(1);
-    for e in (1..=history.len()).step_by(step) {
-        let x = px(e as f32);
-        c.line((x, TOP as f32 + ph), (x, TOP as f32 + ph + 5.0), [60, 60, 60], 1);
-        c.text(&e.to_string(), x as i32 - 4, TOP + ph as i32 + 10, false);
-    }
-    type Series = (fn(&EpochRecord) -> Option<f64>, [u8; 3]);
-    let series: [Series; 2] = [(|r| Some(r.train_loss), [31, 119, 180]), (|r| r.validation_loss, [255, 127, 14])];
-    for (get, colour) in &series {
-        let pts: Vec<(f32, f32)> = history.iter().filter_map(|r| get(r).map(|v| (px(r.epoch as f32), py(v)))).collect();
-        for w in pts.windows(2) {
-            c.line(w[0], w[1], *colour, 2);
-        }
-        if let [p] = pts.as_slice() {
-            c.line(*p, (p.0 + 1.0, p.1), *colour, 4);
-        }
-    }
-    let mut bytes = Vec::new();
-    c.img
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|e| TrainError::File { path: path.to_path_buf(), message: e.to_string() })?;
+    let bytes = loss_png(history).map_err(|e| TrainError::File { path: path.to_path_buf(), message: e.to_string() })?;
     mann_core::io::write_atomically(path, &bytes)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(epoch: usize, train: f64, validation: Option<f64>) -> EpochRecord {
+        EpochRecord {
+            epoch,
+            train_loss: train,
+            validation_loss: validation,
+            lr_multiplier: 1.0,
+            seconds: 1.0,
+            samples_per_s: 1.0,
+        }
+    }
+
+    fn decode(bytes: &[u8]) -> image::RgbImage {
+        image::load_from_memory(bytes).unwrap().to_rgb8()
+    }
+
+    fn has_colour(img: &image::RgbImage, c: RGBColor) -> bool {
+        img.pixels().any(|p| p.0 == [c.0, c.1, c.2])
+    }
+
+    #[test]
+    fn both_series_are_drawn() {
+        let h: Vec<_> = (1..=20).map(|e| record(e, 1.0 / e as f64, Some(1.2 / e as f64))).collect();
+        let img = decode(&loss_png(&h).unwrap());
+        assert_eq!(img.dimensions(), SIZE);
+        assert!(has_colour(&img, TRAIN) && has_colour(&img, VALIDATION));
+    }
+
+    #[test]
+    fn non_finite_losses_are_left_out_and_the_plot_still_renders() {
+        // Validation loss infinite (rows of 1e38 overflow the squared error), a NaN, a zero, and one epoch.
+        let h = vec![record(1, 0.5, Some(f64::INFINITY)), record(2, f64::NAN, Some(0.0)), record(3, 0.2, Some(0.3))];
+        let img = decode(&loss_png(&h).unwrap());
+        assert!(has_colour(&img, TRAIN) && has_colour(&img, VALIDATION));
+        let reddish = img.pixels().filter(|p| p.0[0] > 200 && p.0[1] < 90 && p.0[2] < 90).count();
+        assert!(reddish > 10, "the note on skipped losses is drawn ({reddish} red pixels)");
+        let only_bad = vec![record(1, f64::INFINITY, Some(f64::NAN))];
+        decode(&loss_png(&only_bad).unwrap());
+        decode(&loss_png(&[]).unwrap());
+        decode(&loss_png(&[record(1, 0.3, None)]).unwrap());
+    }
+
+    #[test]
+    fn tick_labels_are_readable() {
+        assert_eq!(loss_label(0.1), "0.1");
+        assert_eq!(loss_label(2.0), "2");
+        assert_eq!(loss_label(0.0001), "1e-4");
+        assert_eq!(loss_label(0.05), "0.05");
+        assert_eq!(loss_label(0.03), "");
+    }
 }

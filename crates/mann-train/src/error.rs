@@ -14,6 +14,8 @@ pub enum TrainError {
     },
     #[error(transparent)]
     Model(#[from] mann_core::ModelError),
+    #[error("loss plot: {0}")]
+    Plot(String),
     #[error("training configuration: {0}")]
     Config(String),
     #[error("training diverged at epoch {epoch}, batch {batch}: the loss is {loss}")]

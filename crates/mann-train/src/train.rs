@@ -176,7 +176,7 @@ impl Trainer {
         };
         let x = normalise(&data.x, data.inputs, &params.x_mean, &params.x_std);
         let y = normalise(&data.y, data.outputs, &params.y_mean, &params.y_std);
-        let mut p = params;
+        let p = params;
         let adam = adam.unwrap_or_else(|| AdamState::new(&p.trainable().map(|t| t.len())));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one thread");
         let fused = kernels::fused_available();

@@ -152,11 +152,11 @@ fn poses(shared: &Path, takes: &[Take], out: &Path) -> Result<(), Error> {
     for w in worst {
         println!("- {w}");
     }
-    let view = |names: &[&str]| -> Vec<(&[Vec3], &[Vec3])> {
+    let view = |names: &[&str]| -> Vec<(&str, &[Vec3], &[Vec3])> {
         names
             .iter()
             .filter_map(|n| pairs.iter().find(|p| p.0 == *n))
-            .map(|p| (p.1.as_slice(), p.2.as_slice()))
+            .map(|p| (p.0.as_str(), p.1.as_slice(), p.2.as_slice()))
             .collect()
     };
     render::pose_overlay(
@@ -270,23 +270,40 @@ fn gaits(shared: &Path, takes: &[Take], out: &Path) -> Result<(), Error> {
             (v, Gait::for_speed(v, Gait::for_speed(v, Gait::Walk)).duty_factor(v))
         })
         .collect();
-    const REAL: [u8; 3] = [210, 60, 40];
-    const SYNTH: [u8; 3] = [40, 90, 200];
-    const MODEL: [u8; 3] = [120, 120, 120];
-    render::scatter(
-        &[(&model, MODEL), (&pts(&truth, |s| s.stride_hz), SYNTH), (&pts(&real, |s| s.stride_hz), REAL)],
-        (0.0, 4.5),
-        (0.0, 4.0),
-        (0.5, 0.5),
+    stride_plot(
+        &render::Axes {
+            title: "Stride frequency against speed",
+            x: "speed of the hips (m/s)",
+            y: "stride frequency (Hz)",
+            x_range: (0.0, 4.5),
+            y_range: (0.0, 4.0),
+        },
+        [&model, &pts(&truth, |s| s.stride_hz), &pts(&real, |s| s.stride_hz)],
         &out.join("synth-calib-stride-frequency.png"),
     )?;
-    render::scatter(
-        &[(&model_duty, MODEL), (&pts(&truth, |s| s.duty_factor), SYNTH), (&pts(&real, |s| s.duty_factor), REAL)],
-        (0.0, 4.5),
-        (0.0, 1.0),
-        (0.5, 0.1),
+    stride_plot(
+        &render::Axes {
+            title: "Duty factor against speed",
+            x: "speed of the hips (m/s)",
+            y: "duty factor (share of the stride in contact)",
+            x_range: (0.0, 4.5),
+            y_range: (0.0, 1.0),
+        },
+        [&model_duty, &pts(&truth, |s| s.duty_factor), &pts(&real, |s| s.duty_factor)],
         &out.join("synth-calib-duty-factor.png"),
     )?;
     println!("\n{} Labrador strides, {} synthetic strides; plots in {}", real.len(), synth.len(), out.display());
     Ok(())
+}
+
+/// The generator's model curve (grey), its ground-truth strides (blue) and
+/// the Labrador's (red).
+fn stride_plot(axes: &render::Axes<'_>, [model, truth, real]: [&[(f32, f32)]; 3], path: &Path) -> Result<(), Error> {
+    use render::{Mark, Series};
+    let series = [
+        Series { label: "generator's model", points: model, colour: [120, 120, 120], mark: Mark::Line },
+        Series { label: "generator (ground-truth contacts)", points: truth, colour: [40, 90, 200], mark: Mark::Dots },
+        Series { label: "Labrador (retargeted mocap)", points: real, colour: [210, 60, 40], mark: Mark::Dots },
+    ];
+    Ok(render::scatter(axes, &series, path)?)
 }

@@ -1,44 +1,84 @@
-//! Pictures: skeleton strips (side view, lines) and simple scatter plots, as PNG.
+//! Pictures, as PNG: skeleton strips and pose overlays (side views with
+//! axes in metres) and scatter plots with a legend, drawn with `mann-plot`.
 
+use std::ops::Range;
 use std::path::Path;
 
 use glam::Vec3;
-use image::{Rgb, RgbImage};
+use mann_plot::plotters::prelude::*;
+use mann_plot::{Segments, SideView};
 use motion::{Kinematics, RootTrajectory};
 
 use crate::corpus::SynthError;
 
-const BACKGROUND: Rgb<u8> = Rgb([250, 250, 247]);
-const GROUND: Rgb<u8> = Rgb([150, 140, 120]);
-const LEFT: Rgb<u8> = Rgb([200, 60, 40]);
-const RIGHT: Rgb<u8> = Rgb([40, 90, 200]);
-const BODY: Rgb<u8> = Rgb([30, 30, 30]);
+const LEFT: RGBColor = RGBColor(200, 60, 40);
+const RIGHT: RGBColor = RGBColor(40, 90, 200);
+const BODY: RGBColor = RGBColor(30, 30, 30);
+const REFERENCE: RGBColor = RGBColor(175, 175, 175);
 
-pub fn line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), c: Rgb<u8>, width: i32) {
-    let steps = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as i32).max(1);
-    for s in 0..=steps {
-        let t = s as f32 / steps as f32;
-        let (x, y) = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
-        for dx in -width / 2..=width / 2 {
-            for dy in -width / 2..=width / 2 {
-                let (px, py) = (x as i32 + dx, y as i32 + dy);
-                if px >= 0 && py >= 0 && (px as u32) < img.width() && (py as u32) < img.height() {
-                    img.put_pixel(px as u32, py as u32, c);
-                }
-            }
+/// Side of the body of a joint, from its name: drawing order (far side
+/// first) and colour.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Side {
+    Left,
+    Body,
+    Right,
+}
+
+fn side(name: &str) -> Side {
+    if name.starts_with("Left") {
+        Side::Left
+    } else if name.starts_with("Right") {
+        Side::Right
+    } else {
+        Side::Body
+    }
+}
+
+type Segment = ((f64, f64), (f64, f64));
+
+/// The bones of one pose split by side, as (forward, height) segments.
+fn bones_by_side(
+    names: &[String],
+    parents: &[Option<usize>],
+    len: usize,
+    at: impl Fn(usize) -> (f64, f64),
+) -> [Vec<Segment>; 3] {
+    let mut out: [Vec<Segment>; 3] = Default::default();
+    for (j, parent) in parents.iter().enumerate() {
+        let Some(p) = *parent else { continue };
+        if j < len && p < len {
+            let k = match side(&names[j]) {
+                Side::Left => 0,
+                Side::Body => 1,
+                Side::Right => 2,
+            };
+            out[k].push((at(p), at(j)));
         }
     }
+    out
 }
 
-fn joint_colour(name: &str) -> Rgb<u8> {
-    if name.starts_with("Left") {
-        LEFT
-    } else if name.starts_with("Right") {
-        RIGHT
-    } else {
-        BODY
-    }
+fn limb_groups(bones: &[Vec<Segment>; 3]) -> [Segments<'_>; 3] {
+    [
+        Segments { label: "left limbs", colour: LEFT, width: 2, segments: &bones[0] },
+        Segments { label: "spine, head, tail", colour: BODY, width: 3, segments: &bones[1] },
+        Segments { label: "right limbs", colour: RIGHT, width: 3, segments: &bones[2] },
+    ]
 }
+
+fn write_png(path: &Path, bytes: Result<Vec<u8>, mann_plot::PlotError>) -> Result<(), SynthError> {
+    let io = |source| SynthError::Io { path: path.to_path_buf(), source };
+    let bytes = bytes.map_err(|e| io(std::io::Error::other(e)))?;
+    std::fs::write(path, bytes).map_err(io)
+}
+
+/// Forward and height ranges of the side views (m): tall enough for the
+/// rearing dog's head (about 0.95 m).
+const FORWARD: Range<f64> = -0.5..0.65;
+const HEIGHT: Range<f64> = -0.05..1.0;
+/// Poses in root space reach further forward (a lying dog's head).
+const OVERLAY_FORWARD: Range<f64> = -0.4..0.85;
 
 /// A strip of `frames` drawn side by side, each seen from the dog's right
 /// in its own root frame (forward to the right of the panel), with the
@@ -51,115 +91,147 @@ pub fn skeleton_strip(
     path: &Path,
 ) -> Result<(), SynthError> {
     let root = RootTrajectory::from_kinematics(kin);
-    // Tall enough for the rearing dog's head (about 0.95 m).
-    let (pw, ph) = (260u32, 270u32);
-    let scale = 230.0; // pixels per metre
-    let mut img = RgbImage::from_pixel(pw * frames.len().max(1) as u32, ph, BACKGROUND);
-    for (k, &f) in frames.iter().enumerate() {
-        let r = &root.frames[f.min(root.len().saturating_sub(1))];
-        let ox = k as f32 * pw as f32 + pw as f32 * 0.42;
-        let oy = ph as f32 - 28.0;
-        let to_px = |p: Vec3| {
-            let l = r.point_to_local(p);
-            (ox + l.z * scale, oy - l.y * scale)
-        };
-        line(&mut img, (k as f32 * pw as f32 + 6.0, oy), ((k + 1) as f32 * pw as f32 - 6.0, oy), GROUND, 1);
-        // Far side (left) first so the near side draws over it.
-        let mut order: Vec<usize> = (1..names.len()).collect();
-        order.sort_by_key(|&j| {
-            if names[j].starts_with("Left") {
-                0
-            } else if names[j].starts_with("Right") {
-                2
-            } else {
-                1
-            }
-        });
-        for j in order {
-            let Some(p) = parents[j] else { continue };
-            let w = if names[j].starts_with("Left") { 2 } else { 3 };
-            line(&mut img, to_px(kin.position(f, p)), to_px(kin.position(f, j)), joint_colour(&names[j]), w);
+    let (pw, ph) = (270u32, 320u32);
+    let bytes = mann_plot::png((pw * frames.len().max(1) as u32, ph), |area| {
+        for (k, (panel, &f)) in area.split_evenly((1, frames.len().max(1))).iter().zip(frames).enumerate() {
+            let f = f.min(root.len().saturating_sub(1));
+            let r = &root.frames[f];
+            let bones = bones_by_side(names, parents, names.len(), |j| {
+                let l = r.point_to_local(kin.position(f, j));
+                (l.z as f64, l.y as f64)
+            });
+            let title = format!("frame {f} ({:.2} s)", f as f32 / 60.0);
+            let view = SideView {
+                title: &title,
+                forward: FORWARD,
+                height: HEIGHT,
+                groups: &limb_groups(&bones),
+                marks: None,
+                legend: k == 0,
+            };
+            view.draw(panel)?;
         }
-        if k > 0 {
-            line(&mut img, (k as f32 * pw as f32, 0.0), (k as f32 * pw as f32, ph as f32), Rgb([210, 210, 210]), 1);
-        }
-    }
-    img.save(path).map_err(|e| SynthError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
+        Ok(())
+    });
+    write_png(path, bytes)
 }
 
-/// Points of one plotted series and its colour.
-pub type Series<'a> = (&'a [(f32, f32)], [u8; 3]);
-
-/// A scatter plot of point series (x, y) with axes from the given ranges
-/// and grid lines every `grid` units; each series has its own colour.
-pub fn scatter(
-    series: &[Series<'_>],
-    x_range: (f32, f32),
-    y_range: (f32, f32),
-    grid: (f32, f32),
-    path: &Path,
-) -> Result<(), SynthError> {
-    let (w, h) = (640u32, 420u32);
-    let (l, r, t, b) = (50.0, 20.0, 20.0, 40.0);
-    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
-    let px = |x: f32| l + (x - x_range.0) / (x_range.1 - x_range.0) * (w as f32 - l - r);
-    let py = |y: f32| h as f32 - b - (y - y_range.0) / (y_range.1 - y_range.0) * (h as f32 - t - b);
-    let mut gx = (x_range.0 / grid.0).ceil() * grid.0;
-    while gx <= x_range.1 + 1e-4 {
-        line(&mut img, (px(gx), t), (px(gx), h as f32 - b), Rgb([225, 225, 225]), 1);
-        gx += grid.0;
-    }
-    let mut gy = (y_range.0 / grid.1).ceil() * grid.1;
-    while gy <= y_range.1 + 1e-4 {
-        line(&mut img, (l, py(gy)), (w as f32 - r, py(gy)), Rgb([225, 225, 225]), 1);
-        gy += grid.1;
-    }
-    line(&mut img, (l, h as f32 - b), (w as f32 - r, h as f32 - b), Rgb([0, 0, 0]), 1);
-    line(&mut img, (l, t), (l, h as f32 - b), Rgb([0, 0, 0]), 1);
-    for (points, c) in series {
-        for &(x, y) in points.iter() {
-            if x < x_range.0 || x > x_range.1 || y < y_range.0 || y > y_range.1 {
-                continue;
-            }
-            let (cx, cy) = (px(x), py(y));
-            line(&mut img, (cx, cy), (cx, cy), Rgb(*c), 4);
-        }
-    }
-    img.save(path).map_err(|e| SynthError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
+/// How a [`Series`] is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    /// One dot per point.
+    Dots,
+    /// The points joined in order (a curve).
+    Line,
 }
 
-/// Side views (forward to the right, up) of pose pairs in root space, one
-/// panel each: `reference` in grey under `pose` in colour (left limbs red,
-/// right blue). For comparing key poses with real ones.
+/// One series of a [`scatter`] plot: its legend label, points (x, y), colour.
+pub struct Series<'a> {
+    pub label: &'a str,
+    pub points: &'a [(f32, f32)],
+    pub colour: [u8; 3],
+    pub mark: Mark,
+}
+
+/// Title, axis titles (with units) and ranges of a [`scatter`] plot.
+pub struct Axes<'a> {
+    pub title: &'a str,
+    pub x: &'a str,
+    pub y: &'a str,
+    pub x_range: (f32, f32),
+    pub y_range: (f32, f32),
+}
+
+/// A scatter plot of point series with a legend. Points outside the ranges
+/// or not finite are left out (the plot says how many were not finite).
+pub fn scatter(axes: &Axes<'_>, series: &[Series<'_>], path: &Path) -> Result<(), SynthError> {
+    let inside = |&(x, y): &(f64, f64)| {
+        x >= axes.x_range.0 as f64
+            && x <= axes.x_range.1 as f64
+            && y >= axes.y_range.0 as f64
+            && y <= axes.y_range.1 as f64
+    };
+    let mut skipped = 0;
+    let kept: Vec<Vec<(f64, f64)>> = series
+        .iter()
+        .map(|s| {
+            let (points, bad) = mann_plot::finite_points(s.points.iter().map(|&(x, y)| (x as f64, y as f64)));
+            skipped += bad;
+            points.into_iter().filter(inside).collect()
+        })
+        .collect();
+    let bytes = mann_plot::png((680, 460), |area| {
+        let x = axes.x_range.0 as f64..axes.x_range.1 as f64;
+        let y = axes.y_range.0 as f64..axes.y_range.1 as f64;
+        let mut chart = ChartBuilder::on(area)
+            .caption(axes.title, (mann_plot::FONT, 18))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(x, y)?;
+        chart
+            .configure_mesh()
+            .x_desc(axes.x)
+            .y_desc(axes.y)
+            .light_line_style(RGBColor(238, 238, 238))
+            .label_style((mann_plot::FONT, 14))
+            .axis_desc_style((mann_plot::FONT, 15))
+            .draw()?;
+        for (s, points) in series.iter().zip(&kept) {
+            let colour = RGBColor(s.colour[0], s.colour[1], s.colour[2]);
+            let drawn = match s.mark {
+                Mark::Line => chart.draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2)))?,
+                Mark::Dots => chart.draw_series(points.iter().map(|&p| Circle::new(p, 2, colour.filled())))?,
+            };
+            drawn.label(s.label).legend(move |(x, y)| Circle::new((x + 8, y), 4, colour.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font((mann_plot::FONT, 14))
+            .draw()?;
+        if skipped > 0 {
+            let note = format!("{skipped} non-finite points not shown");
+            area.draw_text(&note, &(mann_plot::FONT, 14).into_font().color(&RED), (70, 440))?;
+        }
+        Ok(())
+    });
+    write_png(path, bytes)
+}
+
+/// Side views (forward to the right, up) of labelled pose pairs in root
+/// space, one panel each: `reference` in grey under `pose` in colour (left
+/// limbs red, right blue). For comparing key poses with real ones.
 pub fn pose_overlay(
-    pairs: &[(&[Vec3], &[Vec3])],
+    pairs: &[(&str, &[Vec3], &[Vec3])],
     names: &[String],
     parents: &[Option<usize>],
     path: &Path,
 ) -> Result<(), SynthError> {
-    let (pw, ph) = (300u32, 300u32);
-    let scale = 250.0; // pixels per metre
-    let mut img = RgbImage::from_pixel(pw * pairs.len().max(1) as u32, ph, BACKGROUND);
-    for (k, (reference, pose)) in pairs.iter().enumerate() {
-        let ox = k as f32 * pw as f32 + pw as f32 * 0.3;
-        let oy = ph as f32 - 24.0;
-        let to_px = |p: Vec3| (ox + p.z * scale, oy - p.y * scale);
-        line(&mut img, (k as f32 * pw as f32 + 6.0, oy), ((k + 1) as f32 * pw as f32 - 6.0, oy), GROUND, 1);
-        for (j, parent) in parents.iter().enumerate() {
-            let Some(p) = *parent else { continue };
-            if j < reference.len() && p < reference.len() {
-                line(&mut img, to_px(reference[p]), to_px(reference[j]), Rgb([175, 175, 175]), 5);
-            }
+    let (pw, ph) = (300u32, 330u32);
+    let bytes = mann_plot::png((pw * pairs.len().max(1) as u32, ph), |area| {
+        for (k, (panel, (label, reference, pose))) in
+            area.split_evenly((1, pairs.len().max(1))).iter().zip(pairs).enumerate()
+        {
+            let at = |points: &[Vec3]| move |j: usize| (points[j].z as f64, points[j].y as f64);
+            let reference: Vec<Segment> =
+                bones_by_side(names, parents, reference.len(), at(reference)).into_iter().flatten().collect();
+            let bones = bones_by_side(names, parents, pose.len(), at(pose));
+            let [l, b, r] = limb_groups(&bones);
+            let groups = [Segments { label: "reference", colour: REFERENCE, width: 5, segments: &reference }, l, b, r];
+            let view = SideView {
+                title: label,
+                forward: OVERLAY_FORWARD,
+                height: HEIGHT,
+                groups: &groups,
+                marks: None,
+                legend: k == 0,
+            };
+            view.draw(panel)?;
         }
-        for (j, parent) in parents.iter().enumerate() {
-            let Some(p) = *parent else { continue };
-            if j < pose.len() && p < pose.len() {
-                line(&mut img, to_px(pose[p]), to_px(pose[j]), joint_colour(&names[j]), 2);
-            }
-        }
-        if k > 0 {
-            line(&mut img, (k as f32 * pw as f32, 0.0), (k as f32 * pw as f32, ph as f32), Rgb([210, 210, 210]), 1);
-        }
-    }
-    img.save(path).map_err(|e| SynthError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
+        Ok(())
+    });
+    write_png(path, bytes)
 }
