@@ -6,7 +6,7 @@ use std::path::Path;
 
 use glam::Vec3;
 use mann_plot::plotters::prelude::*;
-use mann_plot::{Segments, SideView};
+use mann_plot::{Marks, Segment, Segments, SideView};
 use motion::{ContactThresholds, FootContacts, Kinematics, RigMap, RootTrajectory, read_bvh, retarget};
 
 const PANEL: u32 = 380;
@@ -20,7 +20,7 @@ fn bones(
     f: usize,
     origin: Vec3,
     forward: Vec3,
-) -> Vec<((f64, f64), (f64, f64))> {
+) -> Vec<Segment> {
     let at = |j: usize| {
         let p = kin.position(f, j);
         ((p - origin).dot(forward) as f64, p.y as f64)
@@ -80,7 +80,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                 forward: -0.75..0.9,
                 height: -0.05..1.3,
                 groups: &groups,
-                marks: Some(("paw in contact", RGBColor(20, 60, 220), paws)),
+                marks: Some(Marks { label: "paw in contact", colour: RGBColor(20, 60, 220), points: paws }),
                 legend: k == 0,
             }
             .draw(cell)?;

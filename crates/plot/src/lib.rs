@@ -107,13 +107,23 @@ pub fn axis_range(values: impl IntoIterator<Item = f64>, pad: f64, min_span: f64
     mid - half..mid + half
 }
 
+/// A line segment from one (x, y) point to another.
+pub type Segment = ((f64, f64), (f64, f64));
+
 /// A group of line segments (bones) drawn in one colour and width, with a
 /// legend entry.
 pub struct Segments<'a> {
     pub label: &'a str,
     pub colour: RGBColor,
     pub width: u32,
-    pub segments: &'a [((f64, f64), (f64, f64))],
+    pub segments: &'a [Segment],
+}
+
+/// Points marked with small filled squares, with a legend entry.
+pub struct Marks<'a> {
+    pub label: &'a str,
+    pub colour: RGBColor,
+    pub points: &'a [(f64, f64)],
 }
 
 /// A side-view panel: horizontal forward (m), vertical height (m), with a
@@ -126,7 +136,7 @@ pub struct SideView<'a> {
     pub forward: std::ops::Range<f64>,
     pub height: std::ops::Range<f64>,
     pub groups: &'a [Segments<'a>],
-    pub marks: Option<(&'a str, RGBColor, &'a [(f64, f64)])>,
+    pub marks: Option<Marks<'a>>,
     pub legend: bool,
 }
 
@@ -162,7 +172,7 @@ impl SideView<'_> {
                 .label(g.label)
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], style));
         }
-        if let Some((label, colour, marks)) = self.marks {
+        if let Some(Marks { label, colour, points: marks }) = self.marks {
             chart
                 .draw_series(
                     marks.iter().map(|&p| EmptyElement::at(p) + Rectangle::new([(-4, -4), (4, 4)], colour.filled())),

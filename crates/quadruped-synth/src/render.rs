@@ -6,7 +6,7 @@ use std::path::Path;
 
 use glam::Vec3;
 use mann_plot::plotters::prelude::*;
-use mann_plot::{Segments, SideView};
+use mann_plot::{Segment, Segments, SideView};
 use motion::{Kinematics, RootTrajectory};
 
 use crate::corpus::SynthError;
@@ -34,8 +34,6 @@ fn side(name: &str) -> Side {
         Side::Body
     }
 }
-
-type Segment = ((f64, f64), (f64, f64));
 
 /// The bones of one pose split by side, as (forward, height) segments.
 fn bones_by_side(
@@ -179,11 +177,16 @@ pub fn scatter(axes: &Axes<'_>, series: &[Series<'_>], path: &Path) -> Result<()
             .draw()?;
         for (s, points) in series.iter().zip(&kept) {
             let colour = RGBColor(s.colour[0], s.colour[1], s.colour[2]);
-            let drawn = match s.mark {
-                Mark::Line => chart.draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2)))?,
-                Mark::Dots => chart.draw_series(points.iter().map(|&p| Circle::new(p, 2, colour.filled())))?,
+            match s.mark {
+                Mark::Line => chart
+                    .draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2)))?
+                    .label(s.label)
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))),
+                Mark::Dots => chart
+                    .draw_series(points.iter().map(|&p| Circle::new(p, 2, colour.filled())))?
+                    .label(s.label)
+                    .legend(move |(x, y)| Circle::new((x + 9, y), 4, colour.filled())),
             };
-            drawn.label(s.label).legend(move |(x, y)| Circle::new((x + 8, y), 4, colour.filled()));
         }
         chart
             .configure_series_labels()
@@ -215,10 +218,12 @@ pub fn pose_overlay(
         for (k, (panel, (label, reference, pose))) in
             area.split_evenly((1, pairs.len().max(1))).iter().zip(pairs).enumerate()
         {
-            let at = |points: &[Vec3]| move |j: usize| (points[j].z as f64, points[j].y as f64);
-            let reference: Vec<Segment> =
-                bones_by_side(names, parents, reference.len(), at(reference)).into_iter().flatten().collect();
-            let bones = bones_by_side(names, parents, pose.len(), at(pose));
+            let side_view = |p: Vec3| (p.z as f64, p.y as f64);
+            let reference: Vec<Segment> = bones_by_side(names, parents, reference.len(), |j| side_view(reference[j]))
+                .into_iter()
+                .flatten()
+                .collect();
+            let bones = bones_by_side(names, parents, pose.len(), |j| side_view(pose[j]));
             let [l, b, r] = limb_groups(&bones);
             let groups = [Segments { label: "reference", colour: REFERENCE, width: 5, segments: &reference }, l, b, r];
             let view = SideView {
@@ -234,4 +239,53 @@ pub fn pose_overlay(
         Ok(())
     });
     write_png(path, bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(path: &Path) -> image::RgbImage {
+        image::open(path).unwrap().to_rgb8()
+    }
+
+    fn count(img: &image::RgbImage, c: [u8; 3]) -> usize {
+        img.pixels().filter(|p| p.0 == c).count()
+    }
+
+    #[test]
+    fn scatter_draws_every_series_and_survives_non_finite_points() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.png");
+        let line = [(0.0, 0.0), (1.0, 1.0), (2.0, f32::NAN), (3.0, 3.0)];
+        let dots = [(0.5, 2.0), (f32::INFINITY, 1.0), (9.0, 9.0)];
+        let axes = Axes { title: "t", x: "x (m)", y: "y (m)", x_range: (0.0, 4.0), y_range: (0.0, 4.0) };
+        let series = [
+            Series { label: "line", points: &line, colour: [10, 200, 10], mark: Mark::Line },
+            Series { label: "dots", points: &dots, colour: [200, 10, 200], mark: Mark::Dots },
+        ];
+        scatter(&axes, &series, &path).unwrap();
+        let img = read(&path);
+        assert!(count(&img, [10, 200, 10]) > 100, "the line is drawn");
+        assert!(count(&img, [200, 10, 200]) > 10, "the dot inside the ranges is drawn");
+        let red = img.pixels().filter(|p| p.0[0] > 200 && p.0[1] < 90 && p.0[2] < 90).count();
+        assert!(red > 20, "the note on the 2 non-finite points is drawn");
+    }
+
+    #[test]
+    fn pose_overlays_draw_reference_and_pose() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.png");
+        let names: Vec<String> = ["Hips", "Spine", "LeftLeg", "RightLeg"].iter().map(|s| s.to_string()).collect();
+        let parents = [None, Some(0), Some(0), Some(0)];
+        let pose = [Vec3::new(0.0, 0.4, 0.0), Vec3::new(0.0, 0.4, 0.4), Vec3::new(0.0, 0.0, 0.0), Vec3::ZERO];
+        let reference = pose.map(|p| p + Vec3::new(0.0, 0.05, 0.05));
+        pose_overlay(&[("idle", &reference, &pose), ("idle again", &reference, &pose)], &names, &parents, &path)
+            .unwrap();
+        let img = read(&path);
+        assert_eq!(img.dimensions(), (600, 330));
+        assert!(count(&img, [REFERENCE.0, REFERENCE.1, REFERENCE.2]) > 100);
+        assert!(count(&img, [LEFT.0, LEFT.1, LEFT.2]) > 50);
+        assert!(count(&img, [BODY.0, BODY.1, BODY.2]) > 50);
+    }
 }
