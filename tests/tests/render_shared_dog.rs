@@ -1,6 +1,11 @@
 //! The shared real `Dog.glb` (26 MANN-named joints, textured, its own bind
 //! pose and node transforms) loads, binds by joint name and renders.
+//!
+//! Cross-crate because it needs the shared real data (with this crate's
+//! rule that CI never skips it) and the motion crate's MANN joint names;
+//! the rendering checks are the renderer's own test helpers.
 
+#[path = "../../crates/renderer/tests/common/mod.rs"]
 mod render_common;
 
 use render_common::*;
@@ -29,7 +34,7 @@ fn shared_dog_loads_with_its_skin_and_texture() {
 fn a_mann_pose_binds_by_joint_name() {
     let Some(model) = shared_dog() else { return };
     // The 27 MANN names: all but HeadSite exist in Dog.glb.
-    let names: Vec<String> = renderer::dog::MANN_JOINTS.iter().map(|(n, _)| n.to_string()).collect();
+    let names: Vec<String> = motion::MANN_JOINTS.iter().map(|n| n.to_string()).collect();
     let rest = Pose::rest_of(&model);
     let world: Vec<_> = names.iter().map(|n| rest.get(n).unwrap_or_default()).collect();
     let binding = PoseBinding::new(&model, &names, &[]).expect("bind");
@@ -43,7 +48,7 @@ fn a_mann_pose_binds_by_joint_name() {
     assert!(PoseBinding::new(&model, &renamed, &[]).is_err(), "unmapped foreign names must not bind");
     // The rest pose through the binding reproduces the rest state.
     let mut out = Vec::new();
-    binding.node_world(&model, &Pose::new(names, world), &mut out);
+    binding.node_world(&model, &world, &mut out);
     for (a, b) in out.iter().zip(model.rest_world()) {
         assert!(a.abs_diff_eq(b, 1e-5));
     }

@@ -178,9 +178,14 @@ impl App {
             .with_inner_size(winit::dpi::LogicalSize::new(width, height));
         let window = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
         let character = self.pending_character.take().context("the character was already uploaded")?;
-        let mut gfx =
-            Gfx::new(window.clone(), event_loop.owned_display_handle(), character, self.sim.character.joint_names())?;
-        gfx.align_to_standing(&self.sim.standing);
+        let c = &self.sim.character;
+        let gfx = Gfx::new(
+            window.clone(),
+            event_loop.owned_display_handle(),
+            character,
+            c.joint_names(),
+            c.standing_world_matrices(),
+        )?;
         self.adapter = gfx.gpu.adapter_summary();
         let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
         let egui = egui_winit::State::new(
@@ -311,7 +316,7 @@ impl App {
             self.files.status = Some(match sim::load_model(&path).and_then(|m| self.sim.replace_model(m)) {
                 Ok(()) => {
                     if let Some(w) = &mut self.window {
-                        w.gfx.align_to_standing(&self.sim.standing);
+                        w.gfx.align_to_standing(self.sim.character.standing_world_matrices());
                     }
                     (false, format!("loaded model {}", path.display()))
                 }

@@ -10,10 +10,11 @@ use glam::{Mat4, Vec3};
 use renderer::{
     Acquired, DebugLines, FrameData, Gpu, Lighting, Model, ModelDraw, ModelId, OffscreenTarget, OrbitCamera,
 };
-use renderer::{Pose, PoseBinding, Renderer, WindowSurface};
+use renderer::{PoseBinding, Renderer, WindowSurface};
 use winit::window::Window;
 
-/// A glTF character bound to the network's joints.
+/// A glTF character bound to the network's joints (see
+/// [`PoseBinding::for_skeleton`]).
 pub struct CharacterModel {
     pub model: Model,
     pub id: ModelId,
@@ -52,22 +53,27 @@ pub struct Gfx {
     renderer: Renderer,
     egui_renderer: egui_wgpu::Renderer,
     pub character: CharacterModel,
-    pose: Pose,
+    /// The network's joint names and standing pose, kept for characters
+    /// loaded later.
+    joint_names: Vec<String>,
+    standing: Vec<Mat4>,
     node_world: Vec<Mat4>,
     palette: Vec<Mat4>,
     lighting: Lighting,
-    /// The pose the binding is aligned to, kept for characters loaded later.
-    standing: Option<Pose>,
     /// The surface can be copied from (needed for screenshots).
     can_read_back: bool,
 }
 
 impl Gfx {
+    /// Opens the GPU for `window` and binds `character` to the network's
+    /// joints through their `standing` pose
+    /// ([`Character::standing_world_matrices`](controller::Character::standing_world_matrices)).
     pub fn new(
         window: Arc<Window>,
         display: winit::event_loop::OwnedDisplayHandle,
         character: Model,
         joint_names: &[&str],
+        standing: &[Mat4],
     ) -> anyhow::Result<Gfx> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(display)));
@@ -87,9 +93,7 @@ impl Gfx {
         let (w, h) = (surface.config.width, surface.config.height);
         let mut renderer = Renderer::new(&gpu.device, &gpu.queue, &gpu.adapter, format, w, h);
         let egui_renderer = egui_wgpu::Renderer::new(&gpu.device, format, egui_wgpu::RendererOptions::default());
-        let pose_names: Vec<String> = joint_names.iter().map(|s| s.to_string()).collect();
-        let character = bind_character(&mut renderer, character, &pose_names)?;
-        let pose = Pose::new(pose_names, vec![Mat4::IDENTITY; joint_names.len()]);
+        let character = bind_character(&mut renderer, character, joint_names, standing)?;
         Ok(Gfx {
             gpu,
             surface,
@@ -97,11 +101,11 @@ impl Gfx {
             renderer,
             egui_renderer,
             character,
-            pose,
+            joint_names: joint_names.iter().map(|s| s.to_string()).collect(),
+            standing: standing.to_vec(),
             node_world: Vec::new(),
             palette: Vec::new(),
             lighting: Lighting::default(),
-            standing: None,
             can_read_back,
         })
     }
@@ -109,26 +113,16 @@ impl Gfx {
     /// Loads another glTF character; on error the current one stays.
     pub fn load_character(&mut self, path: &Path) -> anyhow::Result<()> {
         let model = Model::load(path)?;
-        let character = bind_character(&mut self.renderer, model, &self.pose.names)?;
-        self.character = character;
-        if let Some(standing) = self.standing.take() {
-            self.align_to(standing);
-        }
+        self.character = bind_character(&mut self.renderer, model, &self.joint_names, &self.standing)?;
         Ok(())
     }
 
-    /// Aligns the character's joint frames to the network's standing pose
-    /// (`Sim::standing`), so that pose shows the model's bind posture; the
-    /// project dog's head frame and the whole of the shared Dog.glb follow
-    /// other conventions than the network's joints.
-    pub fn align_to(&mut self, standing: Pose) {
-        self.character.binding.align_rotations_to_reference(&self.character.model, &standing);
-        self.standing = Some(standing);
-    }
-
-    /// [`align_to`](Self::align_to) from the network's joint matrices.
+    /// Re-aligns the character to a new standing pose of the network's
+    /// joints (after another network was loaded).
     pub fn align_to_standing(&mut self, standing: &[Mat4]) {
-        self.align_to(Pose::new(self.pose.names.clone(), standing.to_vec()));
+        self.character.binding.align_rotations_to_reference(&self.character.model, standing);
+        self.standing.clear();
+        self.standing.extend_from_slice(standing);
     }
 
     pub fn resize(&mut self, width: u32, height: u32) {
@@ -168,11 +162,8 @@ impl Gfx {
         }
         let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
 
-        for (i, m) in self.pose.world.iter_mut().zip(scene.joint_world) {
-            *i = *m;
-        }
         let c = &self.character;
-        c.binding.node_world(&c.model, &self.pose, &mut self.node_world);
+        c.binding.node_world(&c.model, scene.joint_world, &mut self.node_world);
         c.model.palette_from_world(&self.node_world, Mat4::IDENTITY, &mut self.palette);
         let draws = [ModelDraw { model: c.id, palette: &self.palette }];
         let mut camera = scene.camera.matrices(aspect(scene.viewport_px));
@@ -255,8 +246,13 @@ impl Gfx {
     }
 }
 
-fn bind_character(renderer: &mut Renderer, model: Model, pose_names: &[String]) -> anyhow::Result<CharacterModel> {
-    let binding = PoseBinding::new(&model, pose_names, &[]).with_context(|| {
+fn bind_character(
+    renderer: &mut Renderer,
+    model: Model,
+    joint_names: &[impl AsRef<str>],
+    standing: &[Mat4],
+) -> anyhow::Result<CharacterModel> {
+    let binding = PoseBinding::for_skeleton(&model, joint_names, standing).with_context(|| {
         format!("{}: cannot drive this character with the network's joints", model.source.display())
     })?;
     let id = renderer.add_model(&model);

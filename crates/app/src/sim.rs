@@ -133,10 +133,6 @@ pub struct Sim {
     pub recorder: Recorder,
     pub last_signal: ControlSignal,
     pub source: InputSource,
-    /// The dog's joint matrices right after `reset` (standing idle at the
-    /// origin): the reference a glTF binding is aligned to, since the
-    /// network's joint frames need not match a character's bind frames.
-    pub standing: Vec<glam::Mat4>,
 }
 
 /// What the Network panel shows about the model.
@@ -159,7 +155,6 @@ impl Sim {
         let mut character = Character::new(model.mann, CharacterOptions::default())
             .with_context(|| format!("model {}", model_info.path.display()))?;
         character.reset();
-        let standing = character.joint_world_matrices().to_vec();
         let joints = character.joint_names().len();
         Ok(Sim {
             character,
@@ -177,7 +172,6 @@ impl Sim {
             recorder: Recorder::new(joints, (RECORD_S / STEP_S).round() as usize),
             last_signal: ControlSignal::IDLE,
             source: InputSource::Keyboard,
-            standing,
         })
     }
 
@@ -191,7 +185,6 @@ impl Sim {
         self.history = GatingHistory::new(info.experts);
         self.model_info = info;
         self.reset();
-        self.standing = self.character.joint_world_matrices().to_vec();
         Ok(())
     }
 

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, anyhow};
+use anyhow::Context;
 use clap::Args as ClapArgs;
 
 #[derive(ClapArgs)]
@@ -13,8 +13,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let skeleton = renderer::dog::mann_standing_skeleton();
-    let glb = renderer::dog::make_dog_glb(&skeleton).map_err(|e| anyhow!("building the dog: {e}"))?;
+    let skeleton = dog_asset::mann_standing_skeleton();
+    let glb = dog_asset::make_dog_glb(&skeleton).context("building the dog")?;
     std::fs::write(&args.output, &glb).with_context(|| format!("writing {}", args.output.display()))?;
     let model = renderer::Model::from_slice(&glb, &args.output).context("re-reading the generated dog")?;
     tracing::info!(

@@ -9,7 +9,7 @@ use anyhow::{Context, anyhow, bail};
 use clap::Args as ClapArgs;
 use controller::{Character, CharacterOptions, FPS, Script};
 use renderer::glam::{Mat4, Vec3};
-use renderer::{DebugLines, Model, Pose, PoseBinding, Snapshot, View};
+use renderer::{DebugLines, Model, PoseBinding, Snapshot, View};
 
 #[derive(ClapArgs)]
 pub struct Args {
@@ -73,7 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let shift = Vec3::new(rollout.root.x, 0.0, rollout.root.z);
             snap.bounds = (snap.bounds.0 + shift, snap.bounds.1 + shift);
             if args.skeleton {
-                let positions: Vec<Vec3> = rollout.pose.world.iter().map(|m| m.w_axis.truncate()).collect();
+                let positions: Vec<Vec3> = rollout.world.iter().map(|m| m.w_axis.truncate()).collect();
                 lines.skeleton(&positions, &rollout.parents, renderer::lines::colors::SKELETON);
             }
             if args.debug {
@@ -113,9 +113,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// The character's pose after a headless rollout.
 struct Rollout {
-    pose: Pose,
-    /// The pose right after `reset`: standing idle at the origin.
-    standing: Pose,
+    names: &'static [&'static str],
+    /// Joint world matrices at the shown frame.
+    world: Vec<Mat4>,
+    /// The same right after `reset`: standing idle at the origin.
+    standing: Vec<Mat4>,
     parents: Vec<Option<usize>>,
     root: Vec3,
     /// Trajectory, contacts and target direction at the shown frame.
@@ -131,8 +133,7 @@ fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow:
     let model = args.model.clone().unwrap_or_else(controller::default_model_path);
     let mut character = Character::load(&model, CharacterOptions::default())?;
     character.reset();
-    let names: Vec<String> = character.joint_names().iter().map(|n| n.to_string()).collect();
-    let standing = Pose::new(names.clone(), character.joint_world_matrices().to_vec());
+    let standing = character.standing_world_matrices().to_vec();
     // Frame f shows the state after the step at f / 60 s (as in `mann rollout`).
     let frames = ((t_s * FPS).round() as usize).max(1);
     for f in 0..frames {
@@ -151,25 +152,21 @@ fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow:
     debug.arrow(character.root_position(), character.target_direction(), 0.5, renderer::lines::colors::TARGET);
     Ok(Rollout {
         debug,
+        names: character.joint_names(),
+        world: character.joint_world_matrices().to_vec(),
         standing,
-        pose: Pose::new(names, character.joint_world_matrices().to_vec()),
         parents: character.parents().to_vec(),
         root: character.root_position(),
     })
 }
 
-/// Node world transforms of `model` for the rollout's pose. The joint
-/// frames of the controller's pose follow the motion crate's convention,
-/// which no glTF rig needs to share (the project dog's head frame and the
-/// whole of the shared Dog.glb differ), so the binding is aligned to the
-/// character's own standing pose right after `reset` (idle at the origin,
-/// facing +z): that pose maps onto the model's bind posture, a standing dog.
+/// Node world transforms of `model` for the rollout's pose, bound through
+/// the character's standing pose (see [`PoseBinding::for_skeleton`]).
 fn bind_rollout(model: &Model, rollout: &Rollout) -> anyhow::Result<Vec<Mat4>> {
-    let mut binding = PoseBinding::new(model, &rollout.pose.names, &[])
+    let binding = PoseBinding::for_skeleton(model, rollout.names, &rollout.standing)
         .with_context(|| format!("binding the rollout's pose to {}", model.source.display()))?;
-    binding.align_rotations_to_reference(model, &rollout.standing);
     let mut world = Vec::new();
-    binding.node_world(model, &rollout.pose, &mut world);
+    binding.node_world(model, &rollout.world, &mut world);
     Ok(world)
 }
 
@@ -181,10 +178,10 @@ mod tests {
     fn a_rollout_in_its_standing_pose_shows_the_bind_pose_where_the_dog_stands() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/dog.glb");
         let model = Model::load(&path).unwrap();
-        let names: Vec<String> = renderer::dog::MANN_JOINTS.iter().map(|(n, _)| n.to_string()).collect();
+        let names = &motion::MANN_JOINTS;
         // A standing pose in some other frame convention (every joint turned
         // by its own rotation), then the same pose walked 2 m forward.
-        let rest = Pose::rest_of(&model);
+        let rest = renderer::Pose::rest_of(&model);
         let standing: Vec<Mat4> = names
             .iter()
             .enumerate()
@@ -192,14 +189,15 @@ mod tests {
             .collect();
         let walked: Vec<Mat4> = standing.iter().map(|m| Mat4::from_translation(Vec3::Z * 2.0) * *m).collect();
         let rollout = Rollout {
-            pose: Pose::new(names.clone(), walked),
-            standing: Pose::new(names.clone(), standing),
+            names,
+            world: walked,
+            standing,
             parents: vec![],
             root: Vec3::Z * 2.0,
             debug: DebugLines::default(),
         };
         let world = bind_rollout(&model, &rollout).unwrap();
-        for n in &names {
+        for n in names {
             let i = model.node_index(n).unwrap();
             let want = Mat4::from_translation(Vec3::Z * 2.0) * model.rest_world()[i];
             assert!(world[i].abs_diff_eq(want, 1e-4), "{n}: {} vs {want}", world[i]);

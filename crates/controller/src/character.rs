@@ -145,6 +145,8 @@ pub struct Character {
     positions: [Vec3; JOINTS],
     rotations: [Quat; JOINTS],
     matrices: [Mat4; JOINTS],
+    /// `matrices` at the end of the last `reset`.
+    standing: [Mat4; JOINTS],
     last_network_ms: f32,
     frame: u64,
     rejected_frames: u64,
@@ -217,6 +219,7 @@ impl Character {
             positions: [Vec3::ZERO; JOINTS],
             rotations: [Quat::IDENTITY; JOINTS],
             matrices: [Mat4::IDENTITY; JOINTS],
+            standing: [Mat4::IDENTITY; JOINTS],
             last_network_ms: 0.0,
             frame: 0,
             rejected_frames: 0,
@@ -276,6 +279,7 @@ impl Character {
         self.options.post.ground_m = if ground.is_finite() { ground.clamp(0.0, 0.08) } else { 0.0 };
         self.locks = [PawLock::default(); 4];
         self.postprocess();
+        self.standing = self.matrices;
         self.frame = 0;
         self.rejected_frames = 0;
     }
@@ -605,6 +609,14 @@ impl Character {
     /// along the displayed bones), translation the displayed joint position.
     pub fn joint_world_matrices(&self) -> &[Mat4] {
         &self.matrices
+    }
+    /// [`joint_world_matrices`](Self::joint_world_matrices) right after the
+    /// last [`reset`](Self::reset): standing idle at the origin, facing +z.
+    /// A glTF character is bound to the controller's joints through this
+    /// posture, which its bind pose shows, since its joint frames need not
+    /// follow the motion crate's convention.
+    pub fn standing_world_matrices(&self) -> &[Mat4] {
+        &self.standing
     }
     /// World rotations of the joints (as in `joint_world_matrices`).
     pub fn joint_rotations(&self) -> &[Quat] {

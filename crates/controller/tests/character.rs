@@ -48,6 +48,22 @@ fn reset_stands_at_the_origin_facing_forward() {
 }
 
 #[test]
+fn the_standing_pose_is_the_pose_right_after_reset() {
+    let mut c = random_character(2);
+    let standing = c.standing_world_matrices().to_vec();
+    assert_eq!(standing, c.joint_world_matrices(), "new() resets");
+    let mut state = 5;
+    for _ in 0..120 {
+        c.step(&random_signal(&mut state));
+    }
+    assert_ne!(c.joint_world_matrices(), &standing[..], "the dog moved");
+    assert_eq!(c.standing_world_matrices(), &standing[..], "steps keep the standing pose");
+    c.reset();
+    assert_eq!(c.joint_world_matrices(), &standing[..], "reset is deterministic");
+    assert_eq!(c.standing_world_matrices(), &standing[..]);
+}
+
+#[test]
 fn a_model_of_the_wrong_size_is_a_clear_error() {
     let mut config = MannConfig::paper_io(2, 16);
     config.outputs = 300;

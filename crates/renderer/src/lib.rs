@@ -1,15 +1,38 @@
-//! `renderer`: draws skinned glTF characters (the project's generated dog or
-//! any glTF 2.0 file) with wgpu, into a window surface or an offscreen
-//! texture with the same code, and generates the project's dog model.
+//! `renderer`: draws skinned glTF characters (the project's dog or any
+//! glTF 2.0 file) with wgpu, into a window surface or an offscreen texture
+//! with the same code. It is runtime only: the project's dog is authored
+//! offline by the `dog-asset` crate.
 //!
 //! Data flow: [`Model::load`] → [`PoseBinding::new`] (pose joint names →
-//! nodes) → [`PoseBinding::node_world`] + [`Model::palette_from_world`] for
+//! nodes; [`PoseBinding::for_skeleton`] for a skeleton with its own joint
+//! frames) → [`PoseBinding::node_world`] + [`Model::palette_from_world`] for
 //! each pose → [`Renderer::render`] with a [`FrameData`]. The renderer knows
 //! poses only as joint names and world matrices; it does not depend on the
 //! motion crate or the network.
+//!
+//! Drawing one frame offscreen (needs a GPU adapter; lavapipe will do):
+//!
+//! ```no_run
+//! use renderer::glam::Mat4;
+//! use renderer::{DebugLines, Model, PoseBinding, Snapshot, View};
+//!
+//! let model = Model::load("assets/dog.glb")?;
+//! // Drive the model by joint name from some skeleton's world matrices
+//! // (here its own rest pose, so nothing moves).
+//! let names = ["Hips", "Spine", "Head"];
+//! let rest = model.rest_world();
+//! let joint_world: Vec<Mat4> = names.iter().map(|n| rest[model.node_index(n).unwrap()]).collect();
+//! let binding = PoseBinding::new(&model, &names, &[])?;
+//! let mut node_world = Vec::new();
+//! binding.node_world(&model, &joint_world, &mut node_world);
+//!
+//! let mut snapshot = Snapshot::new(model, 640, 360)?;
+//! let camera = snapshot.camera(View::ThreeQuarter);
+//! snapshot.render(&node_world, &camera, &DebugLines::default())?.save("dog.png")?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod camera;
-pub mod dog;
 pub mod error;
 pub mod gpu;
 pub mod lines;

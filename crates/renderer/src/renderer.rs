@@ -17,7 +17,7 @@ const SHADOW_MAP_SIZE: u32 = 2048;
 /// The uniform block of `shaders/common.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Globals {
+struct GlobalsUniform {
     view_proj: [[f32; 4]; 4],
     inv_view_proj: [[f32; 4]; 4],
     light_view_proj: [[f32; 4]; 4],
@@ -108,25 +108,17 @@ struct Targets {
 }
 
 /// Owns every pipeline and GPU resource; draws into any view of `color_format`.
+/// Owns every pipeline and GPU resource; draws into any view of `color_format`.
 pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     color_format: wgpu::TextureFormat,
     sample_count: u32,
-    globals: wgpu::Buffer,
-    globals_bind_group: wgpu::BindGroup,
-    lit_globals_bind_group: wgpu::BindGroup,
-    palette_layout: wgpu::BindGroupLayout,
-    material_layout: wgpu::BindGroupLayout,
-    shadow_view: wgpu::TextureView,
+    layouts: Layouts,
+    globals: Globals,
     material_sampler: wgpu::Sampler,
     white: wgpu::TextureView,
-    mesh_pipeline: wgpu::RenderPipeline,
-    shadow_pipeline: wgpu::RenderPipeline,
-    ground_pipeline: wgpu::RenderPipeline,
-    sky_pipeline: wgpu::RenderPipeline,
-    lines_pipeline: wgpu::RenderPipeline,
-    overlay_pipeline: wgpu::RenderPipeline,
+    pipelines: Pipelines,
     line_buffer: wgpu::Buffer,
     line_capacity: usize,
     models: Vec<GpuModel>,
@@ -161,6 +153,14 @@ fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
     }
 }
 
+fn line_vertex_layout() -> wgpu::VertexBufferLayout<'static> {
+    wgpu::VertexBufferLayout {
+        array_stride: size_of::<LineVertex>() as u64,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &LINE_ATTRIBUTES,
+    }
+}
+
 fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
@@ -174,94 +174,104 @@ fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-impl Renderer {
-    /// Builds pipelines for targets of `color_format` and size `width`×`height`
-    /// with 4× MSAA (1× if the format cannot be multisampled).
-    pub fn new(
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        adapter: &wgpu::Adapter,
-        color_format: wgpu::TextureFormat,
-        width: u32,
-        height: u32,
-    ) -> Renderer {
-        let flags = adapter.get_texture_format_features(color_format).flags;
-        let sample_count = if flags.sample_count_supported(4)
-            && flags.contains(wgpu::TextureFormatFeatureFlags::MULTISAMPLE_RESOLVE)
-        {
-            4
-        } else {
-            1
-        };
+fn texture_entry(binding: u32, sample_type: wgpu::TextureSampleType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type,
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
 
-        let globals = device.create_buffer(&wgpu::BufferDescriptor {
+fn sampler_entry(binding: u32, ty: wgpu::SamplerBindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Sampler(ty),
+        count: None,
+    }
+}
+
+/// The bind group layouts, by group: 0 is `globals` (or `lit_globals`,
+/// which adds the shadow map), 1 a model's matrix `palette`, 2 a `material`.
+struct Layouts {
+    globals: wgpu::BindGroupLayout,
+    lit_globals: wgpu::BindGroupLayout,
+    palette: wgpu::BindGroupLayout,
+    material: wgpu::BindGroupLayout,
+}
+
+impl Layouts {
+    fn new(device: &wgpu::Device) -> Layouts {
+        let layout = |label: &str, entries: &[wgpu::BindGroupLayoutEntry]| {
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
+        };
+        Layouts {
+            globals: layout("globals", &[uniform_entry(0)]),
+            lit_globals: layout(
+                "globals + shadow map",
+                &[
+                    uniform_entry(0),
+                    texture_entry(1, wgpu::TextureSampleType::Depth),
+                    sampler_entry(2, wgpu::SamplerBindingType::Comparison),
+                ],
+            ),
+            palette: layout(
+                "palette",
+                &[wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                }],
+            ),
+            material: layout(
+                "material",
+                &[
+                    uniform_entry(0),
+                    texture_entry(1, wgpu::TextureSampleType::Float { filterable: true }),
+                    sampler_entry(2, wgpu::SamplerBindingType::Filtering),
+                ],
+            ),
+        }
+    }
+
+    fn pipeline_layout(device: &wgpu::Device, label: &str, groups: &[&wgpu::BindGroupLayout]) -> wgpu::PipelineLayout {
+        let groups: Vec<Option<&wgpu::BindGroupLayout>> = groups.iter().map(|g| Some(*g)).collect();
+        device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &groups,
+            immediate_size: 0,
+        })
+    }
+}
+
+/// The per-frame uniform block, the shadow map it is rendered with, and the
+/// bind groups over both.
+struct Globals {
+    buffer: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    /// With the shadow map and its comparison sampler.
+    lit_bind_group: wgpu::BindGroup,
+    shadow_view: wgpu::TextureView,
+}
+
+impl Globals {
+    fn new(device: &wgpu::Device, layouts: &Layouts) -> Globals {
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("globals"),
-            size: size_of::<Globals>() as u64,
+            size: size_of::<GlobalsUniform>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let globals_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("globals"),
-            entries: &[uniform_entry(0)],
-        });
-        let lit_globals_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("globals + shadow map"),
-            entries: &[
-                uniform_entry(0),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Depth,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
-                    count: None,
-                },
-            ],
-        });
-        let palette_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("palette"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Storage { read_only: true },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
-        let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("material"),
-            entries: &[
-                uniform_entry(0),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-
         let shadow_texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("shadow map"),
             size: wgpu::Extent3d { width: SHADOW_MAP_SIZE, height: SHADOW_MAP_SIZE, depth_or_array_layers: 1 },
@@ -280,6 +290,222 @@ impl Renderer {
             compare: Some(wgpu::CompareFunction::LessEqual),
             ..Default::default()
         });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("globals"),
+            layout: &layouts.globals,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: buffer.as_entire_binding() }],
+        });
+        let lit_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("globals + shadow map"),
+            layout: &layouts.lit_globals,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: buffer.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&shadow_view) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&shadow_sampler) },
+            ],
+        });
+        Globals { buffer, bind_group, lit_bind_group, shadow_view }
+    }
+}
+
+/// What every pipeline of the scene pass shares: its colour target
+/// (alpha-blended), multisampling and depth format. Each pipeline is one
+/// shader module with `vs_main` and `fs_main`.
+struct ScenePass {
+    color_targets: [Option<wgpu::ColorTargetState>; 1],
+    multisample: wgpu::MultisampleState,
+}
+
+impl ScenePass {
+    fn new(color_format: wgpu::TextureFormat, sample_count: u32) -> ScenePass {
+        ScenePass {
+            color_targets: [Some(wgpu::ColorTargetState {
+                format: color_format,
+                blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+            multisample: wgpu::MultisampleState { count: sample_count, mask: !0, alpha_to_coverage_enabled: false },
+        }
+    }
+
+    fn depth(write: bool, compare: wgpu::CompareFunction) -> Option<wgpu::DepthStencilState> {
+        Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(compare),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn pipeline(
+        &self,
+        device: &wgpu::Device,
+        label: &str,
+        layout: &wgpu::PipelineLayout,
+        module: &wgpu::ShaderModule,
+        buffers: &[Option<wgpu::VertexBufferLayout>],
+        topology: wgpu::PrimitiveTopology,
+        depth_stencil: Option<wgpu::DepthStencilState>,
+    ) -> wgpu::RenderPipeline {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(label),
+            layout: Some(layout),
+            vertex: wgpu::VertexState {
+                module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers,
+            },
+            primitive: wgpu::PrimitiveState { topology, ..Default::default() },
+            depth_stencil,
+            multisample: self.multisample,
+            fragment: Some(wgpu::FragmentState {
+                module,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &self.color_targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+    }
+
+    /// Skinned, lit, shadowed meshes (`mesh.wgsl`): groups lit globals,
+    /// palette, material.
+    fn mesh(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
+        let layout =
+            Layouts::pipeline_layout(device, "mesh", &[&layouts.lit_globals, &layouts.palette, &layouts.material]);
+        let module = shader(device, "mesh.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, MESH_WGSL]);
+        let depth = Self::depth(true, wgpu::CompareFunction::Less);
+        self.pipeline(
+            device,
+            "mesh",
+            &layout,
+            &module,
+            &[Some(vertex_layout())],
+            wgpu::PrimitiveTopology::TriangleList,
+            depth,
+        )
+    }
+
+    /// The grid on y = 0, receiving the shadow (`ground.wgsl`).
+    fn ground(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
+        let layout = Layouts::pipeline_layout(device, "ground", &[&layouts.lit_globals]);
+        let module = shader(device, "ground.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, GROUND_WGSL]);
+        let depth = Self::depth(true, wgpu::CompareFunction::Less);
+        self.pipeline(device, "ground", &layout, &module, &[], wgpu::PrimitiveTopology::TriangleList, depth)
+    }
+
+    /// The sky gradient behind everything (`sky.wgsl`), no depth write.
+    fn sky(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
+        let layout = Layouts::pipeline_layout(device, "sky", &[&layouts.globals]);
+        let module = shader(device, "sky.wgsl", &[COMMON_WGSL, SKY_WGSL]);
+        let depth = Self::depth(false, wgpu::CompareFunction::Always);
+        self.pipeline(device, "sky", &layout, &module, &[], wgpu::PrimitiveTopology::TriangleList, depth)
+    }
+
+    /// Debug lines (`lines.wgsl`): depth-tested, and an overlay drawn on top.
+    fn lines(&self, device: &wgpu::Device, layouts: &Layouts) -> (wgpu::RenderPipeline, wgpu::RenderPipeline) {
+        let layout = Layouts::pipeline_layout(device, "lines", &[&layouts.globals]);
+        let module = shader(device, "lines.wgsl", &[COMMON_WGSL, LINES_WGSL]);
+        let buffers = [Some(line_vertex_layout())];
+        let lines = wgpu::PrimitiveTopology::LineList;
+        let tested = Self::depth(false, wgpu::CompareFunction::LessEqual);
+        let overlay = Self::depth(false, wgpu::CompareFunction::Always);
+        (
+            self.pipeline(device, "lines", &layout, &module, &buffers, lines, tested),
+            self.pipeline(device, "overlay lines", &layout, &module, &buffers, lines, overlay),
+        )
+    }
+}
+
+/// The shadow map's depth-only pipeline (`shadow.wgsl`, the mesh shader's
+/// skinning): groups globals, palette.
+fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
+    let layout = Layouts::pipeline_layout(device, "shadow", &[&layouts.globals, &layouts.palette]);
+    let module = shader(device, "shadow.wgsl", &[COMMON_WGSL, SHADOW_WGSL]);
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("shadow"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(vertex_layout())],
+        },
+        primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: wgpu::StencilState::default(),
+            // Slope-scaled bias against shadow acne on the lit side.
+            bias: wgpu::DepthBiasState { constant: 2, slope_scale: 2.0, clamp: 0.0 },
+        }),
+        multisample: wgpu::MultisampleState::default(),
+        fragment: None,
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// Every pipeline, in the order a frame uses them.
+struct Pipelines {
+    shadow: wgpu::RenderPipeline,
+    sky: wgpu::RenderPipeline,
+    ground: wgpu::RenderPipeline,
+    mesh: wgpu::RenderPipeline,
+    lines: wgpu::RenderPipeline,
+    overlay: wgpu::RenderPipeline,
+}
+
+impl Pipelines {
+    fn new(
+        device: &wgpu::Device,
+        layouts: &Layouts,
+        color_format: wgpu::TextureFormat,
+        sample_count: u32,
+    ) -> Pipelines {
+        let scene = ScenePass::new(color_format, sample_count);
+        let (lines, overlay) = scene.lines(device, layouts);
+        Pipelines {
+            shadow: shadow_pipeline(device, layouts),
+            sky: scene.sky(device, layouts),
+            ground: scene.ground(device, layouts),
+            mesh: scene.mesh(device, layouts),
+            lines,
+            overlay,
+        }
+    }
+}
+
+/// 4× MSAA where the format can be multisampled and resolved, else 1×.
+fn sample_count(adapter: &wgpu::Adapter, color_format: wgpu::TextureFormat) -> u32 {
+    let flags = adapter.get_texture_format_features(color_format).flags;
+    if flags.sample_count_supported(4) && flags.contains(wgpu::TextureFormatFeatureFlags::MULTISAMPLE_RESOLVE) {
+        4
+    } else {
+        1
+    }
+}
+
+impl Renderer {
+    /// Builds pipelines for targets of `color_format` and size `width`×`height`
+    /// with 4× MSAA (1× if the format cannot be multisampled).
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        adapter: &wgpu::Adapter,
+        color_format: wgpu::TextureFormat,
+        width: u32,
+        height: u32,
+    ) -> Renderer {
+        let sample_count = sample_count(adapter, color_format);
+        let layouts = Layouts::new(device);
+        let globals = Globals::new(device, &layouts);
+        let pipelines = Pipelines::new(device, &layouts, color_format, sample_count);
         let material_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("material"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -288,145 +514,7 @@ impl Renderer {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-
-        let globals_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("globals"),
-            layout: &globals_layout,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() }],
-        });
-        let lit_globals_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("globals + shadow map"),
-            layout: &lit_globals_layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&shadow_view) },
-                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&shadow_sampler) },
-            ],
-        });
-
         let white = upload_texture(device, queue, 1, 1, &[255, 255, 255, 255], "white");
-
-        let layout = |label: &str, groups: &[&wgpu::BindGroupLayout]| {
-            let groups: Vec<Option<&wgpu::BindGroupLayout>> = groups.iter().map(|g| Some(*g)).collect();
-            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(label),
-                bind_group_layouts: &groups,
-                immediate_size: 0,
-            })
-        };
-        let mesh_layout = layout("mesh", &[&lit_globals_layout, &palette_layout, &material_layout]);
-        let shadow_layout = layout("shadow", &[&globals_layout, &palette_layout]);
-        let lit_layout = layout("ground", &[&lit_globals_layout]);
-        let plain_layout = layout("sky/lines", &[&globals_layout]);
-
-        let mesh_module = shader(device, "mesh.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, MESH_WGSL]);
-        let shadow_module = shader(device, "shadow.wgsl", &[COMMON_WGSL, SHADOW_WGSL]);
-        let ground_module = shader(device, "ground.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, GROUND_WGSL]);
-        let sky_module = shader(device, "sky.wgsl", &[COMMON_WGSL, SKY_WGSL]);
-        let lines_module = shader(device, "lines.wgsl", &[COMMON_WGSL, LINES_WGSL]);
-
-        let multisample = wgpu::MultisampleState { count: sample_count, mask: !0, alpha_to_coverage_enabled: false };
-        let depth = |write: bool, compare: wgpu::CompareFunction| {
-            Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(write),
-                depth_compare: Some(compare),
-                stencil: wgpu::StencilState::default(),
-                bias: wgpu::DepthBiasState::default(),
-            })
-        };
-        let color_targets = [Some(wgpu::ColorTargetState {
-            format: color_format,
-            blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-            write_mask: wgpu::ColorWrites::ALL,
-        })];
-        let pipeline = |label: &str,
-                        layout: &wgpu::PipelineLayout,
-                        module: &wgpu::ShaderModule,
-                        buffers: &[Option<wgpu::VertexBufferLayout>],
-                        topology: wgpu::PrimitiveTopology,
-                        depth_stencil: Option<wgpu::DepthStencilState>| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(layout),
-                vertex: wgpu::VertexState {
-                    module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers,
-                },
-                primitive: wgpu::PrimitiveState { topology, ..Default::default() },
-                depth_stencil,
-                multisample,
-                fragment: Some(wgpu::FragmentState {
-                    module,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &color_targets,
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let tri = wgpu::PrimitiveTopology::TriangleList;
-        let mesh_pipeline = pipeline(
-            "mesh",
-            &mesh_layout,
-            &mesh_module,
-            &[Some(vertex_layout())],
-            tri,
-            depth(true, wgpu::CompareFunction::Less),
-        );
-        let ground_pipeline =
-            pipeline("ground", &lit_layout, &ground_module, &[], tri, depth(true, wgpu::CompareFunction::Less));
-        let sky_pipeline =
-            pipeline("sky", &plain_layout, &sky_module, &[], tri, depth(false, wgpu::CompareFunction::Always));
-        let line_layout = wgpu::VertexBufferLayout {
-            array_stride: size_of::<LineVertex>() as u64,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &LINE_ATTRIBUTES,
-        };
-        let lines = wgpu::PrimitiveTopology::LineList;
-        let lines_pipeline = pipeline(
-            "lines",
-            &plain_layout,
-            &lines_module,
-            &[Some(line_layout.clone())],
-            lines,
-            depth(false, wgpu::CompareFunction::LessEqual),
-        );
-        let overlay_pipeline = pipeline(
-            "overlay lines",
-            &plain_layout,
-            &lines_module,
-            &[Some(line_layout)],
-            lines,
-            depth(false, wgpu::CompareFunction::Always),
-        );
-        let shadow_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("shadow"),
-            layout: Some(&shadow_layout),
-            vertex: wgpu::VertexState {
-                module: &shadow_module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[Some(vertex_layout())],
-            },
-            primitive: wgpu::PrimitiveState { topology: tri, ..Default::default() },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: wgpu::StencilState::default(),
-                // Slope-scaled bias against shadow acne on the lit side.
-                bias: wgpu::DepthBiasState { constant: 2, slope_scale: 2.0, clamp: 0.0 },
-            }),
-            multisample: wgpu::MultisampleState::default(),
-            fragment: None,
-            multiview_mask: None,
-            cache: None,
-        });
-
         let line_capacity = 4096;
         let line_buffer = line_buffer(device, line_capacity);
         let targets = create_targets(device, color_format, sample_count, width, height);
@@ -436,20 +524,11 @@ impl Renderer {
             queue: queue.clone(),
             color_format,
             sample_count,
+            layouts,
             globals,
-            globals_bind_group,
-            lit_globals_bind_group,
-            palette_layout,
-            material_layout,
-            shadow_view,
             material_sampler,
             white,
-            mesh_pipeline,
-            shadow_pipeline,
-            ground_pipeline,
-            sky_pipeline,
-            lines_pipeline,
-            overlay_pipeline,
+            pipelines,
             line_buffer,
             line_capacity,
             models: Vec::new(),
@@ -495,7 +574,7 @@ impl Renderer {
             });
             materials.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("material"),
-                layout: &self.material_layout,
+                layout: &self.layouts.material,
                 entries: &[
                     wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
                     wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(texture) },
@@ -541,7 +620,7 @@ impl Renderer {
         });
         let palette_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("palette"),
-            layout: &self.palette_layout,
+            layout: &self.layouts.palette,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: palette.as_entire_binding() }],
         });
         self.models.push(GpuModel { primitives, materials, palette, palette_len, palette_bind_group });
@@ -560,7 +639,7 @@ impl Renderer {
         let light_proj =
             glam::camera::rh::proj::directx::orthographic(-radius, radius, -radius, radius, 0.0, radius * 4.0);
         let lit = &frame.lighting;
-        let globals = Globals {
+        let globals = GlobalsUniform {
             view_proj: view_proj.to_cols_array_2d(),
             inv_view_proj: view_proj.inverse().to_cols_array_2d(),
             light_view_proj: (light_proj * light_view).to_cols_array_2d(),
@@ -572,7 +651,7 @@ impl Renderer {
             ground_color: lit.ground_color.extend(1.0).to_array(),
             params: [lit.grid_fade_m, 1.0 / SHADOW_MAP_SIZE as f32, lit.ambient, lit.fog_m],
         };
-        self.queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
+        self.queue.write_buffer(&self.globals.buffer, 0, bytemuck::bytes_of(&globals));
         for draw in frame.models {
             let m = &self.models[draw.model.0];
             let n = draw.palette.len().min(m.palette_len);
@@ -583,9 +662,14 @@ impl Renderer {
             self.line_capacity = line_count.next_power_of_two();
             self.line_buffer = line_buffer(&self.device, self.line_capacity);
         }
-        if line_count > 0 {
-            let all: Vec<LineVertex> = frame.lines.depth_tested.iter().chain(&frame.lines.overlay).copied().collect();
-            self.queue.write_buffer(&self.line_buffer, 0, bytemuck::cast_slice(&all));
+        // Depth-tested lines first, the overlay right after them.
+        let (tested, overlay) = (&frame.lines.depth_tested, &frame.lines.overlay);
+        if !tested.is_empty() {
+            self.queue.write_buffer(&self.line_buffer, 0, bytemuck::cast_slice(tested));
+        }
+        if !overlay.is_empty() {
+            let offset = (tested.len() * size_of::<LineVertex>()) as u64;
+            self.queue.write_buffer(&self.line_buffer, offset, bytemuck::cast_slice(overlay));
         }
 
         {
@@ -593,7 +677,7 @@ impl Renderer {
                 label: Some("shadow"),
                 color_attachments: &[],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.shadow_view,
+                    view: &self.globals.shadow_view,
                     depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
                     stencil_ops: None,
                 }),
@@ -601,8 +685,8 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.shadow_pipeline);
-            pass.set_bind_group(0, &self.globals_bind_group, &[]);
+            pass.set_pipeline(&self.pipelines.shadow);
+            pass.set_bind_group(0, &self.globals.bind_group, &[]);
             for draw in frame.models {
                 let m = &self.models[draw.model.0];
                 pass.set_bind_group(1, &m.palette_bind_group, &[]);
@@ -640,16 +724,16 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_viewport(0.0, 0.0, width as f32, height as f32, 0.0, 1.0);
-        pass.set_pipeline(&self.sky_pipeline);
-        pass.set_bind_group(0, &self.globals_bind_group, &[]);
+        pass.set_pipeline(&self.pipelines.sky);
+        pass.set_bind_group(0, &self.globals.bind_group, &[]);
         pass.draw(0..3, 0..1);
         if frame.ground {
-            pass.set_pipeline(&self.ground_pipeline);
-            pass.set_bind_group(0, &self.lit_globals_bind_group, &[]);
+            pass.set_pipeline(&self.pipelines.ground);
+            pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
             pass.draw(0..6, 0..1);
         }
-        pass.set_pipeline(&self.mesh_pipeline);
-        pass.set_bind_group(0, &self.lit_globals_bind_group, &[]);
+        pass.set_pipeline(&self.pipelines.mesh);
+        pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
         for draw in frame.models {
             let m = &self.models[draw.model.0];
             pass.set_bind_group(1, &m.palette_bind_group, &[]);
@@ -663,13 +747,13 @@ impl Renderer {
         if line_count > 0 {
             let split = frame.lines.depth_tested.len() as u32;
             pass.set_vertex_buffer(0, self.line_buffer.slice(..));
-            pass.set_bind_group(0, &self.globals_bind_group, &[]);
+            pass.set_bind_group(0, &self.globals.bind_group, &[]);
             if split > 0 {
-                pass.set_pipeline(&self.lines_pipeline);
+                pass.set_pipeline(&self.pipelines.lines);
                 pass.draw(0..split, 0..1);
             }
             if line_count as u32 > split {
-                pass.set_pipeline(&self.overlay_pipeline);
+                pass.set_pipeline(&self.pipelines.overlay);
                 pass.draw(split..line_count as u32, 0..1);
             }
         }

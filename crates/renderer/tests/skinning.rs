@@ -1,36 +1,65 @@
 //! Skinning correctness: a vertex weighted fully to one joint follows that
 //! joint's transform exactly, in the CPU reference and on the GPU.
 
-mod render_common;
+mod common;
 
-use render_common::*;
-use renderer::dog::{DogMesh, SkeletonDesc, encode_glb};
-use renderer::glam::{Mat4, Quat, Vec3, Vec4};
+use common::*;
+use renderer::glam::{Mat4, Quat, Vec3};
 use renderer::{DebugLines, Model, OrbitCamera, Pose, PoseBinding, skin_position};
 
-/// Two joints; a red square around the second, weighted fully to it.
+/// Two joints (`Root` at the origin, `Bone` 0.5 m above it); a red square
+/// of 0.2 m around `Bone`, weighted fully to it.
 fn square_on_a_bone() -> Vec<u8> {
-    let skel = SkeletonDesc {
-        names: vec!["Root".into(), "Bone".into()],
-        parents: vec![None, Some(0)],
-        bind_world: vec![Mat4::IDENTITY, Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0))],
-    };
     let c = Vec3::new(0.0, 0.5, 0.0);
     let h = 0.1;
-    let mesh = DogMesh {
-        positions: vec![
-            c + Vec3::new(-h, -h, 0.0),
-            c + Vec3::new(h, -h, 0.0),
-            c + Vec3::new(h, h, 0.0),
-            c + Vec3::new(-h, h, 0.0),
-        ],
-        normals: vec![Vec3::Z; 4],
-        colors: vec![Vec4::new(1.0, 0.0, 0.0, 1.0); 4],
-        joints: vec![[1, 0, 0, 0]; 4],
-        weights: vec![[1.0, 0.0, 0.0, 0.0]; 4],
-        indices: vec![0, 1, 2, 0, 2, 3],
-    };
-    encode_glb(&skel, &mesh)
+    let mut bin: Vec<u8> = Vec::new();
+    let mut f32s = |xs: &[f32]| xs.iter().for_each(|x| bin.extend_from_slice(&x.to_le_bytes()));
+    for (x, y) in [(-h, -h), (h, -h), (h, h), (-h, h)] {
+        f32s(&[c.x + x, c.y + y, c.z]);
+    }
+    for _ in 0..4 {
+        f32s(&[0.0, 0.0, 1.0]);
+    }
+    for _ in 0..4 {
+        f32s(&[1.0, 0.0, 0.0, 1.0]);
+    }
+    for _ in 0..4 {
+        f32s(&[1.0, 0.0, 0.0, 0.0]);
+    }
+    f32s(&Mat4::IDENTITY.to_cols_array());
+    f32s(&Mat4::from_translation(-c).to_cols_array());
+    for _ in 0..4 {
+        for j in [1u16, 0, 0, 0] {
+            bin.extend_from_slice(&j.to_le_bytes());
+        }
+    }
+    for i in [0u32, 1, 2, 0, 2, 3] {
+        bin.extend_from_slice(&i.to_le_bytes());
+    }
+    // Byte offsets: positions 0, normals 48, colours 96, weights 160,
+    // inverse binds 224, joints 352, indices 384; 408 bytes in all.
+    let json = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,2]}],
+        "nodes":[{"name":"Root","children":[1]},{"name":"Bone","translation":[0,0.5,0]},{"name":"Square","mesh":0,"skin":0}],
+        "skins":[{"joints":[0,1],"inverseBindMatrices":5}],
+        "meshes":[{"primitives":[{"attributes":{"POSITION":0,"NORMAL":1,"COLOR_0":2,"WEIGHTS_0":3,"JOINTS_0":4},"indices":6}]}],
+        "accessors":[
+          {"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[-0.1,0.4,0],"max":[0.1,0.6,0]},
+          {"bufferView":1,"componentType":5126,"count":4,"type":"VEC3"},
+          {"bufferView":2,"componentType":5126,"count":4,"type":"VEC4"},
+          {"bufferView":3,"componentType":5126,"count":4,"type":"VEC4"},
+          {"bufferView":5,"componentType":5123,"count":4,"type":"VEC4"},
+          {"bufferView":4,"componentType":5126,"count":2,"type":"MAT4"},
+          {"bufferView":6,"componentType":5125,"count":6,"type":"SCALAR"}],
+        "bufferViews":[
+          {"buffer":0,"byteOffset":0,"byteLength":48},
+          {"buffer":0,"byteOffset":48,"byteLength":48},
+          {"buffer":0,"byteOffset":96,"byteLength":64},
+          {"buffer":0,"byteOffset":160,"byteLength":64},
+          {"buffer":0,"byteOffset":224,"byteLength":128},
+          {"buffer":0,"byteOffset":352,"byteLength":32},
+          {"buffer":0,"byteOffset":384,"byteLength":24}],
+        "buffers":[{"byteLength":408}]}"#;
+    glb(json, &bin)
 }
 
 fn bone_pose() -> Mat4 {
@@ -72,7 +101,7 @@ fn fully_weighted_square_follows_its_joint_on_the_gpu() {
     let pose = Pose::new(names.clone(), vec![Mat4::IDENTITY, bone_pose()]);
     let binding = PoseBinding::new(&model, &names, &[]).expect("bind");
     let mut world = Vec::new();
-    binding.node_world(&model, &pose, &mut world);
+    binding.node_world(&model, &pose.world, &mut world);
 
     let mut snap = snapshot(model);
     snap.ground = false;

@@ -2,33 +2,10 @@
 //! and the problem; nothing panics. Well-formed scenes load as written (node
 //! transforms, several primitives per mesh, materials, rigid meshes).
 
-mod render_common;
+mod common;
 
+use common::glb;
 use renderer::{GltfError, Model};
-
-/// A binary glTF from a JSON string and a BIN chunk.
-fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
-    let mut j = json.as_bytes().to_vec();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let mut b = bin.to_vec();
-    while !b.len().is_multiple_of(4) {
-        b.push(0);
-    }
-    let total = 12 + 8 + j.len() + 8 + b.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b);
-    out
-}
 
 /// One triangle: positions (36 B), joints u16×4 (24 B), weights (48 B), indices (12 B).
 fn triangle_bin(joint: u16, index: u32) -> Vec<u8> {
@@ -94,7 +71,7 @@ fn a_well_formed_triangle_loads() {
 fn garbage_and_truncated_files_are_read_errors() {
     let msg = error(b"this is not a glTF file", "garbage.glb");
     assert!(msg.contains("cannot read glTF"), "{msg}");
-    let dog = std::fs::read(render_common::project_dog_path()).expect("assets/dog.glb");
+    let dog = std::fs::read(common::project_dog_path()).expect("assets/dog.glb");
     let msg = error(&dog[..200], "truncated.glb");
     assert!(msg.contains("cannot read glTF"), "{msg}");
 }

@@ -1,4 +1,5 @@
-//! Helpers for the `render_*` tests (included with `mod render_common;`).
+//! Helpers for the renderer's tests (`mod common;`); the cross-crate test
+//! of the shared `Dog.glb` includes this file too.
 #![allow(dead_code)]
 
 use std::path::PathBuf;
@@ -11,9 +12,39 @@ use renderer::{Model, OrbitCamera, Pose, PoseBinding, Snapshot, Vertex, skin_pos
 pub const W: u32 = 360;
 pub const H: u32 = 240;
 
-/// The committed project dog.
+/// The committed project dog, found from the manifest of whichever test
+/// crate includes this file.
 pub fn project_dog_path() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/dog.glb")
+    let manifest = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    manifest
+        .ancestors()
+        .map(|dir| dir.join("assets/dog.glb"))
+        .find(|path| path.exists())
+        .unwrap_or_else(|| panic!("no assets/dog.glb above {}", manifest.display()))
+}
+
+/// A binary glTF from a JSON string and a BIN chunk.
+pub fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
+    let mut j = json.as_bytes().to_vec();
+    while !j.len().is_multiple_of(4) {
+        j.push(b' ');
+    }
+    let mut b = bin.to_vec();
+    while !b.len().is_multiple_of(4) {
+        b.push(0);
+    }
+    let total = 12 + 8 + j.len() + 8 + b.len();
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&j);
+    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&b);
+    out
 }
 
 pub fn snapshot(model: Model) -> Snapshot {
@@ -83,7 +114,7 @@ pub fn posed_world(model: &Model, joints: &[&str], angle_rad: f32) -> Vec<Mat4> 
     let pose = Pose::from_node_world(model, &model.world_from_locals(&locals));
     let binding = PoseBinding::new(model, &pose.names, &[]).expect("bind");
     let mut world = Vec::new();
-    binding.node_world(model, &pose, &mut world);
+    binding.node_world(model, &pose.world, &mut world);
     world
 }
 

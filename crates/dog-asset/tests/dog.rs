@@ -1,0 +1,172 @@
+//! The project's generated dog: its skeleton agrees with the motion crate's
+//! MANN skeleton, generation is deterministic and matches the committed
+//! `assets/dog.glb`, the model has a dog's shape, colours and smooth
+//! weights, and bad input is a typed error.
+
+use std::path::PathBuf;
+
+use dog_asset::{DogError, DogMesh, SkeletonDesc, encode_glb, make_dog_glb, mann_standing_skeleton};
+use glam::{Mat4, Vec3, Vec4};
+use motion::{MANN_JOINTS, Skeleton};
+use renderer::Model;
+
+fn project_dog_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/dog.glb")
+}
+
+#[test]
+fn the_standing_skeleton_is_the_mann_skeleton_with_its_bone_lengths() {
+    let skel = mann_standing_skeleton();
+    let mann = Skeleton::mann();
+    assert_eq!(skel.names, mann.names);
+    assert_eq!(skel.parents, mann.parents);
+    skel.validate().expect("valid");
+    for j in 1..skel.names.len() {
+        let p = skel.parents[j].unwrap();
+        let length = skel.position(j).distance(skel.position(p));
+        // The posture table is rounded to 0.1 mm.
+        assert!(
+            (length - mann.bone_length(j)).abs() < 1e-4,
+            "{}: bone {length:.5} m in the posture, {:.5} m in motion's skeleton",
+            skel.names[j],
+            mann.bone_length(j)
+        );
+    }
+    // Each joint's frame aims the axis that motion's rest offset of its first
+    // child points along (+X, or −Y for the paws of the hind legs).
+    for j in 1..skel.names.len() {
+        let Some(c) = mann.children(j).next() else { continue };
+        if mann.offsets[c].length() < 1e-6 {
+            continue;
+        }
+        let rest_axis = mann.offsets[c].normalize();
+        let aimed = (skel.position(c) - skel.position(j)).normalize();
+        let local = skel.bind_world[j].inverse().transform_vector3(aimed);
+        assert!(
+            local.dot(rest_axis) > 0.999,
+            "{}: bone along local {local}, motion's rest offset along {rest_axis}",
+            skel.names[j]
+        );
+    }
+}
+
+#[test]
+fn generation_is_deterministic_and_matches_the_committed_asset() {
+    let skel = mann_standing_skeleton();
+    let a = make_dog_glb(&skel).expect("build dog");
+    let b = make_dog_glb(&skel).expect("build dog");
+    assert!(a == b, "two builds of the dog differ");
+    let committed = std::fs::read(project_dog_path()).expect("assets/dog.glb is committed");
+    let fresh = Model::from_slice(&a, "fresh dog.glb").expect("load fresh");
+    let old = Model::from_slice(&committed, project_dog_path()).expect("load committed");
+    // Same generator version: same topology (bytes may differ across libm builds).
+    assert_eq!(fresh.triangle_count(), old.triangle_count(), "assets/dog.glb is stale: run `mann make-dog`");
+}
+
+#[test]
+fn dog_mesh_has_the_mann_skeleton_smooth_weights_and_a_dog_shape() {
+    let model = Model::load(project_dog_path()).expect("load assets/dog.glb");
+    let names: Vec<&str> = model.skins[0].joints.iter().map(|&n| model.nodes[n].name.as_deref().unwrap()).collect();
+    assert_eq!(names, MANN_JOINTS, "skin joints are not the 27 MANN joints in order");
+    let tris = model.triangle_count();
+    assert!((5_000..=20_000).contains(&tris), "{tris} triangles, expected 5–20 k");
+
+    let verts = &model.primitives[0].vertices;
+    let mut multi = 0;
+    for v in verts {
+        let sum: f32 = v.weights.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-4, "weights sum to {sum}");
+        if v.weights.iter().filter(|&&w| w > 0.0).count() > 1 {
+            multi += 1;
+        }
+    }
+    // Smooth skinning: a good share of vertices blend several joints.
+    assert!(multi * 4 > verts.len(), "only {multi} of {} vertices blend joints", verts.len());
+
+    // Chest deeper than belly: the underside near the front legs sits lower
+    // than the underside at mid-body.
+    let underside = |z0: f32, z1: f32| {
+        verts
+            .iter()
+            .map(|v| Vec3::from_array(v.position))
+            .filter(|p| p.z > z0 && p.z < z1 && p.x.abs() < 0.03 && p.y > 0.2)
+            .map(|p| p.y)
+            .fold(f32::INFINITY, f32::min)
+    };
+    let chest = underside(0.25, 0.32);
+    let belly = underside(0.05, 0.12);
+    assert!(belly - chest > 0.04, "chest bottom {chest:.3} m is not well below belly bottom {belly:.3} m");
+
+    // Colour regions: dark nose and pads, light belly, darker coat.
+    let colors: Vec<f32> = verts.iter().map(|v| v.color[0] + v.color[1] + v.color[2]).collect();
+    assert!(colors.iter().any(|&c| c < 0.1), "no dark (nose/pad) vertices");
+    assert!(colors.iter().any(|&c| c > 1.5), "no light (belly/muzzle) vertices");
+}
+
+fn two_joints() -> SkeletonDesc {
+    SkeletonDesc {
+        names: vec!["Root".into(), "Bone".into()],
+        parents: vec![None, Some(0)],
+        bind_world: vec![Mat4::IDENTITY, Mat4::from_translation(Vec3::Y * 0.5)],
+    }
+}
+
+fn triangle(joint: u16) -> DogMesh {
+    DogMesh {
+        positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+        normals: vec![Vec3::Z; 3],
+        colors: vec![Vec4::ONE; 3],
+        joints: vec![[joint, 0, 0, 0]; 3],
+        weights: vec![[1.0, 0.0, 0.0, 0.0]; 3],
+        indices: vec![0, 1, 2],
+    }
+}
+
+#[test]
+fn a_hand_made_mesh_encodes_and_loads_with_its_skin() {
+    let glb = encode_glb(&two_joints(), &triangle(1)).expect("encode");
+    let model = Model::from_slice(&glb, "triangle.glb").expect("the renderer loads it");
+    assert_eq!(model.triangle_count(), 1);
+    assert_eq!(model.skins[0].joints.len(), 2);
+    let bone = model.node_index("Bone").unwrap();
+    assert!(model.rest_world()[bone].abs_diff_eq(Mat4::from_translation(Vec3::Y * 0.5), 1e-6));
+}
+
+#[test]
+fn bad_skeletons_and_meshes_are_typed_errors() {
+    let mut skel = mann_standing_skeleton();
+    skel.names[0] = "Pelvis".into();
+    match make_dog_glb(&skel) {
+        Err(DogError::MissingJoint { joint }) => assert_eq!(joint, "Hips"),
+        other => panic!("expected a missing joint, got {:?}", other.map(|b| b.len())),
+    }
+
+    let mut skel = two_joints();
+    skel.parents.pop();
+    assert!(matches!(encode_glb(&skel, &triangle(1)), Err(DogError::SkeletonShape { parents: 1, .. })));
+    let mut skel = two_joints();
+    skel.parents = vec![Some(1), None];
+    assert!(matches!(encode_glb(&skel, &triangle(1)), Err(DogError::ParentOrder { .. })));
+    let mut skel = two_joints();
+    skel.bind_world[1] = Mat4::ZERO;
+    assert!(matches!(encode_glb(&skel, &triangle(1)), Err(DogError::BindTransform { joint }) if joint == "Bone"));
+    let mut skel = two_joints();
+    skel.names[1] = "Bo\"ne".into();
+    assert!(matches!(encode_glb(&skel, &triangle(1)), Err(DogError::JointName { .. })));
+
+    let mut mesh = triangle(1);
+    mesh.normals.pop();
+    let e = encode_glb(&two_joints(), &mesh).unwrap_err();
+    assert!(matches!(e, DogError::AttributeCount { attribute: "normals", count: 2, vertices: 3 }), "{e}");
+    let mut mesh = triangle(1);
+    mesh.indices[2] = 3;
+    assert!(matches!(encode_glb(&two_joints(), &mesh), Err(DogError::Indices { indices: 3, vertices: 3 })));
+    assert!(matches!(encode_glb(&two_joints(), &triangle(2)), Err(DogError::JointIndex { joint: 2, joints: 2 })));
+
+    // A skeleton kilometres across would need a grid too large to allocate.
+    let mut skel = mann_standing_skeleton();
+    for m in &mut skel.bind_world[24..] {
+        m.w_axis.z -= 2_000.0;
+    }
+    assert!(matches!(make_dog_glb(&skel), Err(DogError::TooLarge { .. })));
+}
