@@ -210,9 +210,10 @@ fn uses_front_lateral(j: usize) -> bool {
 /// the four `mocap/mann-dog/D1_*.bvh` clips (sites and unused entries: +Z).
 const REST_LATERAL: [[f32; 3]; 27] = include!("rest_laterals.in");
 
-/// Measure [`REST_LATERAL`] on a clip of the MANN skeleton: per joint, the
-/// body's left (thighs or shoulders) seen from the joint, perpendicular to
-/// its bone, averaged over frames. Returns unnormalised sums so that clips
+/// Measure the rest laterals that retargeting uses (`rest_laterals.in`) on
+/// a clip of the MANN skeleton: per joint, the body's left (thighs or
+/// shoulders) seen from the joint, perpendicular to its bone, averaged over
+/// frames. Returns unnormalised sums so that clips
 /// can be pooled.
 pub fn calibrate_rest_laterals(clip: &Clip, pelvis_aim: PelvisAim) -> [Vec3; 27] {
     let rest = Skeleton::mann().rest_positions();

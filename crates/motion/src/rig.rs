@@ -1,5 +1,5 @@
 //! The MANN dog's legs and the leg IK shared by the generator
-//! (`quadruped-synth`), retargeting ([`crate::retarget`]) and the
+//! (`quadruped-synth`), retargeting ([`retarget`](mod@crate::retarget)) and the
 //! controller's display post-processing.
 //!
 //! * [`LEGS`]: the four leg chains as named [`Leg`]s (top, middle, lower
