@@ -25,11 +25,7 @@ fn bones(
         let p = kin.position(f, j);
         ((p - origin).dot(forward) as f64, p.y as f64)
     };
-    parents
-        .iter()
-        .enumerate()
-        .filter_map(|(j, p)| p.filter(|&p| keep(j) && keep(p)).map(|p| (at(p), at(j))))
-        .collect()
+    parents.iter().enumerate().filter_map(|(j, p)| p.filter(|&p| keep(j) && keep(p)).map(|p| (at(p), at(j)))).collect()
 }
 
 fn main() -> Result<(), Box<dyn Error>> {

@@ -164,7 +164,8 @@ impl SideView<'_> {
             .label_style((FONT, 12))
             .axis_desc_style((FONT, 13))
             .draw()?;
-        chart.draw_series(std::iter::once(PathElement::new([(x.start, 0.0), (x.end, 0.0)], RGBColor(150, 140, 120))))?;
+        chart
+            .draw_series(std::iter::once(PathElement::new([(x.start, 0.0), (x.end, 0.0)], RGBColor(150, 140, 120))))?;
         for g in self.groups {
             let style = g.colour.stroke_width(g.width);
             chart
