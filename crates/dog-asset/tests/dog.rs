@@ -33,8 +33,9 @@ fn the_standing_skeleton_is_the_mann_skeleton_with_its_bone_lengths() {
         );
     }
     // Each joint's frame aims the axis that motion's rest offset of its first
-    // child points along (+X, or −Y for the paws of the hind legs).
-    for j in 1..skel.names.len() {
+    // child points along (+X, or −Y for the paws of the hind legs); Hips and
+    // Spine take their frames from the capture's convention instead.
+    for j in 2..skel.names.len() {
         let Some(c) = mann.children(j).next() else { continue };
         if mann.offsets[c].length() < 1e-6 {
             continue;
