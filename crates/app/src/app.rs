@@ -18,7 +18,7 @@ use winit::window::{Window, WindowId};
 
 use crate::Args;
 use crate::gfx::{Drawn, EguiFrame, Gfx, Scene};
-use crate::panels::{self, FilesState, PlotBuffers, Requests, Timings, ViewOptions};
+use crate::panels::{Panels, Requests, StatusLine, ViewOptions};
 use crate::sim::{self, Sim};
 use controller::Key;
 
@@ -36,12 +36,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let sim = Sim::new(model, script)?;
     let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
     event_loop.set_control_flow(ControlFlow::Poll);
-    let files = FilesState {
-        model_path: args.model.display().to_string(),
-        character_path: args.character.display().to_string(),
-        record_dir: "recordings".into(),
-        status: None,
-    };
+    let panels = Panels::new(args.model.display().to_string(), args.character.display().to_string());
     let mut app = App {
         args,
         sim,
@@ -49,13 +44,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         window: None,
         egui_ctx: egui::Context::default(),
         camera: OrbitCamera { distance_m: 2.6, pitch_rad: 0.3, yaw_rad: 0.8, ..OrbitCamera::default() },
-        view: ViewOptions::default(),
-        files,
-        plot: PlotBuffers::default(),
-        timings: Timings::default(),
-        adapter: String::new(),
+        panels,
         lines: DebugLines::default(),
-        viewport_pt: egui::Rect::NOTHING,
         last_frame: None,
         stats: RunStats::default(),
         paws: [None; 4],
@@ -77,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             frames / s.frame_s_sum.max(1e-9),
             s.network_ms_sum / s.steps.max(1) as f64,
             s.steps,
-            app.adapter
+            app.panels.network.adapter
         );
     }
     Ok(())
@@ -106,14 +96,8 @@ struct App {
     window: Option<WindowState>,
     egui_ctx: egui::Context,
     camera: OrbitCamera,
-    view: ViewOptions,
-    files: FilesState,
-    plot: PlotBuffers,
-    timings: Timings,
-    adapter: String,
+    panels: Panels,
     lines: DebugLines,
-    /// The area the panels leave for the scene (egui points).
-    viewport_pt: egui::Rect,
     last_frame: Option<Instant>,
     stats: RunStats,
     /// Joint indices of the paws in contact order (left hand, right hand, left foot, right foot).
@@ -181,7 +165,7 @@ impl App {
         let mut gfx =
             Gfx::new(window.clone(), event_loop.owned_display_handle(), character, self.sim.character.joint_names())?;
         gfx.align_to_standing(&self.sim.standing);
-        self.adapter = gfx.gpu.adapter_summary();
+        self.panels.network.adapter = gfx.gpu.adapter_summary();
         let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
         let egui = egui_winit::State::new(
             self.egui_ctx.clone(),
@@ -212,7 +196,8 @@ impl App {
         if dt_s > 0.0 {
             // Below 60 (15 in slow motion) the renderer cannot keep up and the dog runs slow.
             let rate = steps as f32 / dt_s as f32;
-            self.timings.steps_per_s += (rate - self.timings.steps_per_s) * 0.05;
+            let timings = &mut self.panels.network.timings;
+            timings.steps_per_s += (rate - timings.steps_per_s) * 0.05;
         }
         self.update_camera(dt_s as f32);
 
@@ -224,28 +209,15 @@ impl App {
         let ctx = self.egui_ctx.clone();
         let input = w.egui.take_egui_input(&w.gfx.window);
         let mut requests = Requests::default();
-        let output = ctx.run_ui(input, |ui| {
-            ui_panels(
-                ui,
-                &mut self.sim,
-                &mut self.view,
-                &mut self.files,
-                &mut self.plot,
-                &self.timings,
-                &self.adapter,
-                &mut self.camera,
-                &mut self.viewport_pt,
-                &mut requests,
-            )
-        });
+        let output = ctx.run_ui(input, |ui| requests = self.panels.ui(ui, &mut self.sim, &mut self.camera));
         let w = self.window.as_mut().expect("window exists");
         w.egui.handle_platform_output(&w.gfx.window, output.platform_output);
         let pixels_per_point = output.pixels_per_point;
         let jobs = ctx.tessellate(output.shapes, pixels_per_point);
         let egui_frame = EguiFrame { jobs, textures: output.textures_delta, pixels_per_point };
 
-        build_lines(&mut self.lines, &self.sim, &self.view, &self.paws);
-        let vp = self.viewport_pt;
+        build_lines(&mut self.lines, &self.sim, &self.panels.view.options, &self.paws);
+        let vp = self.panels.viewport.rect;
         let viewport_px = if vp.is_positive() {
             [
                 vp.min.x * pixels_per_point,
@@ -261,7 +233,7 @@ impl App {
             camera: &self.camera,
             viewport_px,
             joint_world: self.sim.character.joint_world_matrices(),
-            show_mesh: self.view.mesh,
+            show_mesh: self.panels.view.options.mesh,
             lines: &self.lines,
             focus: Vec3::new(root.x, 0.35, root.z),
         };
@@ -271,7 +243,8 @@ impl App {
         if matches!(drawn, Drawn::Frame) {
             self.stats.frames += 1;
             let a = 0.05;
-            self.timings.frame_ms += (frame_ms - self.timings.frame_ms) * a;
+            let timings = &mut self.panels.network.timings;
+            timings.frame_ms += (frame_ms - timings.frame_ms) * a;
         }
         if due && (screenshot.is_none() || matches!(drawn, Drawn::Frame)) {
             event_loop.exit();
@@ -287,13 +260,14 @@ impl App {
         let ms = self.sim.character.last_network_ms();
         self.stats.steps += steps as u64;
         self.stats.network_ms_sum += ms as f64 * steps as f64;
-        self.timings.network_ms += (ms - self.timings.network_ms) * 0.05;
+        let timings = &mut self.panels.network.timings;
+        timings.network_ms += (ms - timings.network_ms) * 0.05;
     }
 
     fn update_camera(&mut self, dt_s: f32) {
         let stick = self.sim.gamepads.camera_stick();
         self.camera.orbit(-stick.x * 2.0 * dt_s, stick.y * 1.5 * dt_s);
-        if self.view.follow {
+        if self.panels.view.options.follow {
             let root = self.sim.character.root_position();
             self.camera.follow(Vec3::new(root.x, 0.35, root.z), dt_s, 0.25);
         }
@@ -308,87 +282,33 @@ impl App {
             self.sim.reset();
         }
         if let Some(path) = requests.load_model {
-            self.files.status = Some(match sim::load_model(&path).and_then(|m| self.sim.replace_model(m)) {
+            self.panels.files.status = Some(match sim::load_model(&path).and_then(|m| self.sim.replace_model(m)) {
                 Ok(()) => {
                     if let Some(w) = &mut self.window {
                         w.gfx.align_to_standing(&self.sim.standing);
                     }
-                    (false, format!("loaded model {}", path.display()))
+                    StatusLine::ok(format!("loaded model {}", path.display()))
                 }
-                Err(e) => (true, format!("{e:#} (the current model is kept)")),
+                Err(e) => StatusLine::error(format!("{e:#} (the current model is kept)")),
             });
         }
         if let Some(path) = requests.load_character
             && let Some(w) = &mut self.window
         {
-            self.files.status = Some(match w.gfx.load_character(&path) {
-                Ok(()) => (false, format!("loaded character {}", path.display())),
-                Err(e) => (true, format!("{e:#} (the current character is kept)")),
+            self.panels.files.status = Some(match w.gfx.load_character(&path) {
+                Ok(()) => StatusLine::ok(format!("loaded character {}", path.display())),
+                Err(e) => StatusLine::error(format!("{e:#} (the current character is kept)")),
             });
         }
         if requests.save_recording {
             let stem = format!("mann-demo-{}", unix_seconds());
-            let dir = PathBuf::from(self.files.record_dir.trim());
-            self.files.status = Some(match self.sim.recorder.save(&dir, &stem) {
-                Ok((bvh, script)) => (false, format!("saved {} and {}", bvh.display(), script.display())),
-                Err(e) => (true, format!("{e:#}")),
+            let dir = PathBuf::from(self.panels.files.record_dir.trim());
+            self.panels.files.status = Some(match self.sim.recorder.save(&dir, &stem) {
+                Ok((bvh, script)) => StatusLine::ok(format!("saved {} and {}", bvh.display(), script.display())),
+                Err(e) => StatusLine::error(format!("{e:#}")),
             });
         }
     }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn ui_panels(
-    ui: &mut egui::Ui,
-    sim: &mut Sim,
-    view: &mut ViewOptions,
-    files: &mut FilesState,
-    plot: &mut PlotBuffers,
-    timings: &Timings,
-    adapter: &str,
-    camera: &mut OrbitCamera,
-    viewport_pt: &mut egui::Rect,
-    requests: &mut Requests,
-) {
-    egui::Panel::left("controls").resizable(true).default_size(300.0).max_size(420.0).show(ui, |ui| {
-        egui::ScrollArea::vertical().show(ui, |ui| {
-            ui.heading("MANN dog");
-            egui::CollapsingHeader::new("Actions").default_open(true).show(ui, |ui| panels::actions(ui, sim));
-            egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| panels::view(ui, sim, view, requests));
-            egui::CollapsingHeader::new("Network")
-                .default_open(true)
-                .show(ui, |ui| panels::network(ui, sim, timings, adapter));
-            egui::CollapsingHeader::new("Files and record")
-                .default_open(false)
-                .show(ui, |ui| panels::files(ui, sim, files, requests));
-        });
-    });
-    egui::Panel::bottom("experts").resizable(true).default_size(210.0).show(ui, |ui| {
-        ui.strong(format!("Experts: gating weights of the {} experts", sim.history.experts));
-        panels::experts(ui, sim, plot);
-    });
-    egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| {
-        let rect = ui.max_rect();
-        *viewport_pt = rect;
-        let response = ui.interact(rect, ui.scope_id().with("viewport"), egui::Sense::drag());
-        if response.dragged() {
-            let d = response.drag_delta();
-            camera.orbit(-d.x * 0.008, d.y * 0.008);
-        }
-        if response.hovered() {
-            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
-            if scroll != 0.0 {
-                camera.zoom((-scroll * 0.003).exp());
-            }
-        }
-        ui.painter().text(
-            rect.right_bottom() + egui::vec2(-8.0, -6.0),
-            egui::Align2::RIGHT_BOTTOM,
-            "drag: orbit · wheel: zoom · W A S D Q E: steer",
-            egui::FontId::proportional(13.0),
-            egui::Color32::from_black_alpha(170),
-        );
-    });
 }
 
 fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Option<usize>; 4]) {

@@ -1,51 +1,20 @@
-//! The egui panels. The app owns the state; each panel is a function that
-//! shows part of it and returns what the user asked for.
+//! The egui panels. Each panel is a struct owning the state only it shows
+//! or edits, with a `ui` method that draws it; [`Panels`] lays them out
+//! around the scene. What the user asks for that the app must do after the
+//! UI pass (load files, save, step, reset) comes back as [`Requests`].
 
 use std::path::PathBuf;
 
 use egui::{Color32, RichText, Ui};
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoint, PlotPoints};
 use motion::Action;
+use renderer::OrbitCamera;
 
 use crate::sim::{HISTORY_S, InputSource, Sim};
 use controller::Gait;
 
-/// What the View panel toggles.
-#[derive(Clone, Copy, Debug)]
-pub struct ViewOptions {
-    pub mesh: bool,
-    pub skeleton: bool,
-    pub trajectory: bool,
-    pub velocities: bool,
-    pub contacts: bool,
-    pub follow: bool,
-}
-
-impl Default for ViewOptions {
-    fn default() -> Self {
-        ViewOptions { mesh: true, skeleton: false, trajectory: true, velocities: false, contacts: true, follow: true }
-    }
-}
-
-/// Text fields and the last message of the Files and Record panels.
-pub struct FilesState {
-    pub model_path: String,
-    pub character_path: String,
-    pub record_dir: String,
-    /// (is an error, message)
-    pub status: Option<(bool, String)>,
-}
-
-/// Measured timings shown in the Network panel.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Timings {
-    pub frame_ms: f32,
-    pub network_ms: f32,
-    pub steps_per_s: f32,
-}
-
 /// What the user asked for this frame (done by the app after the UI pass).
-#[derive(Debug, Default)]
+#[derive(Debug, Default, PartialEq)]
 pub struct Requests {
     pub load_model: Option<PathBuf>,
     pub load_character: Option<PathBuf>,
@@ -54,76 +23,106 @@ pub struct Requests {
     pub reset: bool,
 }
 
-/// Per-expert plot points, reused between frames.
-#[derive(Default)]
-pub struct PlotBuffers {
-    lines: Vec<Vec<PlotPoint>>,
+/// Every panel of the window.
+pub struct Panels {
+    pub actions: ActionsPanel,
+    pub view: ViewPanel,
+    pub network: NetworkPanel,
+    pub files: FilesPanel,
+    pub experts: ExpertsPanel,
+    pub viewport: Viewport,
 }
 
-/// Colours of up to 8 experts (then repeated), distinct on the dark theme.
-const EXPERT_COLORS: [Color32; 8] = [
-    Color32::from_rgb(240, 90, 80),
-    Color32::from_rgb(250, 170, 50),
-    Color32::from_rgb(230, 230, 70),
-    Color32::from_rgb(110, 210, 90),
-    Color32::from_rgb(70, 200, 210),
-    Color32::from_rgb(90, 140, 250),
-    Color32::from_rgb(180, 110, 250),
-    Color32::from_rgb(240, 110, 200),
-];
+impl Panels {
+    /// Panels whose path fields start with the files given on the command line.
+    pub fn new(model_path: String, character_path: String) -> Panels {
+        Panels {
+            actions: ActionsPanel,
+            view: ViewPanel::default(),
+            network: NetworkPanel::default(),
+            files: FilesPanel::new(model_path, character_path),
+            experts: ExpertsPanel::default(),
+            viewport: Viewport::default(),
+        }
+    }
 
-pub fn expert_color(i: usize) -> Color32 {
-    EXPERT_COLORS[i % EXPERT_COLORS.len()]
+    /// The controls on the left, the Experts plot at the bottom, the scene
+    /// viewport in what is left.
+    pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, camera: &mut OrbitCamera) -> Requests {
+        let Self { actions, view, network, files, experts, viewport } = self;
+        let mut requests = Requests::default();
+        egui::Panel::left("controls").resizable(true).default_size(300.0).max_size(420.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                ui.heading("MANN dog");
+                egui::CollapsingHeader::new("Actions").default_open(true).show(ui, |ui| actions.ui(ui, sim));
+                egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| view.ui(ui, sim, &mut requests));
+                egui::CollapsingHeader::new("Network").default_open(true).show(ui, |ui| network.ui(ui, sim));
+                egui::CollapsingHeader::new("Files and record")
+                    .default_open(false)
+                    .show(ui, |ui| files.ui(ui, sim, &mut requests));
+            });
+        });
+        egui::Panel::bottom("experts").resizable(true).default_size(210.0).show(ui, |ui| experts.ui(ui, sim));
+        egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| viewport.ui(ui, camera));
+        requests
+    }
 }
 
-const GAITS: [(Gait, &str); 4] =
-    [(Gait::Walk, "walk"), (Gait::Pace, "pace"), (Gait::Trot, "trot"), (Gait::Canter, "canter")];
+/// Actions: a button per action lit by its current weight, gaits, speed,
+/// help. The holds it sets are inputs of the simulation (`Sim::ui`, read
+/// every step like the keyboard), so the panel itself keeps no state.
+pub struct ActionsPanel;
 
-/// Actions: a button per action lit by its current weight, gaits, speed, help.
-pub fn actions(ui: &mut Ui, sim: &mut Sim) {
-    let weights = sim.character.action_weights();
-    ui.label("Action (click to hold, again to release)");
-    ui.horizontal_wrapped(|ui| {
-        for (i, a) in Action::ALL.iter().enumerate() {
-            let w = weights[i].clamp(0.0, 1.0);
-            let fill = lerp_color(Color32::from_gray(45), Color32::from_rgb(40, 130, 220), w);
-            let held = sim.ui.action == Some(*a);
-            let text = RichText::new(format!("{} {:>3.0}%", a.name(), w * 100.0)).monospace();
-            let text = if w > 0.5 { text.color(Color32::WHITE) } else { text };
-            let b = egui::Button::new(text).fill(fill).selected(held).min_size(egui::vec2(82.0, 0.0));
-            if ui.add(b).on_hover_text("the network's current weight of this action").clicked() {
-                sim.ui.action = if held { None } else { Some(*a) };
-            }
-        }
-    });
-    ui.horizontal(|ui| {
-        ui.label("Gait");
-        let current = sim.last_signal.gait;
-        if ui.selectable_label(sim.ui.gait.is_none(), "keys").on_hover_text("gait from the keys / pad").clicked() {
-            sim.ui.gait = None;
-        }
-        for (g, name) in GAITS {
-            let text = if current == g { RichText::new(name).strong() } else { RichText::new(name) };
-            if ui.selectable_label(sim.ui.gait == Some(g), text).clicked() {
-                sim.ui.gait = if sim.ui.gait == Some(g) { None } else { Some(g) };
-            }
-        }
-    });
-    let source = match sim.source {
-        InputSource::Keyboard => "keyboard",
-        InputSource::Gamepad => "gamepad",
-        InputSource::Script => "script",
-    };
-    ui.label(format!("Speed {:.2} m/s · {:?} · input: {source}", sim.character.speed_mps(), sim.last_signal.gait));
-    egui::CollapsingHeader::new("Keys and pad").default_open(false).show(ui, |ui| {
-        egui::Grid::new("help").num_columns(2).striped(true).show(ui, |ui| {
-            for (k, what) in HELP {
-                ui.label(RichText::new(*k).monospace());
-                ui.label(*what);
-                ui.end_row();
+impl ActionsPanel {
+    pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim) {
+        let weights = sim.character.action_weights();
+        ui.label("Action (click to hold, again to release)");
+        ui.horizontal_wrapped(|ui| {
+            for (i, a) in Action::ALL.iter().enumerate() {
+                let w = weights[i].clamp(0.0, 1.0);
+                let fill = lerp_color(Color32::from_gray(45), Color32::from_rgb(40, 130, 220), w);
+                let held = sim.ui.action == Some(*a);
+                let text = RichText::new(format!("{} {:>3.0}%", a.name(), w * 100.0)).monospace();
+                let text = if w > 0.5 { text.color(Color32::WHITE) } else { text };
+                let b = egui::Button::new(text).fill(fill).selected(held).min_size(egui::vec2(82.0, 0.0));
+                if ui.add(b).on_hover_text("the network's current weight of this action").clicked() {
+                    sim.ui.action = if held { None } else { Some(*a) };
+                }
             }
         });
-    });
+        ui.horizontal(|ui| {
+            ui.label("Gait");
+            let current = sim.last_signal.gait;
+            if ui.selectable_label(sim.ui.gait.is_none(), "keys").on_hover_text("gait from the keys / pad").clicked() {
+                sim.ui.gait = None;
+            }
+            for g in Gait::ALL {
+                let text = if current == g { RichText::new(g.name()).strong() } else { RichText::new(g.name()) };
+                if ui.selectable_label(sim.ui.gait == Some(g), text).clicked() {
+                    sim.ui.gait = if sim.ui.gait == Some(g) { None } else { Some(g) };
+                }
+            }
+        });
+        let source = match sim.source {
+            InputSource::Keyboard => "keyboard",
+            InputSource::Gamepad => "gamepad",
+            InputSource::Script => "script",
+        };
+        ui.label(format!(
+            "Speed {:.2} m/s · {} · input: {source}",
+            sim.character.speed_mps(),
+            sim.last_signal.gait.name()
+        ));
+        egui::CollapsingHeader::new("Keys and pad").default_open(false).show(ui, |ui| {
+            egui::Grid::new("help").num_columns(2).striped(true).show(ui, |ui| {
+                for (k, what) in HELP {
+                    ui.label(RichText::new(*k).monospace());
+                    ui.label(*what);
+                    ui.end_row();
+                }
+            });
+        });
+    }
 }
 
 const HELP: &[(&str, &str)] = &[
@@ -140,156 +139,399 @@ const HELP: &[(&str, &str)] = &[
     ("pad: right stick", "camera"),
 ];
 
-/// Experts: the K gating weights over the last seconds, one line each, and
-/// the current frame's weights as bars.
-pub fn experts(ui: &mut Ui, sim: &Sim, buffers: &mut PlotBuffers) {
-    let history = &sim.history;
-    let k = history.experts;
-    buffers.lines.resize_with(k, Vec::new);
-    let now = sim.time_s;
-    for line in &mut buffers.lines {
-        line.clear();
-    }
-    for i in 0..history.len() {
-        let (t, w) = history.get(i);
-        for (e, line) in buffers.lines.iter_mut().enumerate() {
-            line.push(PlotPoint::new(t - now, w[e] as f64));
-        }
-    }
-    let paused = sim.paused;
-    let bars_width = 200.0_f32.min(ui.available_width() * 0.3);
-    let height = ui.available_height().max(80.0);
-    ui.horizontal(|ui| {
-        let plot = Plot::new("gating")
-            .legend(
-                Legend::default()
-                    .position(egui_plot::Corner::LeftTop)
-                    .background_alpha(0.75)
-                    .text_style(egui::TextStyle::Small),
-            )
-            .width(ui.available_width() - bars_width - 8.0)
-            .height(height)
-            .x_axis_label(if paused { "seconds (paused: drag, zoom, hover)" } else { "seconds" })
-            .y_axis_label("gating weight")
-            .include_y(0.0)
-            .include_y(1.0)
-            .allow_drag(paused)
-            .allow_zoom(paused)
-            .allow_scroll(paused)
-            .allow_boxed_zoom(paused);
-        // Running: a fixed 10 s window; paused: the user's view stays.
-        let plot = if paused { plot } else { plot.default_x_bounds(-HISTORY_S, 0.0).reset() };
-        plot.show(ui, |p| {
-            for (e, pts) in buffers.lines.iter().enumerate() {
-                p.line(Line::new(format!("expert {e}"), PlotPoints::Borrowed(pts)).color(expert_color(e)).width(1.5));
-            }
-        });
-        let gating = sim.character.gating_weights();
-        let bars: Vec<Bar> = gating
-            .iter()
-            .enumerate()
-            .map(|(e, &w)| Bar::new(e as f64, w as f64).fill(expert_color(e)).name(format!("expert {e}")).width(0.8))
-            .collect();
-        Plot::new("gating now")
-            .width(bars_width)
-            .height(height)
-            .x_axis_label("expert (now)")
-            .include_y(0.0)
-            .include_y(1.0)
-            .allow_drag(false)
-            .allow_zoom(false)
-            .allow_scroll(false)
-            .allow_boxed_zoom(false)
-            .show(ui, |p| p.bar_chart(BarChart::new("now", bars)));
-    });
+/// What the View panel toggles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ViewOptions {
+    pub mesh: bool,
+    pub skeleton: bool,
+    pub trajectory: bool,
+    pub velocities: bool,
+    pub contacts: bool,
+    pub follow: bool,
 }
 
-/// Network: the model and the measured costs.
-pub fn network(ui: &mut Ui, sim: &Sim, timings: &Timings, adapter: &str) {
-    let m = &sim.model_info;
-    egui::Grid::new("network").num_columns(2).show(ui, |ui| {
-        let mut row = |k: &str, v: String| {
-            ui.label(k);
-            ui.label(v);
-            ui.end_row();
-        };
-        row("model", m.name.clone());
-        row("file", format!("{:.1} MB", m.file_bytes as f64 / 1e6));
-        row("experts K", m.experts.to_string());
-        row("hidden H", m.hidden.to_string());
-        row("inputs / outputs", format!("{} / {}", m.inputs, m.outputs));
-        row("expert weights", format!("{:.1} MB", m.expert_weight_bytes as f64 / 1e6));
-        row("ms for NN", format!("{:.3} ms", timings.network_ms));
-        row("frame time", format!("{:.1} ms ({:.0} fps)", timings.frame_ms, 1000.0 / timings.frame_ms.max(0.01)));
-        row("sim steps", format!("{:.0} /s", timings.steps_per_s));
-    });
-    ui.add(egui::Label::new(RichText::new(format!("GPU: {adapter}")).small()).wrap());
+impl Default for ViewOptions {
+    fn default() -> Self {
+        ViewOptions { mesh: true, skeleton: false, trajectory: true, velocities: false, contacts: true, follow: true }
+    }
 }
 
 /// View: what is drawn, the camera, the clock.
-pub fn view(ui: &mut Ui, sim: &mut Sim, view: &mut ViewOptions, requests: &mut Requests) {
-    ui.horizontal_wrapped(|ui| {
-        ui.checkbox(&mut view.mesh, "mesh");
-        ui.checkbox(&mut view.skeleton, "skeleton");
-        ui.checkbox(&mut view.trajectory, "trajectory");
-        ui.checkbox(&mut view.velocities, "velocities");
-        ui.checkbox(&mut view.contacts, "contacts");
-    });
-    ui.horizontal_wrapped(|ui| {
-        let ik = &mut sim.character.options_mut().ik;
-        ui.checkbox(ik, "foot IK");
-        ui.checkbox(&mut view.follow, "follow camera");
-        ui.checkbox(&mut sim.slow_motion, "slow motion");
-    });
-    ui.horizontal(|ui| {
-        let label = if sim.paused { "run" } else { "pause" };
-        if ui.button(label).clicked() {
-            sim.paused = !sim.paused;
+#[derive(Debug, Default)]
+pub struct ViewPanel {
+    pub options: ViewOptions,
+}
+
+impl ViewPanel {
+    pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, requests: &mut Requests) {
+        let Self { options } = self;
+        ui.horizontal_wrapped(|ui| {
+            ui.checkbox(&mut options.mesh, "mesh");
+            ui.checkbox(&mut options.skeleton, "skeleton");
+            ui.checkbox(&mut options.trajectory, "trajectory");
+            ui.checkbox(&mut options.velocities, "velocities");
+            ui.checkbox(&mut options.contacts, "contacts");
+        });
+        ui.horizontal_wrapped(|ui| {
+            let ik = &mut sim.character.options_mut().ik;
+            ui.checkbox(ik, "foot IK");
+            ui.checkbox(&mut options.follow, "follow camera");
+            ui.checkbox(&mut sim.slow_motion, "slow motion");
+        });
+        ui.horizontal(|ui| {
+            let label = if sim.paused { "run" } else { "pause" };
+            if ui.button(label).clicked() {
+                sim.paused = !sim.paused;
+            }
+            if ui.add_enabled(sim.paused, egui::Button::new("step")).on_hover_text("one 60 Hz frame").clicked() {
+                requests.single_step = true;
+            }
+            if ui.button("reset dog").clicked() {
+                requests.reset = true;
+            }
+            ui.label(format!("t = {:.1} s", sim.time_s));
+        });
+    }
+}
+
+/// Measured timings shown in the Network panel.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Timings {
+    pub frame_ms: f32,
+    pub network_ms: f32,
+    pub steps_per_s: f32,
+}
+
+/// Network: the model and the measured costs.
+#[derive(Debug, Default)]
+pub struct NetworkPanel {
+    /// Smoothed by the app as it measures them.
+    pub timings: Timings,
+    /// The GPU adapter's name, backend and driver.
+    pub adapter: String,
+}
+
+impl NetworkPanel {
+    pub fn ui(&mut self, ui: &mut Ui, sim: &Sim) {
+        let Self { timings, adapter } = self;
+        let m = &sim.model_info;
+        egui::Grid::new("network").num_columns(2).show(ui, |ui| {
+            let mut row = |k: &str, v: String| {
+                ui.label(k);
+                ui.label(v);
+                ui.end_row();
+            };
+            row("model", m.name.clone());
+            row("file", format!("{:.1} MB", m.file_bytes as f64 / 1e6));
+            row("experts K", m.experts.to_string());
+            row("hidden H", m.hidden.to_string());
+            row("inputs / outputs", format!("{} / {}", m.inputs, m.outputs));
+            row("expert weights", format!("{:.1} MB", m.expert_weight_bytes as f64 / 1e6));
+            row("ms for NN", format!("{:.3} ms", timings.network_ms));
+            row("frame time", format!("{:.1} ms ({:.0} fps)", timings.frame_ms, 1000.0 / timings.frame_ms.max(0.01)));
+            row("sim steps", format!("{:.0} /s", timings.steps_per_s));
+        });
+        ui.add(egui::Label::new(RichText::new(format!("GPU: {adapter}")).small()).wrap());
+    }
+}
+
+/// Whether a status message reports success or a failure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StatusKind {
+    Ok,
+    Error,
+}
+
+/// The last message of the Files and Record panel.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StatusLine {
+    pub kind: StatusKind,
+    pub text: String,
+}
+
+impl StatusLine {
+    pub fn ok(text: impl Into<String>) -> StatusLine {
+        StatusLine { kind: StatusKind::Ok, text: text.into() }
+    }
+
+    pub fn error(text: impl Into<String>) -> StatusLine {
+        StatusLine { kind: StatusKind::Error, text: text.into() }
+    }
+
+    /// Green for done, red for an error.
+    pub fn color(&self) -> Color32 {
+        match self.kind {
+            StatusKind::Ok => Color32::from_rgb(120, 220, 120),
+            StatusKind::Error => Color32::from_rgb(255, 110, 100),
         }
-        if ui.add_enabled(sim.paused, egui::Button::new("step")).on_hover_text("one 60 Hz frame").clicked() {
-            requests.single_step = true;
-        }
-        if ui.button("reset dog").clicked() {
-            requests.reset = true;
-        }
-        ui.label(format!("t = {:.1} s", sim.time_s));
-    });
+    }
 }
 
 /// Files: another model or character by path; Record: save the last seconds.
-pub fn files(ui: &mut Ui, sim: &Sim, files: &mut FilesState, requests: &mut Requests) {
-    ui.label("Model (.safetensors or AI4Animation folder)");
-    ui.horizontal(|ui| {
-        let edit = egui::TextEdit::singleline(&mut files.model_path).desired_width(ui.available_width() - 50.0);
-        let r = ui.add(edit);
-        if ui.button("open").clicked() || (r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter))) {
-            requests.load_model = Some(PathBuf::from(files.model_path.trim()));
+#[derive(Debug)]
+pub struct FilesPanel {
+    pub model_path: String,
+    pub character_path: String,
+    pub record_dir: String,
+    pub status: Option<StatusLine>,
+}
+
+impl FilesPanel {
+    pub fn new(model_path: String, character_path: String) -> FilesPanel {
+        FilesPanel { model_path, character_path, record_dir: "recordings".into(), status: None }
+    }
+
+    pub fn ui(&mut self, ui: &mut Ui, sim: &Sim, requests: &mut Requests) {
+        let Self { model_path, character_path, record_dir, status } = self;
+        ui.label("Model (.safetensors or AI4Animation folder)");
+        if path_field(ui, model_path) {
+            requests.load_model = Some(PathBuf::from(model_path.trim()));
         }
-    });
-    ui.label("Character (glTF / GLB)");
-    ui.horizontal(|ui| {
-        let edit = egui::TextEdit::singleline(&mut files.character_path).desired_width(ui.available_width() - 50.0);
-        let r = ui.add(edit);
-        if ui.button("open").clicked() || (r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter))) {
-            requests.load_character = Some(PathBuf::from(files.character_path.trim()));
+        ui.label("Character (glTF / GLB)");
+        if path_field(ui, character_path) {
+            requests.load_character = Some(PathBuf::from(character_path.trim()));
         }
-    });
-    ui.separator();
-    ui.label(format!("Record: the last {:.1} s, as BVH + control script, into", sim.recorder.frames() as f32 / 60.0));
-    ui.horizontal(|ui| {
-        let edit = egui::TextEdit::singleline(&mut files.record_dir).desired_width(ui.available_width() - 50.0);
-        ui.add(edit);
-        if ui.button("save").clicked() {
-            requests.save_recording = true;
+        ui.separator();
+        ui.label(format!(
+            "Record: the last {:.1} s, as BVH + control script, into",
+            sim.recorder.frames() as f32 / 60.0
+        ));
+        ui.horizontal(|ui| {
+            let edit = egui::TextEdit::singleline(record_dir).desired_width(ui.available_width() - 50.0);
+            ui.add(edit);
+            if ui.button("save").clicked() {
+                requests.save_recording = true;
+            }
+        });
+        if let Some(status) = status {
+            ui.add(egui::Label::new(RichText::new(&status.text).color(status.color())).wrap());
         }
-    });
-    if let Some((is_error, message)) = &files.status {
-        let color = if *is_error { Color32::from_rgb(255, 110, 100) } else { Color32::from_rgb(120, 220, 120) };
-        ui.add(egui::Label::new(RichText::new(message).color(color)).wrap());
+    }
+}
+
+/// A path text field with an *open* button; true when the user opens it
+/// (the button, or Enter in the field).
+fn path_field(ui: &mut Ui, path: &mut String) -> bool {
+    ui.horizontal(|ui| {
+        let edit = egui::TextEdit::singleline(path).desired_width(ui.available_width() - 50.0);
+        let field = ui.add(edit);
+        ui.button("open").clicked() || (field.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter)))
+    })
+    .inner
+}
+
+/// Colours of up to 8 experts (then repeated), distinct on the dark theme.
+const EXPERT_COLORS: [Color32; 8] = [
+    Color32::from_rgb(240, 90, 80),
+    Color32::from_rgb(250, 170, 50),
+    Color32::from_rgb(230, 230, 70),
+    Color32::from_rgb(110, 210, 90),
+    Color32::from_rgb(70, 200, 210),
+    Color32::from_rgb(90, 140, 250),
+    Color32::from_rgb(180, 110, 250),
+    Color32::from_rgb(240, 110, 200),
+];
+
+fn expert_color(i: usize) -> Color32 {
+    EXPERT_COLORS[i % EXPERT_COLORS.len()]
+}
+
+/// Experts: the K gating weights over the last seconds, one line each, and
+/// the current frame's weights as bars.
+#[derive(Debug, Default)]
+pub struct ExpertsPanel {
+    /// Per-expert plot points, reused between frames.
+    lines: Vec<Vec<PlotPoint>>,
+}
+
+impl ExpertsPanel {
+    pub fn ui(&mut self, ui: &mut Ui, sim: &Sim) {
+        let Self { lines } = self;
+        ui.strong(format!("Experts: gating weights of the {} experts", sim.history.experts));
+        let history = &sim.history;
+        lines.resize_with(history.experts, Vec::new);
+        let now = sim.time_s;
+        for line in lines.iter_mut() {
+            line.clear();
+        }
+        for i in 0..history.len() {
+            let (t, w) = history.get(i);
+            for (e, line) in lines.iter_mut().enumerate() {
+                line.push(PlotPoint::new(t - now, w[e] as f64));
+            }
+        }
+        let paused = sim.paused;
+        let bars_width = 200.0_f32.min(ui.available_width() * 0.3);
+        let height = ui.available_height().max(80.0);
+        ui.horizontal(|ui| {
+            let plot = Plot::new("gating")
+                .legend(
+                    Legend::default()
+                        .position(egui_plot::Corner::LeftTop)
+                        .background_alpha(0.75)
+                        .text_style(egui::TextStyle::Small),
+                )
+                .width(ui.available_width() - bars_width - 8.0)
+                .height(height)
+                .x_axis_label(if paused { "seconds (paused: drag, zoom, hover)" } else { "seconds" })
+                .y_axis_label("gating weight")
+                .include_y(0.0)
+                .include_y(1.0)
+                .allow_drag(paused)
+                .allow_zoom(paused)
+                .allow_scroll(paused)
+                .allow_boxed_zoom(paused);
+            // Running: a fixed 10 s window; paused: the user's view stays.
+            let plot = if paused { plot } else { plot.default_x_bounds(-HISTORY_S, 0.0).reset() };
+            plot.show(ui, |p| {
+                for (e, pts) in lines.iter().enumerate() {
+                    p.line(
+                        Line::new(format!("expert {e}"), PlotPoints::Borrowed(pts)).color(expert_color(e)).width(1.5),
+                    );
+                }
+            });
+            let gating = sim.character.gating_weights();
+            let bars: Vec<Bar> = gating
+                .iter()
+                .enumerate()
+                .map(|(e, &w)| {
+                    Bar::new(e as f64, w as f64).fill(expert_color(e)).name(format!("expert {e}")).width(0.8)
+                })
+                .collect();
+            Plot::new("gating now")
+                .width(bars_width)
+                .height(height)
+                .x_axis_label("expert (now)")
+                .include_y(0.0)
+                .include_y(1.0)
+                .allow_drag(false)
+                .allow_zoom(false)
+                .allow_scroll(false)
+                .allow_boxed_zoom(false)
+                .show(ui, |p| p.bar_chart(BarChart::new("now", bars)));
+        });
+    }
+}
+
+/// The scene's part of the window: dragging orbits the camera, the wheel
+/// zooms. The scene is drawn under the panels, centred in this area.
+#[derive(Debug)]
+pub struct Viewport {
+    /// The area the panels leave for the scene (egui points).
+    pub rect: egui::Rect,
+}
+
+impl Default for Viewport {
+    fn default() -> Self {
+        Viewport { rect: egui::Rect::NOTHING }
+    }
+}
+
+impl Viewport {
+    pub fn ui(&mut self, ui: &mut Ui, camera: &mut OrbitCamera) {
+        let rect = ui.max_rect();
+        self.rect = rect;
+        let response = ui.interact(rect, ui.scope_id().with("viewport"), egui::Sense::drag());
+        if response.dragged() {
+            let d = response.drag_delta();
+            camera.orbit(-d.x * 0.008, d.y * 0.008);
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                camera.zoom((-scroll * 0.003).exp());
+            }
+        }
+        ui.painter().text(
+            rect.right_bottom() + egui::vec2(-8.0, -6.0),
+            egui::Align2::RIGHT_BOTTOM,
+            "drag: orbit · wheel: zoom · W A S D Q E: steer",
+            egui::FontId::proportional(13.0),
+            egui::Color32::from_black_alpha(170),
+        );
     }
 }
 
 fn lerp_color(a: Color32, b: Color32, t: f32) -> Color32 {
     let l = |x: u8, y: u8| (x as f32 + (y as f32 - x as f32) * t).round() as u8;
     Color32::from_rgb(l(a.r(), b.r()), l(a.g(), b.g()), l(a.b(), b.b()))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use egui::{Event, PointerButton, Pos2, RawInput, Rect, vec2};
+
+    use super::*;
+    use crate::sim::load_model;
+
+    fn sim() -> Option<Sim> {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/models/dog.safetensors");
+        if !path.exists() {
+            assert!(std::env::var_os("CI").is_none(), "CI must have {}", path.display());
+            eprintln!("skipped: no built-in model at {}", path.display());
+            return None;
+        }
+        let mut sim = Sim::new(load_model(&path).expect("the built-in model loads"), None).unwrap();
+        sim.gamepads = controller::Gamepads::inert();
+        Some(sim)
+    }
+
+    /// One UI pass of a 1280×720 window with `events`.
+    fn pass(
+        ctx: &egui::Context,
+        panels: &mut Panels,
+        sim: &mut Sim,
+        camera: &mut OrbitCamera,
+        events: Vec<Event>,
+    ) -> Requests {
+        let input = RawInput {
+            screen_rect: Some(Rect::from_min_size(Pos2::ZERO, vec2(1280.0, 720.0))),
+            events,
+            ..RawInput::default()
+        };
+        let mut requests = Requests::default();
+        let _ = ctx.run_ui(input, |ui| requests = panels.ui(ui, sim, camera));
+        requests
+    }
+
+    #[test]
+    fn status_lines_say_ok_in_green_and_errors_in_red() {
+        let ok = StatusLine::ok("saved");
+        let err = StatusLine::error("no such folder");
+        assert_eq!((ok.kind, err.kind), (StatusKind::Ok, StatusKind::Error));
+        assert!(ok.color().g() > ok.color().r());
+        assert!(err.color().r() > err.color().g());
+    }
+
+    #[test]
+    fn panels_plot_every_expert_leave_the_viewport_and_drag_orbits_the_camera() {
+        let Some(mut sim) = sim() else { return };
+        sim.advance(0.5);
+        let ctx = egui::Context::default();
+        let mut panels = Panels::new("model".into(), "character".into());
+        let mut camera = OrbitCamera::default();
+        let requests = pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new());
+        assert_eq!(requests, Requests::default(), "nothing was clicked");
+        assert_eq!(panels.experts.lines.len(), sim.history.experts);
+        assert!(panels.experts.lines.iter().all(|line| line.len() == sim.history.len() && line.len() == 30));
+        let viewport = panels.viewport.rect;
+        assert!(viewport.min.x > 200.0 && viewport.max.x == 1280.0, "left panel: {viewport:?}");
+        assert!(viewport.min.y == 0.0 && viewport.max.y < 600.0, "bottom panel: {viewport:?}");
+
+        let yaw = camera.yaw_rad;
+        let from = viewport.center();
+        let to = from + vec2(60.0, 0.0);
+        let press = |pressed, pos| Event::PointerButton {
+            pos,
+            button: PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        };
+        pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(from), press(true, from)]);
+        pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(to)]);
+        pass(&ctx, &mut panels, &mut sim, &mut camera, vec![press(false, to)]);
+        assert!(camera.yaw_rad < yaw - 0.2, "dragging right orbits left: yaw {yaw} → {}", camera.yaw_rad);
+    }
 }

@@ -7,18 +7,18 @@
 use std::path::Path;
 use std::time::Instant;
 
-use glam::{Mat4, Quat, Vec3};
+use glam::{Mat4, Quat, Vec2, Vec3};
 use mann_core::{Mann, Precision, Scratch};
 use motion::features::{
-    self, FUTURE_SAMPLES, INPUT_DIM, InputFeatures, OUTPUT_DIM, SAMPLE_STEP, SCHEMA, TRAJECTORY_SAMPLES,
-    TrajectorySample,
+    self, CURRENT_SAMPLE, FUTURE_SAMPLES, FutureSample, INPUT_DIM, InputFeatures, OUTPUT_DIM, OutputFeatures,
+    RootUpdate, SAMPLE_STEP, SCHEMA, TRAJECTORY_SAMPLES, TrajectorySample,
 };
 use motion::{Action, ActionWeights, JointPose, MANN_JOINTS, RootFrame};
 
 use crate::input::ControlSignal;
 use crate::post::{self, JOINTS, PawLock, PostSettings, Rig};
 use crate::trajectory::{FUTURE_POINTS, POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
-use crate::{ControllerError, FPS};
+use crate::{ControllerError, FPS, Gait};
 
 /// Gains of the controller (the original demo's values unless noted).
 pub mod constants {
@@ -332,130 +332,166 @@ impl Character {
         (sum.abs() / 180.0).clamp(0.0, 1.0)
     }
 
-    fn predict_trajectory(&mut self, c: &ControlSignal) {
-        let dt = 1.0 / FPS;
+    /// The original's `PredictTrajectory`: the request becomes targets, and
+    /// the future trajectory and its action weights blend toward them.
+    fn predict_trajectory(&mut self, control: &ControlSignal) {
+        let intent = self.intent(control);
+        self.ease_targets(&intent);
+        self.blend_future_toward_targets();
+        self.blend_future_actions(&intent.styles, intent.gain);
+    }
+
+    /// What the dog should do this frame: the desired velocity, turn and
+    /// action styles, from the control signal, the current motion and the
+    /// speed PID.
+    fn intent(&mut self, control: &ControlSignal) -> Intent {
         let current = self.points[ROOT_POINT];
         let speed = current.velocity.length();
-        let deflection = if c.move_dir.is_finite() { c.move_dir.length().min(1.0) } else { 0.0 };
-        let mut turn = if c.turn.is_finite() { c.turn.clamp(-1.0, 1.0) } else { 0.0 };
-        let requested = c.requested_action();
+        let deflection = if control.move_dir.is_finite() { control.move_dir.length().min(1.0) } else { 0.0 };
+        let mut turn = if control.turn.is_finite() { control.turn.clamp(-1.0, 1.0) } else { 0.0 };
+        let requested = control.requested_action();
         let moving = deflection > 0.0 || turn != 0.0;
-
-        // The request as one-hot styles (several may be on, as with the original's keys).
-        let mut style = [0.0f32; 6];
-        style[MOVE] = if moving { 1.0 } else { 0.0 };
-        if let Some(a) = requested {
-            style[a.index()] = 1.0;
-        }
-        if !moving && requested.is_none() {
-            style[IDLE] = 1.0;
-        }
+        let mut styles = requested_styles(moving, requested);
         // A jump request steers too (it needs a run-up); sit/stand/lie only decay.
-        let control = moving || requested == Some(Action::Jump);
-        let gain = if control { TARGET_GAIN } else { TARGET_DECAY };
+        let steering = moving || requested == Some(Action::Jump);
+        let gain = if steering { TARGET_GAIN } else { TARGET_DECAY };
 
-        // Target speed: the current action mix weighted by each action's speed (the original's PoolBias).
-        let gait_speed = c.gait.speed_mps() * if deflection > 0.0 { deflection } else { 1.0 };
-        let jump_speed = c.gait.speed_mps().max(JUMP_RUN_SPEED_MPS);
-        let target = current.actions[MOVE] * gait_speed + current.actions[JUMP] * jump_speed;
         let curvature = self.curvature();
-        let mut bias = target;
+        let speed_bias = self.speed_bias(control.gait, deflection, turn, &current.actions, speed, curvature);
+        let mut local_velocity = desired_local_velocity(control.move_dir, speed_bias, turn, speed);
+        if styles[JUMP] == 0.0 {
+            styles[MOVE] = styles[MOVE].max(speed.clamp(0.0, 1.0).powi(2));
+            if styles[MOVE] > 0.0 {
+                local_velocity.z = local_velocity.z.max(MIN_FORWARD * styles[MOVE]);
+            }
+        } else {
+            // A jump runs straight ahead; until it is granted, the dog runs up to it.
+            local_velocity = Vec3::new(0.0, 0.0, speed_bias);
+            turn = 0.0;
+            let jump_now = curvature <= JUMP_MAX_CURVATURE && speed >= JUMP_MIN_SPEED_MPS;
+            styles = [0.0; 6];
+            styles[if jump_now { JUMP } else { MOVE }] = 1.0;
+        }
+        if (styles[SIT] > 0.0 || styles[STAND] > 0.0 || styles[LIE] > 0.0) && speed > STATIC_ACTION_MAX_SPEED_MPS {
+            styles[SIT] = 0.0;
+            styles[STAND] = 0.0;
+            styles[LIE] = 0.0;
+        }
+        Intent { local_velocity, turn, styles, gain }
+    }
+
+    /// The speed the desired velocity aims for: the current action mix
+    /// weighted by each action's speed (the original's `PoolBias`), plus the
+    /// PID on the speed error while not turning.
+    fn speed_bias(
+        &mut self,
+        gait: Gait,
+        deflection: f32,
+        turn: f32,
+        actions: &ActionWeights,
+        speed: f32,
+        curvature: f32,
+    ) -> f32 {
+        let gait_speed = gait.speed_mps() * if deflection > 0.0 { deflection } else { 1.0 };
+        let jump_speed = gait.speed_mps().max(JUMP_RUN_SPEED_MPS);
+        let mix_speed = actions[MOVE] * gait_speed + actions[JUMP] * jump_speed;
+        let mut speed_bias = mix_speed;
         if turn == 0.0 {
-            bias += self.pid.update(lerp(target, speed, curvature), speed, dt);
+            speed_bias += self.pid.update(lerp(mix_speed, speed, curvature), speed, 1.0 / FPS);
         } else {
             self.pid.reset();
         }
+        speed_bias
+    }
 
-        // Desired velocity in the dog's frame (x right, z forward).
-        let raw = Vec3::new(c.move_dir.x, 0.0, c.move_dir.y);
-        let raw = if c.move_dir.is_finite() { raw } else { Vec3::ZERO };
-        let mut mv = bias * raw.normalize_or_zero();
-        if mv.length_squared() == 0.0 && turn != 0.0 {
-            mv = TURN_IN_PLACE_SPEED_MPS * Vec3::Z;
-        } else if mv.z == 0.0 && turn != 0.0 {
-            mv = bias * Vec3::new(mv.x, 0.0, 1.0).normalize();
-        } else {
-            mv = lerp3(mv, bias * Vec3::Z, speed / FORWARD_BLEND_SPEED_MPS);
-        }
-        if style[JUMP] == 0.0 {
-            style[MOVE] = style[MOVE].max(speed.clamp(0.0, 1.0).powi(2));
-            if style[MOVE] > 0.0 {
-                mv.z = mv.z.max(MIN_FORWARD * style[MOVE]);
-            }
-        } else {
-            mv = Vec3::new(0.0, 0.0, bias);
-            turn = 0.0;
-            let jump_now = curvature <= JUMP_MAX_CURVATURE && speed >= JUMP_MIN_SPEED_MPS;
-            style = [0.0; 6];
-            style[if jump_now { JUMP } else { MOVE }] = 1.0;
-        }
-        if (style[SIT] > 0.0 || style[STAND] > 0.0 || style[LIE] > 0.0) && speed > STATIC_ACTION_MAX_SPEED_MPS {
-            style[SIT] = 0.0;
-            style[STAND] = 0.0;
-            style[LIE] = 0.0;
-        }
-
-        // Targets, eased.
-        let heading = current.direction;
+    /// Eases the target direction, target velocity and trajectory
+    /// correction toward the intent.
+    fn ease_targets(&mut self, intent: &Intent) {
+        let heading = self.points[ROOT_POINT].direction;
         // Without turn input the heading is held where turning stopped: the
         // original followed the current heading, which lets the network's
         // small yaw bias drift the dog off a straight line.
-        let goal = if turn != 0.0 {
+        let goal_direction = if intent.turn != 0.0 {
             self.held_heading = None;
-            turn_right(heading, turn * TURN_DEG)
+            turn_right(heading, intent.turn * TURN_DEG)
         } else {
             *self.held_heading.get_or_insert(heading)
         };
-        let td = lerp3(self.target_direction, goal, gain);
-        self.target_direction = horizontal(td).try_normalize().unwrap_or(heading);
-        let frame = RootFrame { position: Vec3::ZERO, forward: self.target_direction };
-        self.target_velocity = lerp3(self.target_velocity, frame.vector_from_local(mv), gain);
+        let eased_direction = lerp3(self.target_direction, goal_direction, intent.gain);
+        self.target_direction = horizontal(eased_direction).try_normalize().unwrap_or(heading);
+        let target_frame = RootFrame { position: Vec3::ZERO, forward: self.target_direction };
+        let goal_velocity = target_frame.vector_from_local(intent.local_velocity);
+        self.target_velocity = lerp3(self.target_velocity, goal_velocity, intent.gain);
         // |move.normalized| as in Unity, which treats lengths below 1e-5 as zero.
-        let moving_intent = if mv.length() > 1e-5 { 1.0 } else { 0.0 };
-        let correction = f32::max(moving_intent, turn.abs());
-        self.trajectory_correction = lerp(self.trajectory_correction, correction, gain);
+        let moving_intent = if intent.local_velocity.length() > 1e-5 { 1.0 } else { 0.0 };
+        let goal_correction = f32::max(moving_intent, intent.turn.abs());
+        self.trajectory_correction = lerp(self.trajectory_correction, goal_correction, intent.gain);
+    }
 
-        // Future points: blended toward the targets, more so further ahead.
-        let mut prev_old = self.points[ROOT_POINT].position;
-        let mut prev_new = prev_old;
+    /// Future points: blended toward the targets, more so further ahead.
+    fn blend_future_toward_targets(&mut self) {
+        let dt = 1.0 / FPS;
+        let mut previous_old = self.points[ROOT_POINT].position;
+        let mut previous_new = previous_old;
         for i in ROOT_POINT + 1..POINTS {
-            let w = (i - ROOT_POINT) as f32 / FUTURE_POINTS as f32;
-            let scale_pos = 1.0 - (1.0 - w).powf(BLEND_BIAS_POSITION);
-            let scale_dir = 1.0 - (1.0 - w).powf(BLEND_BIAS_DIRECTION);
-            let scale_vel = 1.0 - (1.0 - w).powf(BLEND_BIAS_VELOCITY);
+            let ahead = future_weight(i);
+            let position_blend = future_blend(ahead, BLEND_BIAS_POSITION);
+            let direction_blend = future_blend(ahead, BLEND_BIAS_DIRECTION);
+            let velocity_blend = future_blend(ahead, BLEND_BIAS_VELOCITY);
             let p = &mut self.points[i];
             let old = p.position;
             // One point per 60 Hz frame (the original used 1/50 here, which
             // stretched the future by 20 % against its 60 Hz training data).
-            let step = lerp3(old - prev_old, self.target_velocity * dt, scale_pos);
-            prev_old = old;
-            prev_new += step;
-            p.position = prev_new;
-            p.direction =
-                horizontal(lerp3(p.direction, self.target_direction, scale_dir)).try_normalize().unwrap_or(p.direction);
-            p.velocity = lerp3(p.velocity, self.target_velocity, scale_vel);
+            let step = lerp3(old - previous_old, self.target_velocity * dt, position_blend);
+            previous_old = old;
+            previous_new += step;
+            p.position = previous_new;
+            p.direction = horizontal(lerp3(p.direction, self.target_direction, direction_blend))
+                .try_normalize()
+                .unwrap_or(p.direction);
+            p.velocity = lerp3(p.velocity, self.target_velocity, velocity_blend);
         }
+    }
+
+    /// Action weights move toward the requested styles, at once at the last
+    /// point and by `ACTION_TRANSITION` per frame at the current one; the
+    /// desired speeds follow the target speed.
+    fn blend_future_actions(&mut self, styles: &ActionWeights, gain: f32) {
         let target_speed = self.target_velocity.length();
         for i in ROOT_POINT..POINTS {
-            let w = (i - ROOT_POINT) as f32 / FUTURE_POINTS as f32;
-            let rate = ACTION_TRANSITION + (1.0 - ACTION_TRANSITION) * w;
+            let rate = ACTION_TRANSITION + (1.0 - ACTION_TRANSITION) * future_weight(i);
             let p = &mut self.points[i];
-            for (a, s) in p.actions.iter_mut().zip(style) {
-                *a = lerp(*a, s, rate);
+            for (weight, style) in p.actions.iter_mut().zip(styles) {
+                *weight = lerp(*weight, *style, rate);
             }
             normalise_weights(&mut p.actions);
             p.speed = lerp(p.speed, target_speed, gain);
         }
     }
 
+    /// The original's `Animate`: evaluates the network and moves the root,
+    /// the trajectory and the network's pose by its prediction.
     fn animate(&mut self) {
         let current_root = self.points[ROOT_POINT].root();
         let previous_root = self.points[ROOT_POINT - 1].root();
-        let mut x = InputFeatures::default();
-        for (i, s) in x.trajectory.iter_mut().enumerate() {
+        let Some(prediction) = self.evaluate_network(&current_root, &previous_root) else { return };
+        // Past: shift by one frame.
+        self.points.copy_within(1..=ROOT_POINT, 0);
+        let root_step = self.move_root(&current_root, &prediction.root_update);
+        let next_root = self.points[ROOT_POINT].root();
+        self.carry_future(&next_root, root_step);
+        self.correct_future(&next_root, &prediction.trajectory);
+        self.integrate_pose(&current_root, &prediction.joints);
+    }
+
+    /// The network input: every 10th trajectory point in the current root,
+    /// the network's previous pose in the previous root.
+    fn network_input(&self, current_root: &RootFrame, previous_root: &RootFrame) -> InputFeatures {
+        let mut input = InputFeatures::default();
+        let xz = |v: Vec3| Vec2::new(v.x, v.z);
+        for (i, sample) in input.trajectory.iter_mut().enumerate() {
             let p = &self.points[i * SAMPLE_STEP];
-            let xz = |v: Vec3| glam::Vec2::new(v.x, v.z);
-            *s = TrajectorySample {
+            *sample = TrajectorySample {
                 position: xz(current_root.point_to_local(p.position)),
                 direction: xz(current_root.vector_to_local(p.direction)),
                 velocity: xz(current_root.vector_to_local(p.velocity)),
@@ -463,24 +499,29 @@ impl Character {
                 actions: p.actions,
             };
         }
-        for (j, out) in x.joints.iter_mut().enumerate() {
+        for (j, local) in input.joints.iter_mut().enumerate() {
             let world = JointPose {
                 position: self.net.positions[j],
                 forward: self.net.forwards[j],
                 up: self.net.ups[j],
                 velocity: self.net.velocities[j],
             };
-            *out = features::joint_to_local(&previous_root, &world);
+            *local = features::joint_to_local(previous_root, &world);
         }
-        if features::encode_input(&x, &mut self.input).is_err() {
-            return;
-        }
+        input
+    }
+
+    /// Encodes the input, evaluates the network and decodes its output;
+    /// `None` (the frame is skipped) when evaluation fails or diverges.
+    fn evaluate_network(&mut self, current_root: &RootFrame, previous_root: &RootFrame) -> Option<OutputFeatures> {
+        let input = self.network_input(current_root, previous_root);
+        features::encode_input(&input, &mut self.input).ok()?;
         let started = Instant::now();
         let evaluated = self.model.evaluate(&self.input, &mut self.output, &mut self.gating, &mut self.scratch);
         self.last_network_ms = started.elapsed().as_secs_f32() * 1000.0;
         if let Err(e) = evaluated {
             tracing::error!("network evaluation failed: {e}");
-            return;
+            return None;
         }
         // A diverging network (e.g. untrained weights) must not poison the
         // state: such a frame is skipped and counted.
@@ -489,73 +530,74 @@ impl Character {
                 tracing::warn!("network output is not finite or out of range; keeping the previous state");
             }
             self.rejected_frames += 1;
-            return;
+            return None;
         }
-        let Ok(y) = features::decode_output(&self.output) else { return };
+        features::decode_output(&self.output).ok()
+    }
 
-        // Past: shift by one frame.
-        self.points.copy_within(1..=ROOT_POINT, 0);
-
-        // Root: damped while idle or in a static action.
+    /// Moves the current point by the predicted root update, damped while
+    /// idle or in a static action.
+    fn move_root(&mut self, current_root: &RootFrame, root_update: &RootUpdate) -> RootStep {
         let a = self.points[ROOT_POINT].actions;
-        let update = (1.0 - a[IDLE])
+        let damping = (1.0 - a[IDLE])
             .max(0.0)
             .powf(ROOT_DAMPING_IDLE_EXP)
             .min((1.0 - a[SIT] - a[STAND] - a[LIE]).max(0.0).powf(ROOT_DAMPING_STATIC_EXP));
-        let r = y.root_update;
-        let translation = Vec3::new(r.dx_mps, 0.0, r.dz_mps) * (update / FPS);
-        let angle_deg = r.dyaw_deg_per_s * update / FPS;
+        let translation = Vec3::new(root_update.dx_mps, 0.0, root_update.dz_mps) * (damping / FPS);
+        let turn_deg = root_update.dyaw_deg_per_s * damping / FPS;
         let world_step = current_root.vector_from_local(translation);
-        {
-            let p = &mut self.points[ROOT_POINT];
-            p.position = current_root.point_from_local(translation);
-            p.direction = turn_right(p.direction, angle_deg).normalize();
-            p.velocity = world_step * FPS;
-        }
-        let next_root = self.points[ROOT_POINT].root();
+        let p = &mut self.points[ROOT_POINT];
+        p.position = current_root.point_from_local(translation);
+        p.direction = turn_right(p.direction, turn_deg).normalize();
+        p.velocity = world_step * FPS;
+        RootStep { translation, turn_deg }
+    }
 
-        // Future: carried along with the root, then corrected toward the network's prediction.
-        let step = next_root.vector_from_local(translation);
+    /// Future points are carried along with the root.
+    fn carry_future(&mut self, next_root: &RootFrame, root_step: RootStep) {
+        let world_step = next_root.vector_from_local(root_step.translation);
         for p in self.points[ROOT_POINT + 1..].iter_mut() {
-            p.position += step;
-            p.direction = turn_right(p.direction, angle_deg);
+            p.position += world_step;
+            p.direction = turn_right(p.direction, root_step.turn_deg);
             // The original added the root velocity here; turning the velocity with the facing keeps it meaningful.
-            p.velocity = turn_right(p.velocity, angle_deg);
+            p.velocity = turn_right(p.velocity, root_step.turn_deg);
         }
-        let tc = self.trajectory_correction;
-        let sample = |s: usize| {
-            let o = &y.trajectory[(s - motion::features::CURRENT_SAMPLE).min(FUTURE_SAMPLES - 1)];
-            let v3 = |v: glam::Vec2| Vec3::new(v.x, 0.0, v.y);
-            (
-                next_root.point_from_local(v3(o.position)),
-                next_root.vector_from_local(v3(o.direction).normalize_or_zero()),
-                next_root.vector_from_local(v3(o.velocity)),
-            )
-        };
-        for i in ROOT_POINT + 1..POINTS {
-            let (lo, hi) = (i / SAMPLE_STEP, i.div_ceil(SAMPLE_STEP).min(TRAJECTORY_SAMPLES - 1));
-            let f = (i % SAMPLE_STEP) as f32 / SAMPLE_STEP as f32;
-            let (p0, d0, v0) = sample(lo);
-            let (p1, d1, v1) = sample(hi);
-            let pos = p0.lerp(p1, f);
-            let dir = d0.lerp(d1, f).normalize_or_zero();
-            let vel = v0.lerp(v1, f);
-            let p = &mut self.points[i];
-            let pos = (p.position + vel / FPS).lerp(pos, 0.5);
-            p.position = lerp3(p.position, pos, tc);
-            p.direction = horizontal(lerp3(p.direction, dir, tc)).try_normalize().unwrap_or(p.direction);
-            p.velocity = lerp3(p.velocity, vel, tc);
-        }
+    }
 
-        // Pose: half integrated velocity, half predicted position.
+    /// Future points are corrected toward the network's predicted samples
+    /// (interpolated between samples; half integrated velocity, half
+    /// predicted position), by the trajectory correction.
+    fn correct_future(&mut self, next_root: &RootFrame, predicted: &[FutureSample; FUTURE_SAMPLES]) {
+        let correction = self.trajectory_correction;
+        for i in ROOT_POINT + 1..POINTS {
+            let before = i / SAMPLE_STEP;
+            let after = i.div_ceil(SAMPLE_STEP).min(TRAJECTORY_SAMPLES - 1);
+            let between = (i % SAMPLE_STEP) as f32 / SAMPLE_STEP as f32;
+            let (position0, direction0, velocity0) = predicted_in_world(next_root, predicted, before);
+            let (position1, direction1, velocity1) = predicted_in_world(next_root, predicted, after);
+            let predicted_position = position0.lerp(position1, between);
+            let predicted_direction = direction0.lerp(direction1, between).normalize_or_zero();
+            let predicted_velocity = velocity0.lerp(velocity1, between);
+            let p = &mut self.points[i];
+            let integrated = (p.position + predicted_velocity / FPS).lerp(predicted_position, 0.5);
+            p.position = lerp3(p.position, integrated, correction);
+            p.direction =
+                horizontal(lerp3(p.direction, predicted_direction, correction)).try_normalize().unwrap_or(p.direction);
+            p.velocity = lerp3(p.velocity, predicted_velocity, correction);
+        }
+    }
+
+    /// The network's pose: each joint half its integrated velocity, half the
+    /// predicted position; axes and velocities as predicted.
+    fn integrate_pose(&mut self, current_root: &RootFrame, predicted: &[JointPose; JOINTS]) {
         self.net_prev_positions = self.net.positions;
-        for j in 0..JOINTS {
-            let w = features::joint_from_local(&current_root, &y.joints[j]);
-            let n = &mut self.net;
-            n.positions[j] = (n.positions[j] + w.velocity / FPS).lerp(w.position, POSE_BLEND);
-            n.forwards[j] = w.forward.try_normalize().unwrap_or(n.forwards[j]);
-            n.ups[j] = w.up.try_normalize().unwrap_or(n.ups[j]);
-            n.velocities[j] = w.velocity;
+        let n = &mut self.net;
+        for (j, local) in predicted.iter().enumerate() {
+            let world = features::joint_from_local(current_root, local);
+            n.positions[j] = (n.positions[j] + world.velocity / FPS).lerp(world.position, POSE_BLEND);
+            n.forwards[j] = world.forward.try_normalize().unwrap_or(n.forwards[j]);
+            n.ups[j] = world.up.try_normalize().unwrap_or(n.ups[j]);
+            n.velocities[j] = world.velocity;
         }
     }
 
@@ -666,6 +708,81 @@ impl Character {
     pub fn rejected_frames(&self) -> u64 {
         self.rejected_frames
     }
+}
+
+/// What the dog should do in one frame, before easing.
+struct Intent {
+    /// Desired velocity in the dog's frame (x right, z forward), m/s.
+    local_velocity: Vec3,
+    /// Turn input in [−1, 1] (0 while a jump runs straight).
+    turn: f32,
+    /// The action weights the future blends toward (one-hot per request).
+    styles: ActionWeights,
+    /// How fast the targets follow: `TARGET_GAIN` while steering, else `TARGET_DECAY`.
+    gain: f32,
+}
+
+/// The root's motion in one frame, in the current root's frame.
+#[derive(Debug, Clone, Copy)]
+struct RootStep {
+    translation: Vec3,
+    /// Positive turns right.
+    turn_deg: f32,
+}
+
+/// The request as one-hot action styles (several may be on, as with the
+/// original's keys); idle only when nothing is asked.
+fn requested_styles(moving: bool, requested: Option<Action>) -> ActionWeights {
+    let mut styles = [0.0f32; 6];
+    styles[MOVE] = if moving { 1.0 } else { 0.0 };
+    if let Some(a) = requested {
+        styles[a.index()] = 1.0;
+    }
+    if !moving && requested.is_none() {
+        styles[IDLE] = 1.0;
+    }
+    styles
+}
+
+/// Desired velocity in the dog's frame (x right, z forward): the stick
+/// direction at the speed bias; turning without moving walks a tight
+/// circle, sideways requests bend forward with speed.
+fn desired_local_velocity(move_dir: Vec2, speed_bias: f32, turn: f32, speed: f32) -> Vec3 {
+    let direction = if move_dir.is_finite() { Vec3::new(move_dir.x, 0.0, move_dir.y) } else { Vec3::ZERO };
+    let velocity = speed_bias * direction.normalize_or_zero();
+    if velocity.length_squared() == 0.0 && turn != 0.0 {
+        TURN_IN_PLACE_SPEED_MPS * Vec3::Z
+    } else if velocity.z == 0.0 && turn != 0.0 {
+        speed_bias * Vec3::new(velocity.x, 0.0, 1.0).normalize()
+    } else {
+        lerp3(velocity, speed_bias * Vec3::Z, speed / FORWARD_BLEND_SPEED_MPS)
+    }
+}
+
+/// How far ahead trajectory point `i` is: 0 at the current point, 1 at the last.
+fn future_weight(i: usize) -> f32 {
+    (i - ROOT_POINT) as f32 / FUTURE_POINTS as f32
+}
+
+/// Blend toward the targets at future weight `ahead`: 1 − (1 − ahead)^bias.
+fn future_blend(ahead: f32, bias: f32) -> f32 {
+    1.0 - (1.0 - ahead).powf(bias)
+}
+
+/// Position, direction and velocity of predicted sample `sample` (a
+/// trajectory sample index, current or later) in world space.
+fn predicted_in_world(
+    next_root: &RootFrame,
+    predicted: &[FutureSample; FUTURE_SAMPLES],
+    sample: usize,
+) -> (Vec3, Vec3, Vec3) {
+    let s = &predicted[(sample - CURRENT_SAMPLE).min(FUTURE_SAMPLES - 1)];
+    let v3 = |v: Vec2| Vec3::new(v.x, 0.0, v.y);
+    (
+        next_root.point_from_local(v3(s.position)),
+        next_root.vector_from_local(v3(s.direction).normalize_or_zero()),
+        next_root.vector_from_local(v3(s.velocity)),
+    )
 }
 
 fn check_model(model: &Mann) -> Result<(), ControllerError> {

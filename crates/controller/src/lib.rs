@@ -6,24 +6,44 @@
 //!   [`mann_core::Mann`]: it eases the targets, blends the future
 //!   trajectory and the action weights, encodes the `mann-2018` input,
 //!   evaluates, updates root, trajectory and pose, and post-processes the
-//!   pose (paw locking with leg IK, fixed bone lengths). A step allocates nothing.
+//!   pose (paw locking with leg IK, fixed bone lengths; tuned through
+//!   [`CharacterOptions`] and [`PostSettings`]). A step allocates nothing.
 //!
 //! World frame as in `motion`: metres, right-handed, +Y up; the dog starts
 //! at the origin facing +Z (its left at +X).
+//!
+//! # Example
+//!
+//! The built-in model trots forward for two seconds:
+//!
+//! ```
+//! use controller::{Character, CharacterOptions, ControlSignal, Gait};
+//! use glam::Vec2;
+//!
+//! let mut dog = Character::load(&controller::default_model_path(), CharacterOptions::default())?;
+//! let trot = ControlSignal { move_dir: Vec2::Y, gait: Gait::Trot, ..ControlSignal::IDLE };
+//! for _ in 0..120 {
+//!     dog.step(&trot); // one 60 Hz frame
+//! }
+//! // Forward is +Z; the joints are world positions after post-processing.
+//! assert!(dog.root_position().z > 1.0, "at {}", dog.root_position());
+//! assert_eq!(dog.joint_positions().len(), dog.joint_names().len());
+//! # Ok::<(), controller::ControllerError>(())
+//! ```
 
 use std::path::{Path, PathBuf};
 
 mod character;
 mod gamepad;
 mod input;
-pub mod post;
+mod post;
 mod script;
 mod trajectory;
 
 pub use character::{Character, CharacterOptions, constants};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
 pub use input::{ControlSignal, Gait, Key, Keyboard};
-pub use motion::Action;
+pub use motion::{Action, ContactThresholds};
 pub use post::PostSettings;
 pub use script::{Command, Script, ScriptError};
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
