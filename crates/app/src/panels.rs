@@ -492,7 +492,9 @@ mod tests {
             ..RawInput::default()
         };
         let mut requests = Requests::default();
-        let _ = ctx.run_ui(input, |ui| requests = panels.ui(ui, sim, camera));
+        let mut output = ctx.run_ui(input, |ui| requests = panels.ui(ui, sim, camera));
+        // Nothing is drawn: the font texture is dropped on purpose.
+        output.textures_delta.clear();
         requests
     }
 
@@ -508,7 +510,9 @@ mod tests {
     #[test]
     fn panels_plot_every_expert_leave_the_viewport_and_drag_orbits_the_camera() {
         let Some(mut sim) = sim() else { return };
-        sim.advance(0.5);
+        for _ in 0..30 {
+            sim.step();
+        }
         let ctx = egui::Context::default();
         let mut panels = Panels::new("model".into(), "character".into());
         let mut camera = OrbitCamera::default();
