@@ -180,13 +180,6 @@ fn turn_right(v: Vec3, deg: f32) -> Vec3 {
     Quat::from_rotation_y(-deg.to_radians()) * v
 }
 
-fn normalise_weights(w: &mut ActionWeights) {
-    let sum: f32 = w.iter().sum();
-    if sum > 1e-6 {
-        w.iter_mut().for_each(|v| *v /= sum);
-    }
-}
-
 impl Character {
     /// Wraps a network that follows the `mann-2018` schema (480 inputs, 363
     /// outputs, the 27 MANN joints); any other model is an error naming the mismatch.
@@ -373,7 +366,7 @@ impl Character {
             local_velocity = Vec3::new(0.0, 0.0, speed_bias);
             turn = 0.0;
             let jump_now = curvature <= JUMP_MAX_CURVATURE && speed >= JUMP_MIN_SPEED_MPS;
-            styles = [0.0; 6];
+            styles = ActionWeights::default();
             styles[if jump_now { JUMP } else { MOVE }] = 1.0;
         }
         if (styles[SIT] > 0.0 || styles[STAND] > 0.0 || styles[LIE] > 0.0) && speed > STATIC_ACTION_MAX_SPEED_MPS {
@@ -465,10 +458,10 @@ impl Character {
         for i in ROOT_POINT..POINTS {
             let rate = ACTION_TRANSITION + (1.0 - ACTION_TRANSITION) * future_weight(i);
             let p = &mut self.points[i];
-            for (weight, style) in p.actions.iter_mut().zip(styles) {
+            for (weight, style) in p.actions.iter_mut().zip(styles.iter()) {
                 *weight = lerp(*weight, *style, rate);
             }
-            normalise_weights(&mut p.actions);
+            p.actions.normalise();
             p.speed = lerp(p.speed, target_speed, gain);
         }
     }
@@ -745,7 +738,7 @@ struct RootStep {
 /// The request as one-hot action styles (several may be on, as with the
 /// original's keys); idle only when nothing is asked.
 fn requested_styles(moving: bool, requested: Option<Action>) -> ActionWeights {
-    let mut styles = [0.0f32; 6];
+    let mut styles = ActionWeights::default();
     styles[MOVE] = if moving { 1.0 } else { 0.0 };
     if let Some(a) = requested {
         styles[a.index()] = 1.0;
