@@ -45,7 +45,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
 /// The CSV header: frame, time, root, speed, actions, gating, contacts, joints.
 pub fn header(experts: usize, joints: &[&str]) -> String {
-    let mut h = String::from("frame,time_s,root_x,root_z,root_yaw_deg,speed_mps,idle,move,jump,sit,stand,lie");
+    let mut h = String::from("frame,time_s,root_x,root_z,root_yaw_deg,speed_mps");
+    for a in motion::Action::ALL {
+        h.push_str(&format!(",{}", a.name()));
+    }
     for k in 0..experts {
         h.push_str(&format!(",gate_{k}"));
     }

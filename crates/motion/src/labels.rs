@@ -41,6 +41,10 @@ impl Action {
     }
 }
 
+/// Header of a label file (`<clip>.labels.csv`): the frame, then one soft
+/// weight per action in [`Action::ALL`] order.
+pub const LABELS_CSV_HEADER: &str = "frame,idle,move,jump,sit,stand,lie";
+
 /// Soft action weights of one frame, in [`Action::ALL`] order (sum 1 once
 /// [normalised](ActionWeights::normalise)). Indexed by [`Action`], or by
 /// position through the array it dereferences to.
@@ -322,8 +326,8 @@ impl ActionLabels {
         let text = std::fs::read_to_string(path).map_err(|source| LabelFileError::Io { file: file.clone(), source })?;
         let mut lines = text.lines().enumerate();
         match lines.next() {
-            Some((_, h)) if h.trim() == "frame,idle,move,jump,sit,stand,lie" => {}
-            _ => return Err(bad(1, "header must be `frame,idle,move,jump,sit,stand,lie`".into())),
+            Some((_, h)) if h.trim() == LABELS_CSV_HEADER => {}
+            _ => return Err(bad(1, format!("header must be `{LABELS_CSV_HEADER}`"))),
         }
         let mut weights = Vec::with_capacity(frames);
         for (i, line) in lines {
@@ -417,4 +421,32 @@ fn soften(hard: &[Action], radius: usize) -> Vec<ActionWeights> {
             out
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn action_weights_dominant_and_normalise() {
+        let mut w = ActionWeights([0.0, 2.0, 0.5, 2.0, 0.0, 0.5]);
+        assert_eq!(w.dominant(), Action::Move);
+        assert_eq!(w.dominant_last_of_ties(), Action::Sit);
+        assert_eq!(w[Action::Jump], w[2]);
+        w.normalise();
+        assert!((w.sum() - 1.0).abs() < 1e-6);
+        assert_eq!(w[Action::Move], 0.4);
+        let zero = ActionWeights::default().normalised();
+        assert_eq!(zero, ActionWeights::default());
+        for a in Action::ALL {
+            let one = ActionWeights::one_hot(a);
+            assert_eq!((one.dominant(), one.dominant_last_of_ties(), one.sum()), (a, a, 1.0));
+        }
+    }
+
+    #[test]
+    fn the_label_file_header_names_the_actions_in_order() {
+        let names: Vec<&str> = Action::ALL.iter().map(|a| a.name()).collect();
+        assert_eq!(LABELS_CSV_HEADER, format!("frame,{}", names.join(",")));
+    }
 }

@@ -16,7 +16,7 @@ use thiserror::Error;
 
 use crate::bvh::{BvhImport, Handedness};
 use crate::clip::{Clip, MANN_FPS};
-use crate::rig::{LEGS, Leg, LegIk, align};
+use crate::rig::{LEGS, Leg, LegIk, REST_LATERALS, align};
 use crate::skeleton::{MANN_JOINTS, Skeleton, mann};
 
 /// Which source joint drives each MANN joint, and how to read the source.
@@ -204,12 +204,6 @@ fn uses_front_lateral(j: usize) -> bool {
     (1..=15).contains(&j)
 }
 
-/// Each joint's lateral axis in its own frame (the joint-space direction of
-/// the body's left), so that retargeted joints get the twist, and hence the
-/// forward/up axes, of the MANN captures: [`calibrate_rest_laterals`] over
-/// the four `mocap/mann-dog/D1_*.bvh` clips (sites and unused entries: +Z).
-const REST_LATERAL: [[f32; 3]; 27] = include!("rest_laterals.in");
-
 /// Measure the rest laterals that retargeting uses (`rest_laterals.in`) on
 /// a clip of the MANN skeleton: per joint, the body's left (thighs or
 /// shoulders) seen from the joint, perpendicular to its bone, averaged over
@@ -320,7 +314,7 @@ pub fn retarget(source: &Clip, map: &RigMap) -> Result<Clip, RigMapError> {
                         Aim::HipsMid => (s[mann::LEFT_UP_LEG] + s[mann::RIGHT_UP_LEG]) * 0.5 - s[j],
                     };
                     let lateral = if uses_front_lateral(j) { front } else { hind };
-                    align(a, Vec3::from_array(REST_LATERAL[j]), d, lateral).unwrap_or(parent_rot)
+                    align(a, Vec3::from_array(REST_LATERALS[j]), d, lateral).unwrap_or(parent_rot)
                 }
                 _ => parent_rot,
             };

@@ -90,6 +90,13 @@ pub fn find_paw_sites(names: &[&str]) -> [Option<usize>; 4] {
     PAW_SITES.map(|n| names.iter().position(|m| *m == n))
 }
 
+/// Each joint's lateral axis in its own frame (the joint-space direction of
+/// the body's left) on the MANN captures, so that solved joints get the
+/// twist, hence the forward/up axes, of the real dog: measured with
+/// [`calibrate_rest_laterals`](crate::retarget::calibrate_rest_laterals)
+/// over the four `mocap/mann-dog/D1_*.bvh` clips (sites and unused entries: +Z).
+pub const REST_LATERALS: [[f32; 3]; 27] = include!("rest_laterals.in");
+
 /// Two-bone IK of one leg: the top joint stays, the middle joint bends
 /// towards the pole, the foot segment (lower joint → paw site) is moved
 /// rigidly so that the paw lands on its target.

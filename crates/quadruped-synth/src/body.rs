@@ -7,46 +7,7 @@
 
 use glam::{Quat, Vec3};
 use motion::Skeleton;
-use motion::rig::{LEGS, Leg, LegIk, align};
-
-/// Joint indices of the MANN skeleton used here (`motion`'s [`motion::skeleton::mann`]).
-pub mod joint {
-    pub use motion::skeleton::mann::{HEAD, HIPS, LEFT_SHOULDER, NECK, RIGHT_SHOULDER, SPINE, SPINE1, TAIL, TAIL1};
-}
-
-/// Each joint's lateral axis in its own frame (the joint-space direction of
-/// the body's left), as `motion`'s retargeting measured it on the MANN
-/// captures (`crates/motion/src/rest_laterals.in`): the solved joints get
-/// the twist, hence the forward/up axes, of the real dog.
-const REST_LATERAL: [[f32; 3]; 27] = [
-    [0.0, 0.0, 1.0],
-    [0.0, -0.0229, 0.9997],
-    [0.0, 0.0, 1.0],
-    [0.0, 0.0145, 0.9999],
-    [0.0, -0.1400, -0.9902],
-    [0.0, 0.0, 1.0],
-    [0.0, -0.7235, 0.6904],
-    [0.0, 0.2262, 0.9741],
-    [0.0, 0.3041, 0.9526],
-    [0.0, 0.3058, 0.9521],
-    [0.0, 0.0, 1.0],
-    [-0.0149, 0.7840, 0.6206],
-    [0.0, -0.2914, 0.9566],
-    [0.0, -0.5212, 0.8535],
-    [0.0, -0.4771, 0.8788],
-    [0.0, 0.0, 1.0],
-    [0.0, 0.2021, 0.9794],
-    [0.0, -0.1261, 0.9920],
-    [-0.0560, 0.0, 0.9984],
-    [0.0, 0.0, 1.0],
-    [0.0, -0.4314, 0.9022],
-    [0.0, 0.0142, 0.9999],
-    [0.2194, 0.0, 0.9756],
-    [0.0, 0.0, 1.0],
-    [0.0, 0.4821, 0.8761],
-    [0.0, -0.0827, 0.9966],
-    [0.0, 0.0, 1.0],
-];
+use motion::rig::{LEGS, Leg, LegIk, REST_LATERALS, align};
 
 /// The body of one frame, in world space.
 #[derive(Debug, Clone, Copy)]
@@ -101,7 +62,8 @@ impl PoseSolver {
                 *aim = skeleton.offsets[c].try_normalize().unwrap_or(Vec3::X);
             }
         }
-        let rest_lateral = REST_LATERAL.map(Vec3::from_array);
+        // The real dog's twist per joint, as retargeting measured it.
+        let rest_lateral = REST_LATERALS.map(Vec3::from_array);
         PoseSolver { skeleton, rest_aim, rest_lateral }
     }
 
@@ -110,7 +72,7 @@ impl PoseSolver {
     }
 
     pub fn solve(&self, body: &BodyPose) -> SolvedPose {
-        use joint::*;
+        use motion::skeleton::mann::{HEAD, HIPS, LEFT_SHOULDER, NECK, RIGHT_SHOULDER, SPINE, SPINE1, TAIL, TAIL1};
         let sk = &self.skeleton;
         let mut world_rot = [Quat::IDENTITY; 27];
         let mut pos = [Vec3::ZERO; 27];

@@ -79,7 +79,8 @@ pub fn clip_seed(seed: u64, index: usize) -> u64 {
 /// The labels file text: `frame,idle,move,jump,sit,stand,lie`, one row per frame.
 pub fn labels_csv(take: &Take) -> String {
     let mut s = String::with_capacity(take.frames() * 48);
-    s.push_str("frame,idle,move,jump,sit,stand,lie\n");
+    s.push_str(motion::labels::LABELS_CSV_HEADER);
+    s.push('\n');
     for (f, w) in take.labels.iter().enumerate() {
         // Blending can leave -1e-7 or 1 + 1e-7; a weight file must not say
         // "-0.000000" or "1.000001".
