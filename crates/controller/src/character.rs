@@ -69,13 +69,6 @@ use constants::*;
 /// Output values beyond this (metres, m/s, degrees/s) mean the network diverged.
 const MAX_OUTPUT_MAGNITUDE: f32 = 1e4;
 
-const IDLE: usize = Action::Idle as usize;
-const MOVE: usize = Action::Move as usize;
-const JUMP: usize = Action::Jump as usize;
-const SIT: usize = Action::Sit as usize;
-const STAND: usize = Action::Stand as usize;
-const LIE: usize = Action::Lie as usize;
-
 /// Post-processing switches and settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CharacterOptions {
@@ -356,10 +349,10 @@ impl Character {
         let curvature = self.curvature();
         let speed_bias = self.speed_bias(control.gait, deflection, turn, &current.actions, speed, curvature);
         let mut local_velocity = desired_local_velocity(control.move_dir, speed_bias, turn, speed);
-        if styles[JUMP] == 0.0 {
-            styles[MOVE] = styles[MOVE].max(speed.clamp(0.0, 1.0).powi(2));
-            if styles[MOVE] > 0.0 {
-                local_velocity.z = local_velocity.z.max(MIN_FORWARD * styles[MOVE]);
+        if styles[Action::Jump] == 0.0 {
+            styles[Action::Move] = styles[Action::Move].max(speed.clamp(0.0, 1.0).powi(2));
+            if styles[Action::Move] > 0.0 {
+                local_velocity.z = local_velocity.z.max(MIN_FORWARD * styles[Action::Move]);
             }
         } else {
             // A jump runs straight ahead; until it is granted, the dog runs up to it.
@@ -367,12 +360,14 @@ impl Character {
             turn = 0.0;
             let jump_now = curvature <= JUMP_MAX_CURVATURE && speed >= JUMP_MIN_SPEED_MPS;
             styles = ActionWeights::default();
-            styles[if jump_now { JUMP } else { MOVE }] = 1.0;
+            styles[if jump_now { Action::Jump } else { Action::Move }] = 1.0;
         }
-        if (styles[SIT] > 0.0 || styles[STAND] > 0.0 || styles[LIE] > 0.0) && speed > STATIC_ACTION_MAX_SPEED_MPS {
-            styles[SIT] = 0.0;
-            styles[STAND] = 0.0;
-            styles[LIE] = 0.0;
+        if (styles[Action::Sit] > 0.0 || styles[Action::Stand] > 0.0 || styles[Action::Lie] > 0.0)
+            && speed > STATIC_ACTION_MAX_SPEED_MPS
+        {
+            styles[Action::Sit] = 0.0;
+            styles[Action::Stand] = 0.0;
+            styles[Action::Lie] = 0.0;
         }
         Intent { local_velocity, turn, styles, gain }
     }
@@ -391,7 +386,7 @@ impl Character {
     ) -> f32 {
         let gait_speed = gait.speed_mps() * if deflection > 0.0 { deflection } else { 1.0 };
         let jump_speed = gait.speed_mps().max(JUMP_RUN_SPEED_MPS);
-        let mix_speed = actions[MOVE] * gait_speed + actions[JUMP] * jump_speed;
+        let mix_speed = actions[Action::Move] * gait_speed + actions[Action::Jump] * jump_speed;
         let mut speed_bias = mix_speed;
         if turn == 0.0 {
             speed_bias += self.pid.update(lerp(mix_speed, speed, curvature), speed, 1.0 / FPS);
@@ -536,10 +531,10 @@ impl Character {
     /// idle or in a static action.
     fn move_root(&mut self, current_root: &RootFrame, root_update: &RootUpdate) -> RootStep {
         let a = self.points[ROOT_POINT].actions;
-        let damping = (1.0 - a[IDLE])
+        let damping = (1.0 - a[Action::Idle])
             .max(0.0)
             .powf(ROOT_DAMPING_IDLE_EXP)
-            .min((1.0 - a[SIT] - a[STAND] - a[LIE]).max(0.0).powf(ROOT_DAMPING_STATIC_EXP));
+            .min((1.0 - a[Action::Sit] - a[Action::Stand] - a[Action::Lie]).max(0.0).powf(ROOT_DAMPING_STATIC_EXP));
         let translation = Vec3::new(root_update.dx_mps, 0.0, root_update.dz_mps) * (damping / FPS);
         let turn_deg = root_update.dyaw_deg_per_s * damping / FPS;
         let world_step = current_root.vector_from_local(translation);
@@ -739,12 +734,12 @@ struct RootStep {
 /// original's keys); idle only when nothing is asked.
 fn requested_styles(moving: bool, requested: Option<Action>) -> ActionWeights {
     let mut styles = ActionWeights::default();
-    styles[MOVE] = if moving { 1.0 } else { 0.0 };
+    styles[Action::Move] = if moving { 1.0 } else { 0.0 };
     if let Some(a) = requested {
         styles[a.index()] = 1.0;
     }
     if !moving && requested.is_none() {
-        styles[IDLE] = 1.0;
+        styles[Action::Idle] = 1.0;
     }
     styles
 }
