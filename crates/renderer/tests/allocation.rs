@@ -1,30 +1,11 @@
 //! Posing a model each frame (binding → node world transforms → matrix
-//! palette) allocates nothing once its buffers have grown: counted with a
-//! global allocator.
+//! palette) allocates nothing once its buffers have grown: counted with
+//! `allocation-counter` (this thread's allocations).
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use renderer::glam::{Mat4, Quat};
 use renderer::{Model, PoseBinding};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn posing_a_frame_allocates_nothing() {
@@ -38,16 +19,16 @@ fn posing_a_frame_allocates_nothing() {
     binding.node_world(&model, &pose, &mut node_world);
     model.palette_from_world(&node_world, Mat4::IDENTITY, &mut palette);
 
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    for frame in 0..100 {
-        for (m, s) in pose.iter_mut().zip(&standing) {
-            *m = *s * Mat4::from_quat(Quat::from_rotation_z(0.01 * frame as f32));
+    let counted = allocation_counter::measure(|| {
+        for frame in 0..100 {
+            for (m, s) in pose.iter_mut().zip(&standing) {
+                *m = *s * Mat4::from_quat(Quat::from_rotation_z(0.01 * frame as f32));
+            }
+            binding.node_world(&model, &pose, &mut node_world);
+            model.palette_from_world(&node_world, Mat4::IDENTITY, &mut palette);
         }
-        binding.node_world(&model, &pose, &mut node_world);
-        model.palette_from_world(&node_world, Mat4::IDENTITY, &mut palette);
-    }
-    let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
-    assert_eq!(n, 0, "100 posed frames allocated {n} times");
+    });
+    assert_eq!(counted.count_total, 0, "100 posed frames allocated {} times", counted.count_total);
     // And the loop did pose the model: the last frame differs from the rest.
     assert!(node_world.iter().zip(&rest).any(|(a, b)| !a.abs_diff_eq(*b, 1e-3)));
 }
