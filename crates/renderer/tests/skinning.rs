@@ -12,54 +12,44 @@ use renderer::{DebugLines, Model, OrbitCamera, Pose, PoseBinding, skin_position}
 fn square_on_a_bone() -> Vec<u8> {
     let c = Vec3::new(0.0, 0.5, 0.0);
     let h = 0.1;
-    let mut bin: Vec<u8> = Vec::new();
-    let mut f32s = |xs: &[f32]| xs.iter().for_each(|x| bin.extend_from_slice(&x.to_le_bytes()));
-    for (x, y) in [(-h, -h), (h, -h), (h, h), (-h, h)] {
-        f32s(&[c.x + x, c.y + y, c.z]);
-    }
-    for _ in 0..4 {
-        f32s(&[0.0, 0.0, 1.0]);
-    }
-    for _ in 0..4 {
-        f32s(&[1.0, 0.0, 0.0, 1.0]);
-    }
-    for _ in 0..4 {
-        f32s(&[1.0, 0.0, 0.0, 0.0]);
-    }
-    f32s(&Mat4::IDENTITY.to_cols_array());
-    f32s(&Mat4::from_translation(-c).to_cols_array());
-    for _ in 0..4 {
-        for j in [1u16, 0, 0, 0] {
-            bin.extend_from_slice(&j.to_le_bytes());
-        }
-    }
-    for i in [0u32, 1, 2, 0, 2, 3] {
-        bin.extend_from_slice(&i.to_le_bytes());
-    }
-    // Byte offsets: positions 0, normals 48, colours 96, weights 160,
-    // inverse binds 224, joints 352, indices 384; 408 bytes in all.
-    let json = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,2]}],
-        "nodes":[{"name":"Root","children":[1]},{"name":"Bone","translation":[0,0.5,0]},{"name":"Square","mesh":0,"skin":0}],
-        "skins":[{"joints":[0,1],"inverseBindMatrices":5}],
-        "meshes":[{"primitives":[{"attributes":{"POSITION":0,"NORMAL":1,"COLOR_0":2,"WEIGHTS_0":3,"JOINTS_0":4},"indices":6}]}],
-        "accessors":[
-          {"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[-0.1,0.4,0],"max":[0.1,0.6,0]},
-          {"bufferView":1,"componentType":5126,"count":4,"type":"VEC3"},
-          {"bufferView":2,"componentType":5126,"count":4,"type":"VEC4"},
-          {"bufferView":3,"componentType":5126,"count":4,"type":"VEC4"},
-          {"bufferView":5,"componentType":5123,"count":4,"type":"VEC4"},
-          {"bufferView":4,"componentType":5126,"count":2,"type":"MAT4"},
-          {"bufferView":6,"componentType":5125,"count":6,"type":"SCALAR"}],
-        "bufferViews":[
-          {"buffer":0,"byteOffset":0,"byteLength":48},
-          {"buffer":0,"byteOffset":48,"byteLength":48},
-          {"buffer":0,"byteOffset":96,"byteLength":64},
-          {"buffer":0,"byteOffset":160,"byteLength":64},
-          {"buffer":0,"byteOffset":224,"byteLength":128},
-          {"buffer":0,"byteOffset":352,"byteLength":32},
-          {"buffer":0,"byteOffset":384,"byteLength":24}],
-        "buffers":[{"byteLength":408}]}"#;
-    glb(json, &bin)
+    let f32s = |xs: &[[f32; 4]], n: usize| -> Vec<u8> {
+        xs.iter().flat_map(|x| &x[..n]).flat_map(|x| x.to_le_bytes()).collect()
+    };
+    let corners = [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| [c.x + x, c.y + y, c.z, 0.0]);
+    let inverse_binds = [Mat4::IDENTITY, Mat4::from_translation(-c)].map(|m| m.to_cols_array());
+    let views = [
+        f32s(&corners, 3),
+        f32s(&[[0.0, 0.0, 1.0, 0.0]; 4], 3),
+        f32s(&[[1.0, 0.0, 0.0, 1.0]; 4], 4),
+        f32s(&[[1.0, 0.0, 0.0, 0.0]; 4], 4),
+        inverse_binds.iter().flatten().flat_map(|x| x.to_le_bytes()).collect(),
+        [1u16, 0, 0, 0].repeat(4).iter().flat_map(|j| j.to_le_bytes()).collect(),
+        [0u32, 1, 2, 0, 2, 3].iter().flat_map(|i| i.to_le_bytes()).collect(),
+    ];
+    let (bin, buffer_views) = pack_views(&views);
+    let accessor = |view: usize, component: u32, count: usize, ty: &str| {
+        format!(r#"{{"bufferView":{view},"componentType":{component},"count":{count},"type":"{ty}"}}"#)
+    };
+    let mut position = accessor(0, 5126, 4, "VEC3");
+    position.insert_str(position.len() - 1, r#","min":[-0.1,0.4,0],"max":[0.1,0.6,0]"#);
+    let accessors = [
+        position,
+        accessor(1, 5126, 4, "VEC3"),
+        accessor(2, 5126, 4, "VEC4"),
+        accessor(3, 5126, 4, "VEC4"),
+        accessor(4, 5126, 2, "MAT4"),
+        accessor(5, 5123, 4, "VEC4"),
+        accessor(6, 5125, 6, "SCALAR"),
+    ];
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0,2]}}],
+        "nodes":[{{"name":"Root","children":[1]}},{{"name":"Bone","translation":[0,0.5,0]}},{{"name":"Square","mesh":0,"skin":0}}],
+        "skins":[{{"joints":[0,1],"inverseBindMatrices":4}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"NORMAL":1,"COLOR_0":2,"WEIGHTS_0":3,"JOINTS_0":5}},"indices":6}}]}}],
+        "accessors":[{}],{buffer_views}}}"#,
+        accessors.join(",")
+    );
+    glb(&json, &bin)
 }
 
 fn bone_pose() -> Mat4 {

@@ -47,6 +47,22 @@ pub fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     out
 }
 
+/// `views` laid out one after another (4-byte aligned) as a BIN chunk, and
+/// the glTF `"bufferViews"` and `"buffers"` members that describe them.
+pub fn pack_views(views: &[Vec<u8>]) -> (Vec<u8>, String) {
+    let mut bin = Vec::new();
+    let mut described = Vec::new();
+    for view in views {
+        while !bin.len().is_multiple_of(4) {
+            bin.push(0);
+        }
+        described.push(format!(r#"{{"buffer":0,"byteOffset":{},"byteLength":{}}}"#, bin.len(), view.len()));
+        bin.extend_from_slice(view);
+    }
+    let json = format!(r#""bufferViews":[{}],"buffers":[{{"byteLength":{}}}]"#, described.join(","), bin.len());
+    (bin, json)
+}
+
 pub fn snapshot(model: Model) -> Snapshot {
     Snapshot::new(model, W, H).expect("a GPU adapter (headless: apt-get install mesa-vulkan-drivers libvulkan1)")
 }
