@@ -83,19 +83,9 @@ pub fn loss_png(history: &[EpochRecord]) -> Result<Vec<u8>, TrainError> {
         }
         if skipped > 0 {
             // Said in the legend, where a reader looks for what is drawn.
-            let note = format!("{skipped} losses not shown (not finite, or ≤ 0)");
-            chart
-                .draw_series(std::iter::empty::<PathElement<(u32, f64)>>())?
-                .label(note)
-                .legend(|(x, y)| Cross::new((x + 10, y), 5, RED.stroke_width(2)));
+            mann_plot::legend_note(&mut chart, format!("{skipped} losses not shown (not finite, or ≤ 0)"))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(180, 180, 180))
-            .label_font((mann_plot::FONT, 14))
-            .draw()?;
+        mann_plot::draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
     .map_err(|e| TrainError::Plot(e.to_string()))?;

@@ -107,6 +107,40 @@ pub fn axis_range(values: impl IntoIterator<Item = f64>, pad: f64, min_span: f64
     mid - half..mid + half
 }
 
+/// A chart with Cartesian axes.
+pub type Chart<'a, DB, X, Y> = ChartContext<'a, DB, plotters::coord::cartesian::Cartesian2d<X, Y>>;
+
+/// Adds `note` to the legend with a red cross: what a reader should know
+/// about the data, e.g. how many points could not be drawn.
+pub fn legend_note<'a, DB, X, Y>(chart: &mut Chart<'a, DB, X, Y>, note: String) -> DrawResult<(), DB>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged,
+    Y: Ranged,
+{
+    chart
+        .draw_series(std::iter::empty::<PathElement<(X::ValueType, Y::ValueType)>>())?
+        .label(note)
+        .legend(|(x, y)| Cross::new((x + 10, y), 5, RED.stroke_width(2)));
+    Ok(())
+}
+
+/// Draws the legend of the labelled series in the project's style.
+pub fn draw_legend<'a, DB, X, Y>(chart: &mut Chart<'a, DB, X, Y>, position: SeriesLabelPosition) -> DrawResult<(), DB>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged,
+    Y: Ranged,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font((FONT, 14))
+        .draw()
+}
+
 /// A line segment from one (x, y) point to another.
 pub type Segment = ((f64, f64), (f64, f64));
 

@@ -270,28 +270,30 @@ fn gaits(shared: &Path, takes: &[Take], out: &Path) -> Result<(), Error> {
             (v, Gait::for_speed(v, Gait::for_speed(v, Gait::Walk)).duty_factor(v))
         })
         .collect();
-    stride_plot(
-        &render::Axes {
-            title: "Stride frequency against speed",
+    // Title, y axis, its top, the model's curve, what is measured, file name.
+    type Plot<'a> = (&'a str, &'a str, f32, &'a [(f32, f32)], fn(&StrideSample) -> f32, &'a str);
+    let plots: [Plot<'_>; 2] = [
+        ("Stride frequency", "stride frequency (Hz)", 4.0, &model, |s| s.stride_hz, "stride-frequency"),
+        (
+            "Duty factor",
+            "duty factor (share of the stride in contact)",
+            1.0,
+            &model_duty,
+            |s| s.duty_factor,
+            "duty-factor",
+        ),
+    ];
+    for (title, y, top, model, measure, file) in plots {
+        let axes = render::Axes {
+            title: &format!("{title} against speed"),
             x: "speed of the hips (m/s)",
-            y: "stride frequency (Hz)",
+            y,
             x_range: (0.0, 4.5),
-            y_range: (0.0, 4.0),
-        },
-        [&model, &pts(&truth, |s| s.stride_hz), &pts(&real, |s| s.stride_hz)],
-        &out.join("synth-calib-stride-frequency.png"),
-    )?;
-    stride_plot(
-        &render::Axes {
-            title: "Duty factor against speed",
-            x: "speed of the hips (m/s)",
-            y: "duty factor (share of the stride in contact)",
-            x_range: (0.0, 4.5),
-            y_range: (0.0, 1.0),
-        },
-        [&model_duty, &pts(&truth, |s| s.duty_factor), &pts(&real, |s| s.duty_factor)],
-        &out.join("synth-calib-duty-factor.png"),
-    )?;
+            y_range: (0.0, top),
+        };
+        let series = [model, &pts(&truth, measure), &pts(&real, measure)];
+        stride_plot(&axes, series, &out.join(format!("synth-calib-{file}.png")))?;
+    }
     println!("\n{} Labrador strides, {} synthetic strides; plots in {}", real.len(), synth.len(), out.display());
     Ok(())
 }

@@ -188,17 +188,10 @@ pub fn scatter(axes: &Axes<'_>, series: &[Series<'_>], path: &Path) -> Result<()
                     .legend(move |(x, y)| Circle::new((x + 9, y), 4, colour.filled())),
             };
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(180, 180, 180))
-            .label_font((mann_plot::FONT, 14))
-            .draw()?;
         if skipped > 0 {
-            let note = format!("{skipped} non-finite points not shown");
-            area.draw_text(&note, &(mann_plot::FONT, 14).into_font().color(&RED), (70, 440))?;
+            mann_plot::legend_note(&mut chart, format!("{skipped} non-finite points not shown"))?;
         }
+        mann_plot::draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     });
     write_png(path, bytes)
@@ -269,7 +262,7 @@ mod tests {
         assert!(count(&img, [10, 200, 10]) > 100, "the line is drawn");
         assert!(count(&img, [200, 10, 200]) > 10, "the dot inside the ranges is drawn");
         let red = img.pixels().filter(|p| p.0[0] > 200 && p.0[1] < 90 && p.0[2] < 90).count();
-        assert!(red > 20, "the note on the 2 non-finite points is drawn");
+        assert!(red > 10, "the note on the 2 non-finite points is drawn");
     }
 
     #[test]
