@@ -74,7 +74,29 @@ pub enum BvhErrorKind {
     NotFinite(String),
     #[error("the header declares {expected} frames, the file has {found}")]
     MissingFrames { expected: usize, found: usize },
+    #[error("too large: {0}")]
+    TooLarge(String),
 }
+
+/// Most joints (End Sites included) a BVH hierarchy may declare. It also
+/// bounds the nesting depth the recursive hierarchy parser can reach; real
+/// rigs have tens of joints (the MANN dog 27, the Labrador 76).
+pub const MAX_BVH_JOINTS: usize = 1024;
+
+/// Deepest joint nesting (the root is depth 0): the hierarchy parser
+/// recurses once per level, so this bounds its stack.
+pub const MAX_BVH_DEPTH: usize = 256;
+
+/// Most joint samples (frames × joints, after resampling) a clip may hold:
+/// about 1.4 hours of the 27-joint MANN dog at 60 Hz, 235 MB of poses.
+pub const MAX_CLIP_SAMPLES: usize = 1 << 23;
+
+/// Largest BVH file read (bytes).
+pub const MAX_BVH_BYTES: u64 = 256 << 20;
+
+/// Hierarchy tokens per joint at most (`JOINT n { OFFSET x y z CHANNELS 6 … }`
+/// is 16, an End Site 7): more means the text is not a hierarchy.
+const MAX_TOKENS_PER_JOINT: usize = 24;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Channel {
@@ -139,87 +161,106 @@ struct Parsed {
 /// Read a BVH file from disk.
 pub fn read_bvh(path: &Path, options: &BvhImport) -> Result<Clip, BvhError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| BvhError {
-        file: file.clone(),
-        line: 0,
-        kind: BvhErrorKind::Io(e.to_string()),
-    })?;
+    let err = |kind| BvhError { file: file.clone(), line: 0, kind };
+    let text = crate::limits::read_text(path, MAX_BVH_BYTES).map_err(|m| err(BvhErrorKind::Io(m)))?;
     parse_bvh(&text, &file, options)
 }
 
 /// Parse BVH text; `file` names the source in errors.
 pub fn parse_bvh(text: &str, file: &str, options: &BvhImport) -> Result<Clip, BvhError> {
-    let lines: Vec<&str> = text.lines().collect();
-    let motion_line = lines.iter().position(|l| l.trim() == "MOTION");
-    let hierarchy_end = motion_line.unwrap_or(lines.len());
+    let fail = |line: usize, kind: BvhErrorKind| BvhError { file: file.to_string(), line, kind };
+    // Lines are walked, never collected: a file of empty lines must not cost
+    // a pointer per line.
+    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
     let mut items = Vec::new();
-    for (i, l) in lines[..hierarchy_end].iter().enumerate() {
+    let mut motion_line = None;
+    let mut last_line = 0;
+    for (n, l) in lines.by_ref() {
+        last_line = n;
+        if l.trim() == "MOTION" {
+            motion_line = Some(n);
+            break;
+        }
         for t in l.split_whitespace() {
-            items.push((i + 1, t));
+            if items.len() >= MAX_BVH_JOINTS * MAX_TOKENS_PER_JOINT {
+                return Err(fail(
+                    n,
+                    BvhErrorKind::TooLarge(format!("the hierarchy is longer than {MAX_BVH_JOINTS} joints can be")),
+                ));
+            }
+            items.push((n, t));
         }
     }
+    let hierarchy_end = motion_line.map_or(last_line, |m| m - 1);
     let mut tok = Tokens { file, items, pos: 0, last_line: hierarchy_end.max(1) };
     tok.expect("HIERARCHY")?;
     let mut parsed = Parsed { names: Vec::new(), parents: Vec::new(), offsets: Vec::new(), channels: Vec::new() };
     let line = tok.expect("ROOT")?;
-    parse_joint(&mut tok, &mut parsed, None, line)?;
+    parse_joint(&mut tok, &mut parsed, None, line, 0)?;
     if let Some(&(line, t)) = tok.items.get(tok.pos) {
         return Err(tok.err(line, BvhErrorKind::Hierarchy(format!("unexpected `{t}` after the root joint"))));
     }
     let Some(motion_line) = motion_line else {
-        return Err(tok.err(lines.len(), BvhErrorKind::MotionHeader("no MOTION section".into())));
+        return Err(fail(last_line, BvhErrorKind::MotionHeader("no MOTION section".into())));
     };
-    let header_err = |line: usize, msg: &str| BvhError {
-        file: file.to_string(),
-        line,
-        kind: BvhErrorKind::MotionHeader(msg.to_string()),
-    };
-    let frames_line = lines.get(motion_line + 1).map(|l| l.trim()).unwrap_or("");
+    let header_err = |line: usize, msg: &str| fail(line, BvhErrorKind::MotionHeader(msg.to_string()));
+    let frames_line = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
     let frames: usize = frames_line
         .strip_prefix("Frames:")
         .and_then(|v| v.trim().parse().ok())
-        .ok_or_else(|| header_err(motion_line + 2, "expected `Frames: N`"))?;
-    let time_line = lines.get(motion_line + 2).map(|l| l.trim()).unwrap_or("");
+        .ok_or_else(|| header_err(motion_line + 1, "expected `Frames: N`"))?;
+    let time_line = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
     let frame_time: f32 = time_line
         .strip_prefix("Frame Time:")
         .and_then(|v| v.trim().parse().ok())
         // 1 Hz to 10 kHz: beyond that a file is broken, and resampling it to
         // 60 Hz would ask for absurd amounts of memory.
         .filter(|t: &f32| (1e-4..=1.0).contains(t))
-        .ok_or_else(|| header_err(motion_line + 3, "expected `Frame Time: T` with 0.0001 s <= T <= 1 s"))?;
+        .ok_or_else(|| header_err(motion_line + 2, "expected `Frame Time: T` with 0.0001 s <= T <= 1 s"))?;
 
     let n = parsed.names.len();
     let total: usize = parsed.channels.iter().map(|c| c.len()).sum();
     let mirror = options.handedness == Handedness::LeftHanded;
     let s = options.unit_scale;
     let offsets: Vec<Vec3> = parsed.offsets.iter().map(|o| to_world(*o * s, mirror)).collect();
-    // The declared count is not trusted for allocation: each frame needs a line.
-    let capacity = frames.min(lines.len()).saturating_mul(n);
+    // The declared count is not trusted for allocation: each frame needs a
+    // line of at least one character per channel.
+    let max_frames = MAX_CLIP_SAMPLES / n.max(1);
+    let capacity = frames.min(text.len() / (2 * total.max(1)) + 1).min(max_frames).saturating_mul(n);
     let mut translations = Vec::with_capacity(capacity);
     let mut rotations = Vec::with_capacity(capacity);
     let mut values = Vec::with_capacity(total);
     let mut found = 0;
-    for (i, l) in lines.iter().enumerate().skip(motion_line + 3) {
+    let mut last_line = motion_line + 2;
+    for (line, l) in lines {
+        last_line = line;
         if l.trim().is_empty() {
             continue;
         }
         if found == frames {
-            return Err(BvhError {
-                file: file.into(),
-                line: i + 1,
-                kind: BvhErrorKind::MotionHeader(format!("more motion lines than the {frames} frames declared")),
-            });
+            return Err(fail(
+                line,
+                BvhErrorKind::MotionHeader(format!("more motion lines than the {frames} frames declared")),
+            ));
+        }
+        if found == max_frames {
+            return Err(fail(
+                line,
+                BvhErrorKind::TooLarge(format!(
+                    "more than {max_frames} frames of {n} joints ({MAX_CLIP_SAMPLES} joint samples at most)"
+                )),
+            ));
         }
         values.clear();
         for t in l.split_whitespace() {
-            values.push(parse_number(t).map_err(|k| BvhError { file: file.into(), line: i + 1, kind: k })?);
+            if values.len() > total {
+                break;
+            }
+            values.push(parse_number(t).map_err(|k| fail(line, k))?);
         }
         if values.len() != total {
-            return Err(BvhError {
-                file: file.into(),
-                line: i + 1,
-                kind: BvhErrorKind::ChannelCount { expected: total, found: values.len() },
-            });
+            let found = if values.len() > total { l.split_whitespace().count() } else { values.len() };
+            return Err(fail(line, BvhErrorKind::ChannelCount { expected: total, found }));
         }
         let mut k = 0;
         for j in 0..n {
@@ -238,11 +279,7 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhImport) -> Result<Clip, Bv
         found += 1;
     }
     if found != frames {
-        return Err(BvhError {
-            file: file.into(),
-            line: lines.len(),
-            kind: BvhErrorKind::MissingFrames { expected: frames, found },
-        });
+        return Err(fail(last_line, BvhErrorKind::MissingFrames { expected: frames, found }));
     }
     let skeleton = Skeleton { names: parsed.names, parents: parsed.parents, offsets };
     let mut fps = 1.0 / frame_time;
@@ -252,6 +289,19 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhImport) -> Result<Clip, Bv
         // "Frame Time: 0.0166667" is 60 Hz written with 7 digits.
         fps = target;
     }
+    if let Some(target) = options.target_fps {
+        // What resampling would make (see `Clip::resampled`), checked before it allocates.
+        let out = (frames.saturating_sub(1) as f64 * target as f64 / fps as f64).floor() + 1.0;
+        if !(out * n as f64 <= MAX_CLIP_SAMPLES as f64) {
+            return Err(fail(
+                0,
+                BvhErrorKind::TooLarge(format!(
+                    "{frames} frames at {fps} Hz are {out} frames at {target} Hz, more than \
+                     {MAX_CLIP_SAMPLES} joint samples for {n} joints"
+                )),
+            ));
+        }
+    }
     let clip = Clip { skeleton, fps, translations, rotations };
     tracing::debug!(file, frames, fps, joints = n, "read BVH");
     Ok(match options.target_fps {
@@ -260,7 +310,16 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhImport) -> Result<Clip, Bv
     })
 }
 
-fn parse_joint(tok: &mut Tokens, p: &mut Parsed, parent: Option<usize>, line: usize) -> Result<(), BvhError> {
+fn parse_joint(
+    tok: &mut Tokens,
+    p: &mut Parsed,
+    parent: Option<usize>,
+    line: usize,
+    depth: usize,
+) -> Result<(), BvhError> {
+    if depth > MAX_BVH_DEPTH {
+        return Err(tok.err(line, BvhErrorKind::TooLarge(format!("joints nested deeper than {MAX_BVH_DEPTH} levels"))));
+    }
     let (_, name) = tok.next("a joint name")?;
     if name == "{" {
         return Err(tok.err(line, BvhErrorKind::Hierarchy("joint without a name".into())));
@@ -269,6 +328,9 @@ fn parse_joint(tok: &mut Tokens, p: &mut Parsed, parent: Option<usize>, line: us
         return Err(tok.err(line, BvhErrorKind::Hierarchy(format!("joint `{name}` appears twice"))));
     }
     let index = p.names.len();
+    if index >= MAX_BVH_JOINTS {
+        return Err(tok.err(line, BvhErrorKind::TooLarge(format!("more than {MAX_BVH_JOINTS} joints"))));
+    }
     p.names.push(name.to_string());
     p.parents.push(parent);
     tok.expect("{")?;
@@ -313,7 +375,7 @@ fn parse_joint(tok: &mut Tokens, p: &mut Parsed, parent: Option<usize>, line: us
         let (l, t) = tok.next("`}`")?;
         match t {
             "}" => return Ok(()),
-            "JOINT" => parse_joint(tok, p, Some(index), l)?,
+            "JOINT" => parse_joint(tok, p, Some(index), l, depth + 1)?,
             "End" => {
                 tok.expect("Site")?;
                 tok.expect("{")?;
@@ -321,6 +383,9 @@ fn parse_joint(tok: &mut Tokens, p: &mut Parsed, parent: Option<usize>, line: us
                 let o = Vec3::new(tok.number("an OFFSET x")?, tok.number("an OFFSET y")?, tok.number("an OFFSET z")?);
                 tok.expect("}")?;
                 let site = format!("{name}Site");
+                if p.names.len() >= MAX_BVH_JOINTS {
+                    return Err(tok.err(l, BvhErrorKind::TooLarge(format!("more than {MAX_BVH_JOINTS} joints"))));
+                }
                 if p.names.contains(&site) {
                     return Err(tok.err(l, BvhErrorKind::Hierarchy(format!("`{name}` has two End Sites"))));
                 }

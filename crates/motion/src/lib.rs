@@ -12,9 +12,13 @@
 
 pub mod bvh;
 pub mod clip;
+pub mod limits;
 pub mod skeleton;
 
-pub use bvh::{BvhError, BvhErrorKind, BvhExport, BvhImport, Handedness, parse_bvh, read_bvh, write_bvh};
+pub use bvh::{
+    BvhError, BvhErrorKind, BvhExport, BvhImport, Handedness, MAX_BVH_BYTES, MAX_BVH_DEPTH, MAX_BVH_JOINTS,
+    MAX_CLIP_SAMPLES, parse_bvh, read_bvh, write_bvh,
+};
 pub use clip::{Clip, JointPose, JointTransform, Kinematics, MANN_FPS};
 pub use skeleton::{MANN_JOINTS, Skeleton};
 pub mod retarget;

@@ -342,3 +342,50 @@ fn no_single_token_edit_of_a_valid_file_panics() {
     // Most edits break the file; the rest are valid BVH (e.g. another number).
     assert!(rejected * 2 > cases.len(), "only {rejected} of {} edits rejected", 2 * cases.len());
 }
+
+fn nested(depth: usize) -> String {
+    let mut s = String::from("HIERARCHY\nROOT J0\n{\nOFFSET 0 0 0\nCHANNELS 3 Zrotation Yrotation Xrotation\n");
+    for i in 1..depth {
+        s += &format!("JOINT J{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n");
+    }
+    s += &"}\n".repeat(depth);
+    s += "MOTION\nFrames: 1\nFrame Time: 0.0166667\n0 0 0\n";
+    s
+}
+
+#[test]
+fn deep_and_wide_hierarchies_are_errors_not_stack_overflows() {
+    // 20 000 nested joints overflowed the stack of the recursive parser.
+    let (line, kind) = error_of(&nested(20_000));
+    assert!(matches!(&kind, BvhErrorKind::TooLarge(m) if m.contains("nested deeper")), "{kind:?}");
+    assert!(line > 1000, "the error points into the hierarchy: line {line}");
+    // The depth limit itself is accepted.
+    let clip = parse_bvh(&nested(motion::MAX_BVH_DEPTH + 1), "deep.bvh", &raw()).unwrap();
+    assert_eq!(clip.skeleton.len(), motion::MAX_BVH_DEPTH + 1);
+    // Too many joints side by side.
+    let mut wide = String::from("HIERARCHY\nROOT R\n{\nOFFSET 0 0 0\nCHANNELS 0\n");
+    for i in 0..motion::MAX_BVH_JOINTS {
+        wide += &format!("JOINT J{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n}}\n");
+    }
+    wide += "}\nMOTION\nFrames: 1\nFrame Time: 0.0166667\n\n";
+    let (_, kind) = error_of(&wide);
+    assert!(matches!(&kind, BvhErrorKind::TooLarge(m) if m.contains("joints")), "{kind:?}");
+    // A hierarchy of junk tokens stops early instead of being collected.
+    let junk = format!("HIERARCHY\n{}", "x ".repeat(motion::MAX_BVH_JOINTS * 30));
+    assert!(matches!(error_of(&junk).1, BvhErrorKind::TooLarge(_)));
+}
+
+#[test]
+fn clips_longer_than_the_sample_limit_are_rejected_before_resampling() {
+    // 80 000 frames at 1 Hz would be 4.8 million frames at 60 Hz.
+    let mut text = String::from(
+        "HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 3 Zrotation Yrotation Xrotation\nEnd Site\n{\nOFFSET 0 1 0\n}\n}\n",
+    );
+    text += "MOTION\nFrames: 80000\nFrame Time: 1\n";
+    text += &"0 0 0\n".repeat(80_000);
+    let r = parse_bvh(&text, "long.bvh", &BvhImport { target_fps: Some(60.0), ..raw() });
+    let e = r.err().expect("too long once resampled");
+    assert!(matches!(&e.kind, BvhErrorKind::TooLarge(m) if m.contains("60 Hz")), "{e}");
+    // The same clip kept at its own rate is within the limit.
+    assert_eq!(parse_bvh(&text, "long.bvh", &raw()).unwrap().frames(), 80_000);
+}
