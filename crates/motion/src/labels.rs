@@ -207,7 +207,10 @@ impl ActionLabels {
     pub fn read_csv(path: &std::path::Path, fps: f32, frames: usize) -> Result<Self, LabelFileError> {
         let file = path.display().to_string();
         let bad = |line: usize, message: String| LabelFileError::Format { file: file.clone(), line, message };
-        let text = std::fs::read_to_string(path).map_err(|source| LabelFileError::Io { file: file.clone(), source })?;
+        // A line of seven numbers is well under 256 bytes: a longer file cannot cover `frames`.
+        let max = 4096 + 256 * frames as u64;
+        let text = crate::limits::read_text(path, max)
+            .map_err(|m| LabelFileError::Io { file: file.clone(), source: std::io::Error::other(m) })?;
         let mut lines = text.lines().enumerate();
         match lines.next() {
             Some((_, h)) if h.trim() == "frame,idle,move,jump,sit,stand,lie" => {}
@@ -222,6 +225,9 @@ impl ActionLabels {
             let fields: Vec<&str> = line.split(',').map(str::trim).collect();
             if fields.len() != 7 {
                 return Err(bad(line_no, format!("expected 7 fields, found {}", fields.len())));
+            }
+            if weights.len() == frames {
+                return Err(bad(line_no, format!("more lines than the clip's {frames} frames")));
             }
             if fields[0].parse::<usize>().ok() != Some(weights.len()) {
                 return Err(bad(line_no, format!("expected frame {}, found `{}`", weights.len(), fields[0])));

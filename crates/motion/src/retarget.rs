@@ -72,8 +72,8 @@ impl RigMap {
     /// Read a rig map from a `.toml` or `.json` file.
     pub fn read(path: &Path) -> Result<RigMap, RigMapError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| RigMapError::Read { file: file.clone(), message: e.to_string() })?;
+        let text = crate::limits::read_text(path, crate::limits::MAX_RIG_MAP_BYTES)
+            .map_err(|message| RigMapError::Read { file: file.clone(), message })?;
         let map: RigMap = if path.extension().is_some_and(|e| e == "json") {
             serde_json::from_str(&text)
                 .map_err(|e| RigMapError::Invalid { file: file.clone(), message: e.to_string() })?
@@ -99,8 +99,18 @@ impl RigMap {
                 return Err(format!("`{s}` drives `{j}` but matches an ignore pattern"));
             }
         }
-        if !(self.scale.is_finite() && self.scale > 0.0 && self.unit_scale.is_finite() && self.unit_scale > 0.0) {
-            return Err("scale and unit_scale must be positive".into());
+        // Ranges far beyond any real rig, so that a typo or a NaN is an error
+        // here rather than NaN features in every row of a dataset.
+        let ranges = [("unit_scale", self.unit_scale, 1e-6, 1e3), ("scale", self.scale, 1e-3, 1e3)];
+        for (field, v, lo, hi) in ranges {
+            if !(lo..=hi).contains(&v) {
+                return Err(format!("`{field}` = {v}: expected a number from {lo} to {hi}"));
+            }
+        }
+        if let Some(g) = self.ground_height
+            && !(-10.0..=10.0).contains(&g)
+        {
+            return Err(format!("`ground_height` = {g}: expected metres from -10 to 10"));
         }
         Ok(())
     }
