@@ -20,6 +20,8 @@ pub enum ModelError {
     Shape { path: PathBuf, tensor: String, expected: Vec<usize>, found: Vec<usize> },
     #[error("{path}: tensor `{tensor}` has a non-finite value ({value}) at element {index}")]
     NotFinite { path: PathBuf, tensor: String, index: usize, value: f32 },
+    #[error("{path}: tensor `{tensor}` element {index} is {value:e}; expected {expected}")]
+    OutOfRange { path: PathBuf, tensor: String, index: usize, value: f32, expected: &'static str },
     #[error("{path}: metadata `{key}`: {message}")]
     Metadata { path: PathBuf, key: String, message: String },
     #[error("invalid model configuration: {0}")]

@@ -18,4 +18,4 @@ pub use config::{MannConfig, PAPER_GATING_HIDDEN, PAPER_GATING_INDICES};
 pub use error::{ModelError, ShapeError};
 pub use kernels::{simd_kernel_name, stream_sum};
 pub use network::{CrowdEvaluator, Mann, Precision, Scratch};
-pub use params::{DenseParams, ExpertParams, MannParameters, ModelInfo};
+pub use params::{DenseParams, ExpertParams, MAX_ABS_VALUE, MIN_STD, MannParameters, ModelInfo};

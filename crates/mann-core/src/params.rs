@@ -6,6 +6,19 @@ use serde::{Deserialize, Serialize};
 
 use crate::{MannConfig, ModelError};
 
+/// Largest magnitude a weight, bias or mean may have. Trained networks stay
+/// below 10 (the reference AI4Animation model below 3.2); a value beyond this
+/// is a broken file, whose predictions would overflow.
+pub const MAX_ABS_VALUE: f32 = 1e6;
+
+/// Smallest non-zero standard deviation: dividing by less (1e-45 has been
+/// seen in a hostile file) turns any input into infinity. Zero means a
+/// constant feature and is treated as one.
+pub const MIN_STD: f32 = 1e-6;
+
+const VALUE_RANGE: &str = "a magnitude of at most 1e6";
+const STD_RANGE: &str = "0 (a constant feature) or from 1e-6 to 1e6";
+
 /// A fully connected layer: `y = W x + b`, `W` row-major `[outputs][inputs]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DenseParams {
@@ -211,6 +224,20 @@ impl MannParameters {
                     tensor: have.name.clone(),
                     index,
                     value,
+                });
+            }
+            let (ok, expected): (fn(f32) -> bool, &'static str) = if have.name.ends_with("_std") {
+                (|v| v == 0.0 || (MIN_STD..=MAX_ABS_VALUE).contains(&v), STD_RANGE)
+            } else {
+                (|v| v.abs() <= MAX_ABS_VALUE, VALUE_RANGE)
+            };
+            if let Some((index, &value)) = have.data.iter().enumerate().find(|(_, v)| !ok(**v)) {
+                return Err(ModelError::OutOfRange {
+                    path: origin.to_path_buf(),
+                    tensor: have.name.clone(),
+                    index,
+                    value,
+                    expected,
                 });
             }
         }

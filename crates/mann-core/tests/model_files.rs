@@ -168,3 +168,105 @@ fn bad_safetensors_files_are_clear_errors() {
     let e = load_safetensors(&path).unwrap_err().to_string();
     assert!(e.contains("format"), "{e}");
 }
+
+/// Rewrites the metadata of a safetensors file (the tensors stay as they are).
+fn with_metadata(bytes: &[u8], edit: impl Fn(&mut serde_json::Map<String, serde_json::Value>)) -> Vec<u8> {
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    edit(header["__metadata__"].as_object_mut().unwrap());
+    let text = serde_json::to_vec(&header).unwrap();
+    let mut out = (text.len() as u64).to_le_bytes().to_vec();
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&bytes[8 + n..]);
+    out
+}
+
+#[test]
+fn huge_metadata_sizes_are_checked_against_the_tensors_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("good.safetensors");
+    save_safetensors(&sample(), &good, Precision::F32).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    let path = dir.path().join("huge.safetensors");
+    // Each of these once made the loader allocate up to 4·10¹⁶ bytes.
+    for key in ["outputs", "hidden", "gating_hidden", "inputs", "experts"] {
+        for value in ["100000000000", "4000000000", "18446744073709551615"] {
+            std::fs::write(&path, with_metadata(&bytes, |m| m[key] = value.into())).unwrap();
+            let e = load_safetensors(&path).unwrap_err();
+            let msg = e.to_string();
+            assert!(msg.contains("huge.safetensors"), "{key}={value}: {msg}");
+            assert!(
+                matches!(e, ModelError::Shape { .. } | ModelError::Metadata { .. } | ModelError::Config(_)),
+                "{key}={value}: {msg}"
+            );
+        }
+    }
+    // Gating indices beyond the inputs, or a list the size of the file.
+    std::fs::write(&path, with_metadata(&bytes, |m| m["gating_indices"] = "[1, 2, 999999]".into())).unwrap();
+    assert!(load_safetensors(&path).is_err());
+}
+
+#[test]
+fn absurd_values_are_rejected_with_the_tensor_named() {
+    let mut p = sample();
+    p.experts[1].weight[7] = 1e38;
+    let e = p.validate(Path::new("w.safetensors")).unwrap_err();
+    assert!(matches!(&e, ModelError::OutOfRange { tensor, index: 7, .. } if tensor == "experts.1.weight"), "{e}");
+    let mut p = sample();
+    p.x_std[5] = 1e-45;
+    let e = p.validate(Path::new("s.safetensors")).unwrap_err().to_string();
+    assert!(e.contains("x_std") && e.contains("element 5"), "{e}");
+    let mut p = sample();
+    p.y_std[0] = -1.0;
+    assert!(p.validate(Path::new("n.safetensors")).is_err(), "negative spread");
+    // Zero spread (a constant feature) stays valid, and so does the saver's output.
+    let mut p = sample();
+    p.x_std[0] = 0.0;
+    p.validate(Path::new("z.safetensors")).unwrap();
+    // Through the AI4Animation importer: Xstd = 1e-45 names the folder's tensor.
+    let dir = tempfile::tempdir().unwrap();
+    let mut p = sample();
+    write_ai4animation(&p, dir.path());
+    p.x_std[2] = 1e-45;
+    let bytes: Vec<u8> = p.x_std.iter().flat_map(|f| f.to_le_bytes()).collect();
+    std::fs::write(dir.path().join("Xstd.bin"), bytes).unwrap();
+    let e = load_ai4animation(dir.path(), None).unwrap_err().to_string();
+    assert!(e.contains("x_std") && e.contains("1e-45"), "{e}");
+}
+
+#[test]
+fn ai4animation_shapes_json_must_agree_with_the_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = sample();
+    write_ai4animation(&p, dir.path());
+    let shapes = |v: serde_json::Value| std::fs::write(dir.path().join("shapes.json"), v.to_string()).unwrap();
+    let c = &p.config;
+    let good = serde_json::json!({"experts": c.experts, "hidden": c.hidden, "gating_hidden": c.gating_hidden,
+        "inputs": c.inputs, "outputs": c.outputs, "cases": 16, "gating_indices": c.gating_indices,
+        "dtype": "float32 little-endian, C order (row-major)"});
+    shapes(good.clone());
+    assert_eq!(load_ai4animation(dir.path(), None).unwrap().config, p.config);
+    for (key, value) in [
+        ("experts", serde_json::json!(4)),
+        ("hidden", serde_json::json!(25)),
+        ("inputs", serde_json::json!(481)),
+        ("dtype", serde_json::json!("float64")),
+        ("gating_indices", serde_json::json!([1, 2, 3])),
+        ("outputs", serde_json::json!(-1)),
+    ] {
+        let mut v = good.clone();
+        v[key] = value;
+        shapes(v);
+        let e = load_ai4animation(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("shapes.json"), "{key}: {e}");
+    }
+    std::fs::write(dir.path().join("shapes.json"), "{not json").unwrap();
+    assert!(load_ai4animation(dir.path(), None).unwrap_err().to_string().contains("shapes.json"));
+}
+
+#[test]
+fn model_files_beyond_the_size_limit_are_refused_without_reading_them_whole() {
+    // /dev/zero never ends: reading stops at the limit.
+    let e = load_safetensors(Path::new("/dev/zero")).unwrap_err().to_string();
+    assert!(e.contains("/dev/zero") && e.contains("larger than"), "{e}");
+}

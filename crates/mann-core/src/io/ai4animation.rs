@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use super::{f32_from_le, read_file};
+use super::{MAX_MODEL_BYTES, f32_from_le, read_file};
 use crate::{MannConfig, MannParameters, ModelError, PAPER_GATING_INDICES};
 
 /// Files that every folder must contain (besides the per-expert files).
@@ -47,6 +47,23 @@ pub fn load_ai4animation(dir: &Path, gating_indices: Option<&[usize]>) -> Result
     if experts == 0 {
         return Err(ModelError::MissingTensor { path: dir.to_path_buf(), tensor: "cp0_a0.bin".into() });
     }
+    // Every file is read whole: bound them together before reading the big ones.
+    let mut names: Vec<String> = AI4ANIMATION_REQUIRED_FILES.iter().map(|n| n.to_string()).collect();
+    for l in 0..3 {
+        for e in 0..experts {
+            names.extend([format!("cp{l}_a{e}"), format!("cp{l}_b{e}")]);
+        }
+    }
+    let total: u64 =
+        names.iter().filter_map(|n| std::fs::metadata(dir.join(format!("{n}.bin"))).ok()).map(|m| m.len()).sum();
+    if total > MAX_MODEL_BYTES {
+        return Err(ModelError::Format {
+            path: dir.to_path_buf(),
+            message: format!(
+                "its {experts} experts' files hold {total} bytes, more than the {MAX_MODEL_BYTES} a model may have"
+            ),
+        });
+    }
     let (inputs, outputs) = (x_mean.len(), y_mean.len());
     let wc0_b = read_tensor(dir, "wc0_b")?;
     let gating_hidden = wc0_b.len();
@@ -55,8 +72,12 @@ pub fn load_ai4animation(dir: &Path, gating_indices: Option<&[usize]>) -> Result
     let cp0_a0 = read_tensor(dir, "cp0_a0")?;
     let hidden = divide(dir, "cp0_a0", cp0_a0.len(), inputs, "columns (Xmean has that many values)")?;
 
+    let shapes = read_shapes(dir)?;
     let gating_indices = match gating_indices {
         Some(ix) => ix.to_vec(),
+        None if shapes.as_ref().is_some_and(|s| s.gating_indices.is_some()) => {
+            shapes.as_ref().and_then(|s| s.gating_indices.clone()).unwrap_or_default()
+        }
         None if gating_inputs == PAPER_GATING_INDICES.len() => PAPER_GATING_INDICES.to_vec(),
         None => {
             return Err(ModelError::Format {
@@ -79,6 +100,9 @@ pub fn load_ai4animation(dir: &Path, gating_indices: Option<&[usize]>) -> Result
     }
     let config = MannConfig { inputs, outputs, hidden, experts, gating_hidden, gating_indices };
     config.validate()?;
+    if let Some(shapes) = &shapes {
+        shapes.check(&dir.join("shapes.json"), &config)?;
+    }
 
     let mut p = MannParameters::zeros(config);
     p.x_mean = x_mean;
@@ -121,4 +145,67 @@ pub fn load_ai4animation(dir: &Path, gating_indices: Option<&[usize]>) -> Result
     // Name which file is wrong rather than the folder where possible.
     p.validate(dir)?;
     Ok(p)
+}
+
+/// The optional `shapes.json` beside the tensors (written by the reference
+/// exporter): the sizes it states must be the ones the files imply.
+#[derive(serde::Deserialize)]
+struct Shapes {
+    experts: Option<usize>,
+    hidden: Option<usize>,
+    gating_hidden: Option<usize>,
+    inputs: Option<usize>,
+    outputs: Option<usize>,
+    gating_indices: Option<Vec<usize>>,
+    dtype: Option<String>,
+}
+
+fn read_shapes(dir: &Path) -> Result<Option<Shapes>, ModelError> {
+    let path = dir.join("shapes.json");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let bytes = read_file(&path)?;
+    serde_json::from_slice(&bytes)
+        .map(Some)
+        .map_err(|e| ModelError::Format { path, message: format!("not a shapes file ({e})") })
+}
+
+impl Shapes {
+    fn check(&self, path: &Path, c: &MannConfig) -> Result<(), ModelError> {
+        let pairs = [
+            ("experts", self.experts, c.experts, "cp0_a{e}.bin files"),
+            ("hidden", self.hidden, c.hidden, "cp0_a0.bin"),
+            ("gating_hidden", self.gating_hidden, c.gating_hidden, "wc0_b.bin"),
+            ("inputs", self.inputs, c.inputs, "Xmean.bin"),
+            ("outputs", self.outputs, c.outputs, "Ymean.bin"),
+        ];
+        for (key, stated, found, from) in pairs {
+            if let Some(stated) = stated
+                && stated != found
+            {
+                return Err(ModelError::Format {
+                    path: path.to_path_buf(),
+                    message: format!("`{key}` is {stated} but {from} imply {found}"),
+                });
+            }
+        }
+        if let Some(ix) = &self.gating_indices
+            && ix != &c.gating_indices
+        {
+            return Err(ModelError::Format {
+                path: path.to_path_buf(),
+                message: "`gating_indices` differ from the ones given".into(),
+            });
+        }
+        if let Some(d) = &self.dtype
+            && !d.starts_with("float32 little-endian")
+        {
+            return Err(ModelError::Format {
+                path: path.to_path_buf(),
+                message: format!("`dtype` is {d:?}; only \"float32 little-endian\" files are read"),
+            });
+        }
+        Ok(())
+    }
 }

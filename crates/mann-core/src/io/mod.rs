@@ -18,8 +18,24 @@ pub fn load_model(path: &Path, gating_indices: Option<&[usize]>) -> Result<MannP
     if path.is_dir() { load_ai4animation(path, gating_indices) } else { load_safetensors(path) }
 }
 
+/// Largest model file (or AI4Animation folder, all files together) read:
+/// 256 MiB, 64 million float32 parameters, twelve times the paper's network.
+pub const MAX_MODEL_BYTES: u64 = 256 << 20;
+
+/// Reads a whole file of at most [`MAX_MODEL_BYTES`]. Reading stops at the
+/// limit, so a device or pipe (`/dev/zero`) ends in an error too.
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ModelError> {
-    std::fs::read(path).map_err(|source| ModelError::Io { path: path.to_path_buf(), source })
+    use std::io::Read;
+    let io = |source| ModelError::Io { path: path.to_path_buf(), source };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path).map_err(io)?.take(MAX_MODEL_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > MAX_MODEL_BYTES {
+        return Err(ModelError::Format {
+            path: path.to_path_buf(),
+            message: format!("larger than {MAX_MODEL_BYTES} bytes, the most a model file may have"),
+        });
+    }
+    Ok(bytes)
 }
 
 /// Little-endian f32 from raw bytes; `path` names the file in errors.

@@ -104,6 +104,9 @@ pub fn load_safetensors(path: &Path) -> Result<MannParameters, ModelError> {
         gating_indices,
     };
     config.validate().map_err(|e| meta_err(path, "sizes", e.to_string()))?;
+    // The sizes come from text in the file: check them against the tensors
+    // actually present before anything of that size is allocated.
+    check_shapes(path, &st, &config)?;
     let joint_names: Vec<String> = serde_json::from_value(parse_json("joint_names")?)
         .map_err(|_| meta_err(path, "joint_names", "not a list of names"))?;
     let provenance = match parse_json("provenance")? {
@@ -144,6 +147,62 @@ pub fn load_safetensors(path: &Path) -> Result<MannParameters, ModelError> {
     }
     params.validate(path)?;
     Ok(params)
+}
+
+/// Name and shape of every tensor a model of `c` has, in the order of
+/// `MannParameters::tensors`, computed without allocating the tensors.
+fn expected_shapes(c: &MannConfig) -> Vec<(String, Vec<usize>)> {
+    let (i, h, o, g, gh, k) = (c.inputs, c.hidden, c.outputs, c.gating_inputs(), c.gating_hidden, c.experts);
+    let mut t = vec![
+        ("x_mean".to_string(), vec![i]),
+        ("x_std".to_string(), vec![i]),
+        ("y_mean".to_string(), vec![o]),
+        ("y_std".to_string(), vec![o]),
+    ];
+    for (l, (inp, out)) in [(g, gh), (gh, gh), (gh, k)].into_iter().enumerate() {
+        t.push((format!("gating.{l}.weight"), vec![out, inp]));
+        t.push((format!("gating.{l}.bias"), vec![out]));
+    }
+    for (l, (inp, out)) in [(i, h), (h, h), (h, o)].into_iter().enumerate() {
+        t.push((format!("experts.{l}.weight"), vec![k, out, inp]));
+        t.push((format!("experts.{l}.bias"), vec![k, out]));
+    }
+    t
+}
+
+/// Every tensor the metadata sizes imply is present with that shape and a
+/// supported dtype: then the sizes are bounded by the file's own length.
+fn check_shapes(path: &Path, st: &SafeTensors<'_>, config: &MannConfig) -> Result<(), ModelError> {
+    let expected = expected_shapes(config);
+    if let Some(name) = st.names().into_iter().find(|n| !expected.iter().any(|(e, _)| e == *n)) {
+        return Err(ModelError::Format { path: path.to_path_buf(), message: format!("unexpected tensor `{name}`") });
+    }
+    for (name, shape) in expected {
+        let view = st
+            .tensor(&name)
+            .map_err(|_| ModelError::MissingTensor { path: path.to_path_buf(), tensor: name.clone() })?;
+        if view.shape() != shape.as_slice() {
+            return Err(ModelError::Shape {
+                path: path.to_path_buf(),
+                tensor: name,
+                expected: shape,
+                found: view.shape().to_vec(),
+            });
+        }
+        let f16_allowed = name.starts_with("experts.") && name.ends_with(".weight");
+        match view.dtype() {
+            Dtype::F32 => {}
+            Dtype::F16 if f16_allowed => {}
+            other => {
+                let want = if f16_allowed { "F32 or F16" } else { "F32" };
+                return Err(ModelError::Format {
+                    path: path.to_path_buf(),
+                    message: format!("tensor `{name}` has dtype {other:?}; expected {want}"),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 fn tensor_mut<'a>(p: &'a mut MannParameters, name: &str) -> &'a mut Vec<f32> {
