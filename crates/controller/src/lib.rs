@@ -25,7 +25,7 @@ pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_de
 pub use input::{ControlSignal, Gait, Key, Keyboard};
 pub use motion::Action;
 pub use post::PostSettings;
-pub use script::{Command, Script, ScriptError};
+pub use script::{Command, MAX_SCRIPT_BYTES, MAX_SCRIPT_DURATION_S, Script, ScriptError};
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 
 /// The character loop's fixed rate (the training data's).

@@ -47,6 +47,13 @@ pub struct Script {
 
 const ORIGIN: &str = "script";
 
+/// Longest script: one hour of simulated time (216 000 frames at 60 Hz; a
+/// rollout CSV of about 100 MB). Longer runs are several scripts.
+pub const MAX_SCRIPT_DURATION_S: f32 = 3600.0;
+
+/// Largest script file read (bytes).
+pub const MAX_SCRIPT_BYTES: u64 = 16 << 20;
+
 impl Script {
     pub fn new(duration_s: f32, commands: Vec<Command>) -> Self {
         Self { duration_s, commands }
@@ -57,10 +64,22 @@ impl Script {
     }
 
     pub fn read(path: impl AsRef<Path>) -> Result<Script, ScriptError> {
+        use std::io::Read;
         let path = path.as_ref();
-        let text =
-            std::fs::read_to_string(path).map_err(|source| ScriptError::Io { path: path.to_path_buf(), source })?;
-        parse(&text, &path.display().to_string())
+        let io = |source| ScriptError::Io { path: path.to_path_buf(), source };
+        let mut bytes = Vec::new();
+        std::fs::File::open(path).map_err(io)?.take(MAX_SCRIPT_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+        let origin = path.display().to_string();
+        if bytes.len() as u64 > MAX_SCRIPT_BYTES {
+            return Err(ScriptError::Field {
+                origin,
+                field: "(file)".into(),
+                message: format!("larger than {MAX_SCRIPT_BYTES} bytes, the most a script may have"),
+            });
+        }
+        let text = String::from_utf8(bytes)
+            .map_err(|e| ScriptError::Json { origin: origin.clone(), message: format!("not UTF-8 ({e})") })?;
+        parse(&text, &origin)
     }
 
     pub fn duration_s(&self) -> f32 {
@@ -94,9 +113,13 @@ fn parse(text: &str, origin: &str) -> Result<Script, ScriptError> {
     check_keys(obj, &["duration_s", "commands"], "", &field_err)?;
     let duration_s = number(obj.get("duration_s"), "duration_s", &field_err)?
         .ok_or_else(|| field_err("duration_s", "is required (seconds, > 0)".into()))?;
-    if !(duration_s > 0.0 && duration_s.is_finite()) {
-        return Err(field_err("duration_s", format!("expected seconds > 0, found {duration_s}")));
+    if !(duration_s > 0.0 && duration_s <= MAX_SCRIPT_DURATION_S as f64) {
+        return Err(field_err(
+            "duration_s",
+            format!("expected seconds > 0 and at most {MAX_SCRIPT_DURATION_S} (one hour), found {duration_s}"),
+        ));
     }
+    let duration_s = duration_s as f32;
     let list = match obj.get("commands") {
         None => return Err(field_err("commands", "is required (a list of commands)".into())),
         Some(Value::Array(a)) => a,
@@ -112,9 +135,13 @@ fn parse(text: &str, origin: &str) -> Result<Script, ScriptError> {
         check_keys(obj, &["at_s", "move", "turn", "gait", "action"], &format!("commands[{i}]."), &field_err)?;
         let at_s = number(obj.get("at_s"), &at("at_s"), &field_err)?
             .ok_or_else(|| field_err(&at("at_s"), "is required (seconds from the start)".into()))?;
-        if !(at_s >= 0.0 && at_s.is_finite()) {
-            return Err(field_err(&at("at_s"), format!("expected seconds ≥ 0, found {at_s}")));
+        if !(at_s >= 0.0 && at_s <= MAX_SCRIPT_DURATION_S as f64) {
+            return Err(field_err(
+                &at("at_s"),
+                format!("expected seconds from 0 to {MAX_SCRIPT_DURATION_S}, found {at_s}"),
+            ));
         }
+        let at_s = at_s as f32;
         if at_s < last_at {
             return Err(field_err(
                 &at("at_s"),
@@ -200,16 +227,21 @@ fn number(
     v: Option<&Value>,
     field: &str,
     err: &impl Fn(&str, String) -> ScriptError,
-) -> Result<Option<f32>, ScriptError> {
+) -> Result<Option<f64>, ScriptError> {
     match v {
         None => Ok(None),
-        Some(Value::Number(n)) => Ok(n.as_f64().map(|x| x as f32)),
+        // Kept as f64 until range-checked: 1e308 is "too long", not "inf".
+        Some(Value::Number(n)) => Ok(n.as_f64()),
         Some(other) => Err(err(field, format!("expected a number, found {}", kind(other)))),
     }
 }
 
-fn in_unit(x: f32, field: &str, err: &impl Fn(&str, String) -> ScriptError) -> Result<f32, ScriptError> {
-    if (-1.0..=1.0).contains(&x) { Ok(x) } else { Err(err(field, format!("expected a value in [-1, 1], found {x}"))) }
+fn in_unit(x: f64, field: &str, err: &impl Fn(&str, String) -> ScriptError) -> Result<f32, ScriptError> {
+    if (-1.0..=1.0).contains(&x) {
+        Ok(x as f32)
+    } else {
+        Err(err(field, format!("expected a value in [-1, 1], found {x}")))
+    }
 }
 
 #[cfg(test)]
