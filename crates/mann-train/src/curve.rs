@@ -80,7 +80,7 @@ pub fn write_loss_png(history: &[EpochRecord], path: &Path) -> Result<(), TrainE
     let values: Vec<f64> = history
         .iter()
         .flat_map(|r| std::iter::once(r.train_loss).chain(r.validation_loss))
-        .filter(|v| *v > 0.0)
+        .filter(|v| *v > 0.0 && v.is_finite())
         .collect();
     let (lo, hi) = values.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
     let (lo, hi) = if values.is_empty() {
@@ -112,7 +112,10 @@ pub fn write_loss_png(history: &[EpochRecord], path: &Path) -> Result<(), TrainE
     type Series = (fn(&EpochRecord) -> Option<f64>, [u8; 3]);
     let series: [Series; 2] = [(|r| Some(r.train_loss), [31, 119, 180]), (|r| r.validation_loss, [255, 127, 14])];
     for (get, colour) in &series {
-        let pts: Vec<(f32, f32)> = history.iter().filter_map(|r| get(r).map(|v| (px(r.epoch as f32), py(v)))).collect();
+        let pts: Vec<(f32, f32)> = history
+            .iter()
+            .filter_map(|r| get(r).filter(|v| v.is_finite()).map(|v| (px(r.epoch as f32), py(v))))
+            .collect();
         for w in pts.windows(2) {
             c.line(w[0], w[1], *colour, 2);
         }

@@ -60,11 +60,14 @@ impl Dataset {
         if next != n {
             return bad(format!("the clips cover {next} rows but the dataset has {n}"));
         }
-        if let Some(i) = self.x.iter().position(|v| !v.is_finite()) {
-            return bad(format!("input row {}, column {} is not finite", i / self.inputs, i % self.inputs));
+        let ok = |v: &f32| v.is_finite() && v.abs() <= MAX_ABS_ROW_VALUE;
+        if let Some(i) = self.x.iter().position(|v| !ok(v)) {
+            let (r, c, v) = (i / self.inputs, i % self.inputs, self.x[i]);
+            return bad(format!("input row {r}, column {c} is {v}: not a finite number of magnitude ≤ 1e6"));
         }
-        if let Some(i) = self.y.iter().position(|v| !v.is_finite()) {
-            return bad(format!("output row {}, column {} is not finite", i / self.outputs, i % self.outputs));
+        if let Some(i) = self.y.iter().position(|v| !ok(v)) {
+            let (r, c, v) = (i / self.outputs, i % self.outputs, self.y[i]);
+            return bad(format!("output row {r}, column {c} is {v}: not a finite number of magnitude ≤ 1e6"));
         }
         Ok(())
     }
@@ -201,11 +204,13 @@ mod tests {
 #[derive(Debug, Clone, serde::Deserialize)]
 pub struct Manifest {
     pub schema: String,
+    pub fps: f32,
     pub input_dim: usize,
     pub output_dim: usize,
     pub rows: usize,
     pub input_file: String,
     pub output_file: String,
+    pub dtype: String,
     pub clips: Vec<ManifestClip>,
 }
 
@@ -218,32 +223,123 @@ pub struct ManifestClip {
     pub row_end: usize,
 }
 
+/// Largest `manifest.json` read (bytes).
+pub const MAX_MANIFEST_BYTES: u64 = 64 << 20;
+
+/// Largest row file (`input.f32`, `output.f32`) read: 4 GiB, about 2 million
+/// rows of the paper's 480 inputs. Training holds the rows twice (raw and
+/// normalised), so this is also what bounds the trainer's memory.
+pub const MAX_ROW_FILE_BYTES: u64 = 4 << 30;
+
+/// The only row encoding: little-endian float32.
+pub const DTYPE: &str = "f32-le";
+
+/// Largest magnitude a training value may have: features are metres,
+/// metres per second, radians and weights; beyond this a row is broken and
+/// would only make the loss overflow (1e38 has been seen to).
+pub const MAX_ABS_ROW_VALUE: f32 = 1e6;
+
+impl Manifest {
+    /// Field checks that need no file: rates, dtype, sizes, clip ranges.
+    fn check(&self) -> Result<(), String> {
+        if !(self.fps.is_finite() && self.fps > 0.0 && self.fps <= 10_000.0) {
+            return Err(format!("`fps` is {}; expected frames per second in (0, 10000]", self.fps));
+        }
+        if self.dtype != DTYPE {
+            return Err(format!("`dtype` is {:?}; only {DTYPE:?} rows are read", self.dtype));
+        }
+        if self.schema.is_empty() {
+            return Err("`schema` is empty".into());
+        }
+        if self.input_dim == 0 || self.output_dim == 0 {
+            return Err("`input_dim` and `output_dim` must be at least 1".into());
+        }
+        if let Some(c) = self.clips.iter().find(|c| c.row_start > c.row_end || c.row_end > self.rows) {
+            return Err(format!(
+                "clip `{}` covers rows {}..{}, outside the {} rows",
+                c.source, c.row_start, c.row_end, self.rows
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `name` inside `dir`: a plain relative path that stays in the folder
+/// (no `..`, not absolute) and, symbolic links resolved, still lies in it.
+fn confined(dir: &std::path::Path, field: &str, name: &str) -> Result<std::path::PathBuf, String> {
+    use std::path::Component;
+    let rel = std::path::Path::new(name);
+    if name.is_empty() || !rel.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir)) {
+        return Err(format!("`{field}` is {name:?}; expected a file name inside the dataset folder"));
+    }
+    let path = dir.join(rel);
+    let real = path.canonicalize().map_err(|e| format!("`{field}`: {}: {e}", path.display()))?;
+    let root = dir.canonicalize().map_err(|e| format!("{}: {e}", dir.display()))?;
+    if !real.starts_with(&root) {
+        return Err(format!("`{field}` ({name}) leads outside the dataset folder, to {}", real.display()));
+    }
+    Ok(path)
+}
+
 impl Dataset {
     /// Reads a folder written by `mann dataset` (see `docs/formats.md`).
     pub fn load(dir: &std::path::Path) -> Result<(Self, Manifest), TrainError> {
-        let file = |name: &str| dir.join(name);
+        use std::io::Read;
         let err = |path: std::path::PathBuf, message: String| TrainError::File { path, message };
-        let mpath = file("manifest.json");
-        let text = std::fs::read_to_string(&mpath).map_err(|source| TrainError::Io { path: mpath.clone(), source })?;
+        let mpath = dir.join("manifest.json");
+        let io = |path: &std::path::Path| {
+            let path = path.to_path_buf();
+            move |source| TrainError::Io { path, source }
+        };
+        let mut text = Vec::new();
+        std::fs::File::open(&mpath)
+            .map_err(io(&mpath))?
+            .take(MAX_MANIFEST_BYTES + 1)
+            .read_to_end(&mut text)
+            .map_err(io(&mpath))?;
+        if text.len() as u64 > MAX_MANIFEST_BYTES {
+            return Err(err(mpath, format!("larger than {MAX_MANIFEST_BYTES} bytes")));
+        }
         let manifest: Manifest =
-            serde_json::from_str(&text).map_err(|e| err(mpath.clone(), format!("not a dataset manifest: {e}")))?;
-        let read = |name: &str, dims: usize| -> Result<Vec<f32>, TrainError> {
-            let path = file(name);
-            let bytes = std::fs::read(&path).map_err(|source| TrainError::Io { path: path.clone(), source })?;
-            if bytes.len() != manifest.rows * dims * 4 {
+            serde_json::from_slice(&text).map_err(|e| err(mpath.clone(), format!("not a dataset manifest: {e}")))?;
+        manifest.check().map_err(|m| err(mpath.clone(), m))?;
+        let read = |field: &str, name: &str, dims: usize| -> Result<Vec<f32>, TrainError> {
+            let path = confined(dir, field, name).map_err(|m| err(mpath.clone(), m))?;
+            // The size is checked before reading, and reading stops there:
+            // a manifest cannot make training read more than it promises.
+            let want = (manifest.rows as u64)
+                .checked_mul(dims as u64)
+                .and_then(|v| v.checked_mul(4))
+                .filter(|&v| v <= MAX_ROW_FILE_BYTES)
+                .ok_or_else(|| {
+                    err(
+                        mpath.clone(),
+                        format!(
+                            "{} rows of {dims} float32 values are more than the {MAX_ROW_FILE_BYTES} bytes a row file may have",
+                            manifest.rows
+                        ),
+                    )
+                })?;
+            let meta = std::fs::metadata(&path).map_err(io(&path))?;
+            if !meta.is_file() || meta.len() != want {
+                let what = if meta.is_file() { format!("{} bytes", meta.len()) } else { "not a regular file".into() };
                 return Err(err(
                     path,
                     format!(
-                        "{} bytes, but the manifest promises {} rows of {dims} float32 values",
-                        bytes.len(),
+                        "{what}, but the manifest promises {} rows of {dims} float32 values ({want} bytes)",
                         manifest.rows
                     ),
                 ));
             }
+            let mut bytes = Vec::with_capacity(want as usize);
+            std::fs::File::open(&path).map_err(io(&path))?.take(want).read_to_end(&mut bytes).map_err(io(&path))?;
+            if bytes.len() as u64 != want {
+                return Err(err(path, format!("ended after {} of {want} bytes", bytes.len())));
+            }
             Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
         };
-        let x = read(&manifest.input_file, manifest.input_dim)?;
-        let y = read(&manifest.output_file, manifest.output_dim)?;
+        let x = read("input_file", &manifest.input_file, manifest.input_dim)?;
+        let y = read("output_file", &manifest.output_file, manifest.output_dim)?;
         let clips = manifest
             .clips
             .iter()

@@ -18,4 +18,6 @@ pub enum TrainError {
     Config(String),
     #[error("training diverged at epoch {epoch}, batch {batch}: the loss is {loss}")]
     Diverged { epoch: usize, batch: usize, loss: f32 },
+    #[error("training diverged in epoch {epoch}: the {which} loss is {loss}; nothing of this epoch was saved")]
+    EpochDiverged { epoch: usize, which: &'static str, loss: f64 },
 }

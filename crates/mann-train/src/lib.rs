@@ -16,7 +16,9 @@ mod rng;
 mod train;
 
 pub use curve::write_loss_png;
-pub use dataset::{ClipRows, Dataset, Manifest, Split};
+pub use dataset::{
+    ClipRows, DTYPE, Dataset, MAX_ABS_ROW_VALUE, MAX_MANIFEST_BYTES, MAX_ROW_FILE_BYTES, Manifest, ManifestClip, Split,
+};
 pub use error::TrainError;
 pub use optim::AdamWrConfig;
 pub use rng::Rng;

@@ -51,6 +51,64 @@ impl Default for TrainConfig {
     }
 }
 
+impl TrainConfig {
+    /// Sizes at least 1, probabilities and optimiser constants in range (a
+    /// checkpoint's copy is checked too: its text could say anything).
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let bad = |m: String| Err(TrainError::Config(m));
+        if self.batch_size == 0 || self.experts == 0 || self.hidden == 0 || self.gating_hidden == 0 {
+            return bad("batch size, experts, hidden and gating hidden must be at least 1".into());
+        }
+        if !(self.keep_prob > 0.0 && self.keep_prob <= 1.0) {
+            return bad(format!("keep probability {} is not in (0, 1]", self.keep_prob));
+        }
+        if !(0.0..1.0).contains(&self.validation_fraction) {
+            return bad(format!("validation share {} is not in [0, 1)", self.validation_fraction));
+        }
+        let o = &self.optimizer;
+        let checks = [
+            ("learning rate", o.learning_rate > 0.0 && o.learning_rate <= 1.0),
+            ("weight decay", (0.0..=1.0).contains(&o.weight_decay)),
+            // A cycle shorter than 0.01 epoch or growing by more than 100×
+            // only makes the schedule's cycle search long.
+            ("first cycle", (0.01..=1e6).contains(&o.first_cycle_epochs)),
+            ("cycle growth", (1.0..=100.0).contains(&o.cycle_mult)),
+            ("beta1", (0.0..1.0).contains(&o.beta1)),
+            ("beta2", (0.0..1.0).contains(&o.beta2)),
+            ("epsilon", o.epsilon > 0.0 && o.epsilon <= 1.0),
+        ];
+        if let Some((name, _)) = checks.iter().find(|(_, ok)| !ok) {
+            return bad(format!("the optimiser's {name} is out of range ({o:?})"));
+        }
+        Ok(())
+    }
+}
+
+/// Lengths of the trainable tensors of `c` (in `TRAINABLE_NAMES` order),
+/// computed without allocating; `None` when they overflow.
+fn trainable_lens(c: &MannConfig) -> Option<[usize; 12]> {
+    let (i, h, o, g, gh, k) = (c.inputs, c.hidden, c.outputs, c.gating_indices.len(), c.gating_hidden, c.experts);
+    let m = |a: usize, b: usize| a.checked_mul(b);
+    Some([
+        m(gh, g)?,
+        gh,
+        m(gh, gh)?,
+        gh,
+        m(k, gh)?,
+        k,
+        m(k, m(h, i)?)?,
+        m(k, h)?,
+        m(k, m(h, h)?)?,
+        m(k, h)?,
+        m(k, m(o, h)?)?,
+        m(k, o)?,
+    ])
+}
+
+/// Largest checkpoint read: the parameters and both Adam moments of the
+/// largest model file, and room for the metadata.
+pub const MAX_CHECKPOINT_BYTES: u64 = 3 * io::MAX_MODEL_BYTES + (16 << 20);
+
 /// One finished epoch.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpochRecord {
@@ -125,12 +183,7 @@ impl Trainer {
     /// Glorot-initialised weights.
     pub fn new(config: TrainConfig, data: &Dataset) -> Result<Self, TrainError> {
         data.validate()?;
-        if config.batch_size == 0 || config.experts == 0 || config.hidden == 0 {
-            return Err(TrainError::Config("batch size, experts and hidden must be at least 1".into()));
-        }
-        if !(0.0..=1.0).contains(&config.keep_prob) || config.keep_prob == 0.0 {
-            return Err(TrainError::Config(format!("keep probability {} is not in (0, 1]", config.keep_prob)));
-        }
+        config.validate()?;
         let model = MannConfig {
             inputs: data.inputs,
             outputs: data.outputs,
@@ -373,6 +426,16 @@ impl Trainer {
                 seconds,
                 samples_per_s: trained as f64 / seconds.max(1e-9),
             };
+            // A finite batch loss can still sum to an infinite epoch loss, and
+            // held-out rows can overflow where training rows did not: stop
+            // before such a record reaches the model, the CSV or the plot.
+            let epoch = self.state.epoch + 1;
+            if !record.train_loss.is_finite() {
+                return Err(TrainError::EpochDiverged { epoch, which: "training", loss: record.train_loss });
+            }
+            if let Some(v) = record.validation_loss.filter(|v| !v.is_finite()) {
+                return Err(TrainError::EpochDiverged { epoch, which: "validation", loss: v });
+            }
             self.state.history.push(record.clone());
             self.state.epoch += 1;
             self.state.batch = 0;
@@ -440,7 +503,22 @@ impl Trainer {
     pub fn resume(path: &Path, data: &Dataset) -> Result<Self, TrainError> {
         data.validate()?;
         let file_err = |m: String| TrainError::File { path: path.to_path_buf(), message: m };
-        let bytes = std::fs::read(path).map_err(|source| TrainError::Io { path: path.to_path_buf(), source })?;
+        let bytes = {
+            use std::io::Read;
+            let io_err = |source| TrainError::Io { path: path.to_path_buf(), source };
+            let mut b = Vec::new();
+            std::fs::File::open(path)
+                .map_err(io_err)?
+                .take(MAX_CHECKPOINT_BYTES + 1)
+                .read_to_end(&mut b)
+                .map_err(io_err)?;
+            if b.len() as u64 > MAX_CHECKPOINT_BYTES {
+                return Err(file_err(format!(
+                    "larger than {MAX_CHECKPOINT_BYTES} bytes, the most a checkpoint may have"
+                )));
+            }
+            b
+        };
         let st = SafeTensors::deserialize(&bytes).map_err(|e| file_err(format!("not a checkpoint ({e})")))?;
         let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| file_err(e.to_string()))?;
         let meta = header.metadata().clone().unwrap_or_default();
@@ -462,6 +540,23 @@ impl Trainer {
             }
             Ok(v.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
         };
+        state.config.validate().map_err(|e| file_err(e.to_string()))?;
+        state.model.validate().map_err(|e| file_err(e.to_string()))?;
+        if (state.model.experts, state.model.hidden) != (state.config.experts, state.config.hidden) {
+            return Err(file_err("the model sizes disagree with the training settings".into()));
+        }
+        // The sizes come from the checkpoint's text: every tensor must be
+        // present with them before anything of that size is allocated.
+        let lens = trainable_lens(&state.model).ok_or_else(|| file_err("the model sizes overflow".into()))?;
+        for (name, len) in MannParameters::TRAINABLE_NAMES.iter().zip(lens) {
+            for prefix in ["param", "adam_m", "adam_v"] {
+                let t = format!("{prefix}.{name}");
+                let v = st.tensor(&t).map_err(|_| file_err(format!("tensor `{t}` is missing")))?;
+                if v.dtype() != Dtype::F32 || Some(v.data().len()) != len.checked_mul(4) {
+                    return Err(file_err(format!("tensor `{t}` should hold {len} float32 values")));
+                }
+            }
+        }
         let mut params = MannParameters::zeros(state.model.clone());
         if let Some(info) = meta.get("info") {
             params.info = serde_json::from_str(info).map_err(|e| file_err(format!("info: {e}")))?;
@@ -483,6 +578,22 @@ impl Trainer {
         let split = data.split(state.config.validation_fraction, state.config.seed)?;
         if split.validation_clips != state.validation_clips {
             return Err(file_err("the dataset's clips differ from the ones this checkpoint was trained on".into()));
+        }
+        // Resuming replays `batch` batches of masks: it must be a batch of this epoch.
+        let batches = split.train.len().div_ceil(state.config.batch_size);
+        if state.batch >= batches.max(1) || !state.train_loss_sum.is_finite() {
+            return Err(file_err(format!(
+                "the loop state (batch {} of {batches}, loss sum {}) does not fit this dataset",
+                state.batch, state.train_loss_sum
+            )));
+        }
+        for (which, moments) in [("adam_m", &adam.m), ("adam_v", &adam.v)] {
+            if let Some(i) = moments.iter().position(|m| m.iter().any(|v| !v.is_finite())) {
+                return Err(file_err(format!(
+                    "tensor `{which}.{}` holds a non-finite value",
+                    MannParameters::TRAINABLE_NAMES[i]
+                )));
+            }
         }
         Ok(Self::assemble(state, params, Some(adam), data, split.train, split.validation))
     }
@@ -558,4 +669,86 @@ pub fn companion(model: &Path, suffix: &str) -> PathBuf {
     let mut name = model.file_stem().map(|s| s.to_os_string()).unwrap_or_default();
     name.push(suffix);
     model.with_file_name(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::ClipRows;
+
+    fn toy() -> Dataset {
+        let n = 40;
+        let x: Vec<f32> = (0..n * 3).map(|i| (i as f32 * 0.37).sin()).collect();
+        let y: Vec<f32> = (0..n * 2).map(|i| (i as f32 * 0.11).cos()).collect();
+        let clips = vec![ClipRows { name: "a".into(), rows: 0..20 }, ClipRows { name: "b".into(), rows: 20..40 }];
+        Dataset { inputs: 3, outputs: 2, x, y, clips }
+    }
+
+    fn config() -> TrainConfig {
+        TrainConfig {
+            experts: 2,
+            hidden: 4,
+            gating_hidden: 3,
+            gating_indices: vec![0, 2],
+            epochs: 2,
+            batch_size: 8,
+            validation_fraction: 0.3,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn an_infinite_validation_loss_stops_training_before_anything_is_saved() {
+        let mut t = Trainer::new(config(), &toy()).unwrap();
+        // What rows of 1e38 did once they were normalised: held-out targets
+        // that no prediction comes near.
+        let o = t.params.config.outputs;
+        for &r in &t.validation_rows.clone() {
+            t.y[r * o..(r + 1) * o].fill(f32::INFINITY);
+        }
+        let mut saved = 0;
+        let never = AtomicBool::new(false);
+        let e = t
+            .train(
+                None,
+                &never,
+                |_| {},
+                |_| {
+                    saved += 1;
+                    Ok(())
+                },
+            )
+            .unwrap_err();
+        assert!(matches!(e, TrainError::EpochDiverged { epoch: 1, which: "validation", .. }), "{e}");
+        assert_eq!(saved, 0, "no model, checkpoint or plot for a diverged epoch");
+        assert!(t.history().is_empty());
+    }
+
+    #[test]
+    fn checkpoint_loop_state_must_fit_the_dataset() {
+        let data = toy();
+        let mut t = Trainer::new(config(), &data).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.safetensors");
+        t.state.batch = 1 << 40;
+        t.save_checkpoint(&path).unwrap();
+        let e = Trainer::resume(&path, &data).err().expect("a batch far past the epoch");
+        assert!(e.to_string().contains("loop state"), "{e}");
+        t.state.batch = 0;
+        t.state.config.optimizer.cycle_mult = 0.5;
+        t.save_checkpoint(&path).unwrap();
+        assert!(Trainer::resume(&path, &data).is_err(), "a shrinking cycle");
+        // Sizes that would allocate terabytes are checked against the tensors first.
+        t.state.config.optimizer.cycle_mult = 2.0;
+        t.state.model.hidden = 1 << 20;
+        t.state.config.hidden = 1 << 20;
+        t.save_checkpoint(&path).unwrap();
+        let e = Trainer::resume(&path, &data).err().expect("sizes the tensors do not have");
+        assert!(e.to_string().contains("should hold"), "{e}");
+        t.state.model.hidden = 1 << 40;
+        t.state.config.hidden = 1 << 40;
+        t.save_checkpoint(&path).unwrap();
+        let e = Trainer::resume(&path, &data).err().expect("sizes whose products overflow");
+        assert!(e.to_string().contains("overflow"), "{e}");
+    }
 }

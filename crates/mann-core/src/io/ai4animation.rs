@@ -75,8 +75,14 @@ pub fn load_ai4animation(dir: &Path, gating_indices: Option<&[usize]>) -> Result
     let shapes = read_shapes(dir)?;
     let gating_indices = match gating_indices {
         Some(ix) => ix.to_vec(),
-        None if shapes.as_ref().is_some_and(|s| s.gating_indices.is_some()) => {
-            shapes.as_ref().and_then(|s| s.gating_indices.clone()).unwrap_or_default()
+        None if let Some(ix) = shapes.as_ref().and_then(|s| s.gating_indices.clone()) => {
+            if ix.len() != gating_inputs {
+                return Err(ModelError::Format {
+                    path: dir.join("shapes.json"),
+                    message: format!("`gating_indices` lists {} inputs but wc0_w.bin has {gating_inputs}", ix.len()),
+                });
+            }
+            ix
         }
         None if gating_inputs == PAPER_GATING_INDICES.len() => PAPER_GATING_INDICES.to_vec(),
         None => {
