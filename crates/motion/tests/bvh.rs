@@ -357,8 +357,10 @@ fn nested(depth: usize) -> String {
 fn deep_and_wide_hierarchies_are_errors_not_stack_overflows() {
     // 20 000 nested joints overflowed the stack of the recursive parser.
     let (line, kind) = error_of(&nested(20_000));
-    assert!(matches!(&kind, BvhErrorKind::TooLarge(m) if m.contains("nested deeper")), "{kind:?}");
+    assert!(matches!(&kind, BvhErrorKind::TooLarge(_)), "{kind:?}");
     assert!(line > 1000, "the error points into the hierarchy: line {line}");
+    let (_, kind) = error_of(&nested(motion::MAX_BVH_DEPTH + 2));
+    assert!(matches!(&kind, BvhErrorKind::TooLarge(m) if m.contains("nested deeper")), "{kind:?}");
     // The depth limit itself is accepted.
     let clip = parse_bvh(&nested(motion::MAX_BVH_DEPTH + 1), "deep.bvh", &raw()).unwrap();
     assert_eq!(clip.skeleton.len(), motion::MAX_BVH_DEPTH + 1);
