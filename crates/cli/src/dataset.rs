@@ -94,6 +94,29 @@ impl PendingFile {
     }
 }
 
+/// A clip's path as the manifest records it: relative to the dataset folder
+/// (`../synth/take_000.bvh`), so a shipped manifest names no machine's
+/// folders; the file name alone when no relative path exists (another drive).
+fn relative_source(clip: &Path, dataset: &Path) -> String {
+    use std::path::Component;
+    let (Ok(clip_abs), Ok(base)) = (clip.canonicalize(), dataset.canonicalize()) else {
+        return crate::train::file_name(clip);
+    };
+    let (a, b): (Vec<Component>, Vec<Component>) = (clip_abs.components().collect(), base.components().collect());
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    if common == 0 {
+        return crate::train::file_name(clip);
+    }
+    let mut rel = PathBuf::new();
+    for _ in common..b.len() {
+        rel.push("..");
+    }
+    for c in &a[common..] {
+        rel.push(c.as_os_str());
+    }
+    rel.to_string_lossy().replace('\\', "/")
+}
+
 fn write_f32(w: &mut impl Write, row: &[f32]) -> std::io::Result<()> {
     for v in row {
         w.write_all(&v.to_le_bytes())?;
@@ -165,7 +188,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             tracing::debug!(clip = %path.display(), mirrored, rows = rows - row_start, "clip rows");
             clips.push(ClipEntry {
-                source: path.display().to_string(),
+                source: relative_source(path, &args.output),
                 mirrored,
                 labels: if file_labels.is_some() { "file" } else { "auto" },
                 frames: labelled.clip.frames(),
@@ -264,6 +287,18 @@ mod tests {
             .unwrap()
             .filter(|e| e.as_ref().map(|e| e.file_name().to_string_lossy().ends_with(".partial")).unwrap_or(false));
         assert_eq!(leftovers.count(), 0);
+    }
+
+    #[test]
+    fn clip_sources_are_relative_to_the_dataset() {
+        let dir = tempfile::tempdir().unwrap();
+        let clips = dir.path().join("clips");
+        std::fs::create_dir_all(&clips).unwrap();
+        std::fs::create_dir_all(dir.path().join("out")).unwrap();
+        let clip = clips.join("a.bvh");
+        std::fs::write(&clip, "").unwrap();
+        assert_eq!(relative_source(&clip, &dir.path().join("out")), "../clips/a.bvh");
+        assert_eq!(relative_source(&clip, &clips), "a.bvh");
     }
 
     #[test]

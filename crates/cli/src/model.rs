@@ -126,20 +126,10 @@ pub fn predict(a: PredictArgs) -> anyhow::Result<()> {
     let p = load(&a.model, &a.gating)?;
     let net = Mann::new(&p, a.precision)?;
     let c = net.config();
-    let bytes = std::fs::read(&a.input).with_context(|| format!("{}: cannot read", a.input.display()))?;
-    if bytes.len() % (4 * c.inputs) != 0 {
-        bail!(
-            "{}: {} bytes is not a whole number of rows of {} float32 inputs",
-            a.input.display(),
-            bytes.len(),
-            c.inputs
-        );
-    }
-    let x: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let bytes = read_limited(&a.input, MAX_ROWS_BYTES)?;
+    let x = parse_rows(&bytes, c.inputs, &a.input)?;
+    drop(bytes);
     let n = x.len() / c.inputs;
-    if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-        bail!("{}: row {}, column {} is not a finite number", a.input.display(), i / c.inputs, i % c.inputs);
-    }
     let mut y = vec![0.0; n * c.outputs];
     let mut g = vec![0.0; n * c.experts];
     // Rows are evaluated in chunks so memory stays bounded for long files.
@@ -158,8 +148,52 @@ pub fn predict(a: PredictArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Largest raw row file `mann predict` reads: 256 MiB, about 140 000 rows
+/// of the paper's 480 inputs.
+pub const MAX_ROWS_BYTES: u64 = 256 << 20;
+
+/// A whole file of at most `max` bytes; reading stops at the limit.
+pub fn read_limited(path: &Path, max: u64) -> anyhow::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(max + 1).read_to_end(&mut bytes))
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    if bytes.len() as u64 > max {
+        bail!("{}: larger than {max} bytes, the most this file may have", path.display());
+    }
+    Ok(bytes)
+}
+
+/// Raw little-endian float32 rows of `dims` values, all finite.
+pub fn parse_rows(bytes: &[u8], dims: usize, file: &Path) -> anyhow::Result<Vec<f32>> {
+    Ok(io::rows_from_le(bytes, dims, file)?)
+}
+
 fn write_f32(path: &Path, v: &[f32]) -> anyhow::Result<()> {
     let bytes: Vec<u8> = v.iter().flat_map(|f| f.to_le_bytes()).collect();
     io::write_atomically(path, &bytes)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mann_tests::mutate::{Rng, mutate_bytes, run_cases};
+
+    #[test]
+    fn raw_row_mutations_never_panic() {
+        // Seed: three rows of 5 values, as `mann predict` reads them.
+        let seed: Vec<u8> = (0..15).flat_map(|i| (i as f32 * 0.25 - 1.0).to_le_bytes()).collect();
+        assert_eq!(parse_rows(&seed, 5, Path::new("x.bin")).unwrap().len(), 15);
+        let mut rng = Rng::new(21);
+        let cases: Vec<Vec<u8>> = (0..3000).map(|_| mutate_bytes(&mut rng, &seed, &[])).collect();
+        let (ok, total) = run_cases("raw rows", cases, std::time::Duration::from_secs(2), |c| {
+            parse_rows(c, 5, Path::new("x.bin")).is_ok()
+        });
+        assert!(ok > 0 && ok < total, "{ok} of {total}");
+        assert!(parse_rows(&seed, 0, Path::new("x.bin")).is_err());
+        let e = read_limited(Path::new("/dev/zero"), 1 << 20).unwrap_err().to_string();
+        assert!(e.contains("/dev/zero") && e.contains("larger than"), "{e}");
+    }
 }

@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
 use controller::{Character, CharacterOptions, FPS, Script};
 
@@ -92,6 +92,14 @@ pub fn rollout_to_csv(character: &mut Character, script: &Script, path: &Path) -
     let mut w = std::io::BufWriter::new(file);
     writeln!(w, "{}", header(character.gating_weights().len(), character.joint_names()))?;
     character.reset();
+    // Scripts read from files are at most an hour long; one built in code is held to the same limit.
+    if !(script.duration_s() <= controller::MAX_SCRIPT_DURATION_S) {
+        bail!(
+            "the script lasts {} s; rollouts are at most {} s",
+            script.duration_s(),
+            controller::MAX_SCRIPT_DURATION_S
+        );
+    }
     let frames = (script.duration_s() * FPS).round() as usize;
     let mut line = String::with_capacity(4096);
     for f in 0..frames {

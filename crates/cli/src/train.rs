@@ -70,6 +70,17 @@ static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let (data, manifest) = Dataset::load(&a.dataset)?;
+    // The trainer is generic; this command trains the controller's network.
+    let (schema, i, o) = (motion::features::SCHEMA, motion::features::INPUT_DIM, motion::features::OUTPUT_DIM);
+    if manifest.schema != schema || (manifest.input_dim, manifest.output_dim) != (i, o) {
+        bail!(
+            "{}: schema {:?} with {} → {} values a row; `mann train` trains {schema:?} ({i} → {o})",
+            a.dataset.join("manifest.json").display(),
+            manifest.schema,
+            manifest.input_dim,
+            manifest.output_dim
+        );
+    }
     let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let checkpoint = companion(&a.output, ".checkpoint.safetensors");
     let config = TrainConfig {
@@ -157,8 +168,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         tracing::info!("validation loss of predicting the mean: {b:.4}");
     }
     let start = Instant::now();
-    let command: Vec<String> = std::env::args().collect();
-    let dataset = a.dataset.display().to_string();
+    // Provenance names files, not the machine's folders: the model is shipped.
+    let command = portable_command(std::env::args().skip(1));
+    let dataset = file_name(&a.dataset);
     let output = a.output.clone();
     let save = |t: &Trainer| -> Result<(), mann_train::TrainError> {
         let last = t.history().last();
@@ -173,7 +185,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         prov.insert("validation_loss".into(), last.and_then(|r| r.validation_loss).into());
         prov.insert("validation_loss_of_mean".into(), baseline.into());
         prov.insert("wall_time_s".into(), t.history().iter().map(|r| r.seconds).sum::<f64>().into());
-        prov.insert("command".into(), command.join(" ").into());
+        prov.insert("command".into(), command.clone().into());
         t.save_model(&output, prov)?;
         t.save_checkpoint(&companion(&output, ".checkpoint.safetensors"))?;
         mann_core::io::write_atomically(&companion(&output, ".loss.csv"), t.loss_csv().as_bytes())?;
@@ -215,4 +227,48 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         companion(&a.output, ".loss.png").display()
     );
     Ok(())
+}
+
+/// The last component of `path` (of its absolute form for `.` or `..`).
+pub fn file_name(path: &std::path::Path) -> String {
+    let name = |p: &std::path::Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    name(path)
+        .or_else(|| path.canonicalize().ok().as_deref().and_then(name))
+        .unwrap_or_else(|| path.display().to_string())
+}
+
+/// `mann train …` with every argument that is a path (has a `/`) cut to its
+/// file name, so that the command in a shipped model reveals no folders.
+pub fn portable_command(args: impl IntoIterator<Item = String>) -> String {
+    let portable = |arg: &str| -> String {
+        match arg.split_once('=') {
+            Some((key, value)) if key.starts_with("--") && value.contains('/') => {
+                format!("{key}={}", file_name(std::path::Path::new(value)))
+            }
+            _ if arg.contains('/') => file_name(std::path::Path::new(arg)),
+            _ => arg.to_string(),
+        }
+    };
+    std::iter::once("mann".to_string()).chain(args.into_iter().map(|a| portable(&a))).collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_recorded_command_names_no_folders() {
+        let args = [
+            "train",
+            "/home/me/data/ds",
+            "-o",
+            "/tmp/x/dog.safetensors",
+            "--epochs",
+            "3",
+            "--output=out/m.safetensors",
+        ];
+        let c = portable_command(args.map(String::from));
+        assert_eq!(c, "mann train ds -o dog.safetensors --epochs 3 --output=m.safetensors");
+        assert_eq!(file_name(std::path::Path::new("a/b/")), "b");
+    }
 }

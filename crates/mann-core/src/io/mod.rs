@@ -2,11 +2,13 @@
 //! AI4Animation parameter folder.
 
 mod ai4animation;
+mod rows;
 mod safetensors_file;
 
 use std::path::Path;
 
 pub use ai4animation::{AI4ANIMATION_REQUIRED_FILES, load_ai4animation};
+pub use rows::rows_from_le;
 pub use safetensors_file::{FORMAT_VERSION, load_safetensors, save_safetensors};
 
 use crate::{MannParameters, ModelError};
