@@ -1,5 +1,7 @@
 //! Helpers shared by the cross-crate integration tests in `tests/tests/`.
 
+pub mod mutate;
+
 use std::path::PathBuf;
 
 /// The shared real-data folder named by `MANN_SHARED_DATA`, or `None` after

@@ -26,7 +26,7 @@ pub use camera::{CameraMatrices, OrbitCamera};
 pub use error::{GltfError, RenderError};
 pub use gpu::{Acquired, Gpu, OFFSCREEN_FORMAT, OffscreenTarget, WindowSurface};
 pub use lines::DebugLines;
-pub use model::{Model, Vertex, skin_position};
+pub use model::{MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Model, Vertex, skin_position};
 pub use pose::{Pose, PoseBinding};
 pub use renderer::{FrameData, Lighting, ModelDraw, ModelId, Renderer};
 pub use snapshot::{Snapshot, View};

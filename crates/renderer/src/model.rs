@@ -9,6 +9,8 @@
 use std::path::{Path, PathBuf};
 
 use glam::{Mat4, Vec2, Vec3, Vec4};
+use gltf::accessor::{DataType, Dimensions};
+use gltf::mesh::Semantic;
 
 use crate::error::GltfError;
 
@@ -96,20 +98,32 @@ impl Model {
     /// Loads a `.glb` or `.gltf` file (external buffers resolved next to it).
     pub fn load(path: impl AsRef<Path>) -> Result<Model, GltfError> {
         let path = path.as_ref();
-        let read = |source| GltfError::Read { file: path.to_path_buf(), source };
-        let gltf = gltf::Gltf::open(path).map_err(read)?;
+        let bytes =
+            read_limited(path).map_err(|problem| GltfError::Unsupported { file: path.to_path_buf(), problem })?;
+        let gltf = parse_gltf(&bytes, path)?;
+        drop(bytes);
         Model::from_gltf(path, gltf, path.parent())
     }
 
     /// Loads a glTF from memory; `name` is used in error messages.
     pub fn from_slice(bytes: &[u8], name: impl AsRef<Path>) -> Result<Model, GltfError> {
         let name = name.as_ref();
-        let gltf =
-            gltf::Gltf::from_slice(bytes).map_err(|source| GltfError::Read { file: name.to_path_buf(), source })?;
-        Model::from_gltf(name, gltf, None)
+        Model::from_gltf(name, parse_gltf(bytes, name)?, None)
     }
 
     fn from_gltf(file: &Path, mut gltf: gltf::Gltf, base: Option<&Path>) -> Result<Model, GltfError> {
+        // External files are size-checked before the `gltf` crate reads them whole.
+        for b in gltf.document.buffers() {
+            if let gltf::buffer::Source::Uri(uri) = b.source()
+                && !uri.starts_with("data:")
+            {
+                let p = base.unwrap_or(Path::new(".")).join(uri);
+                check_external(&p).map_err(|problem| GltfError::Unsupported {
+                    file: file.to_path_buf(),
+                    problem: format!("buffer {}: {problem}", b.index()),
+                })?;
+            }
+        }
         let buffers = gltf::import_buffers(&gltf.document, base, gltf.blob.take())
             .map_err(|source| GltfError::Read { file: file.to_path_buf(), source })?;
         // Images are decoded by content, not by the declared MIME type: the
@@ -121,21 +135,27 @@ impl Model {
                 problem: format!("image {}: {p}", img.index()),
             };
             let bytes: Vec<u8> = match img.source() {
-                gltf::image::Source::View { view, .. } => {
-                    let data = &buffers[view.buffer().index()].0;
-                    data.get(view.offset()..view.offset() + view.length())
-                        .ok_or_else(|| bad("buffer view out of range".into()))?
-                        .to_vec()
-                }
+                gltf::image::Source::View { view, .. } => buffers
+                    .get(view.buffer().index())
+                    .and_then(|data| data.0.get(view.offset()..view.offset().checked_add(view.length())?))
+                    .ok_or_else(|| bad("buffer view out of range".into()))?
+                    .to_vec(),
                 gltf::image::Source::Uri { uri, .. } => {
                     if uri.starts_with("data:") {
                         return Err(bad("data-URI images are not supported; embed them in a .glb".into()));
                     }
                     let p = base.unwrap_or(Path::new(".")).join(uri);
-                    std::fs::read(&p).map_err(|e| bad(format!("cannot read {}: {e}", p.display())))?
+                    read_limited(&p).map_err(bad)?
                 }
             };
             let decoded = image::load_from_memory(&bytes).map_err(|e| bad(format!("cannot decode: {e}")))?;
+            if decoded.width() > MAX_TEXTURE_SIZE || decoded.height() > MAX_TEXTURE_SIZE {
+                return Err(bad(format!(
+                    "{} × {} pixels; textures of at most {MAX_TEXTURE_SIZE} × {MAX_TEXTURE_SIZE} are drawn",
+                    decoded.width(),
+                    decoded.height()
+                )));
+            }
             let rgba = decoded.to_rgba8();
             images.push(TextureImage { width: rgba.width(), height: rgba.height(), rgba: rgba.into_raw() });
         }
@@ -188,6 +208,10 @@ impl Model {
             if joints.is_empty() {
                 return Err(bad(format!("skin {} has no joints", skin.index())));
             }
+            if let Some(a) = skin.inverse_bind_matrices() {
+                check_accessor(&a, buffers, &[(DataType::F32, Dimensions::Mat4)])
+                    .map_err(|p| bad(format!("skin {}: inverse bind matrices: {p}", skin.index())))?;
+            }
             let reader = skin.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
             let inverse_bind: Vec<Mat4> = match reader.read_inverse_bind_matrices() {
                 Some(m) => m.map(|c| Mat4::from_cols_array_2d(&c)).collect(),
@@ -219,6 +243,7 @@ impl Model {
                 if prim.mode() != gltf::mesh::Mode::Triangles {
                     return Err(bad(format!("{what} has mode {:?}; only triangle lists are supported", prim.mode())));
                 }
+                check_primitive(&prim, buffers).map_err(|p| bad(format!("{what}: {p}")))?;
                 let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
                 let positions: Vec<Vec3> = reader
                     .read_positions()
@@ -393,6 +418,133 @@ pub fn skin_position(v: &Vertex, palette: &[Mat4]) -> Vec3 {
         }
     }
     out.truncate()
+}
+
+/// `gltf::Gltf::from_slice` with one check first: its validation indexes
+/// the accessor list with each primitive's POSITION index unchecked (a
+/// panic in `gltf-json` 1.4 for an index past the end), so that index is
+/// checked before the same validation runs.
+fn parse_gltf(bytes: &[u8], file: &Path) -> Result<gltf::Gltf, GltfError> {
+    use gltf::json::validation::{Checked, Validate};
+    let read = |source| GltfError::Read { file: file.to_path_buf(), source };
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(read)?;
+    let root = gltf.document.as_json();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            if let Some(i) = prim.attributes.get(&Checked::Valid(gltf::json::mesh::Semantic::Positions))
+                && i.value() >= root.accessors.len()
+            {
+                return Err(GltfError::Unsupported {
+                    file: file.to_path_buf(),
+                    problem: format!(
+                        "mesh {m} primitive {p}: POSITION is accessor {}, but the file has {}",
+                        i.value(),
+                        root.accessors.len()
+                    ),
+                });
+            }
+        }
+    }
+    let mut errors = Vec::new();
+    root.validate(root, gltf::json::Path::new, &mut |path, error| errors.push((path(), error)));
+    if !errors.is_empty() {
+        return Err(read(gltf::Error::Validation(errors)));
+    }
+    Ok(gltf)
+}
+
+/// Largest glTF file, external buffer or image file read (bytes).
+pub const MAX_GLTF_BYTES: u64 = 256 << 20;
+
+/// Largest texture side (pixels): what every GPU the renderer targets
+/// accepts (wgpu's default limit).
+pub const MAX_TEXTURE_SIZE: u32 = 8192;
+
+fn check_external(path: &Path) -> Result<(), String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if !meta.is_file() {
+        return Err(format!("{} is not a regular file", path.display()));
+    }
+    if meta.len() > MAX_GLTF_BYTES {
+        return Err(format!("{} has {} bytes, more than the {MAX_GLTF_BYTES} read", path.display(), meta.len()));
+    }
+    Ok(())
+}
+
+/// A whole file of at most [`MAX_GLTF_BYTES`]; reading stops at the limit.
+fn read_limited(path: &Path) -> Result<Vec<u8>, String> {
+    use std::io::Read;
+    let err = |e: std::io::Error| format!("cannot read {}: {e}", path.display());
+    let mut bytes = Vec::new();
+    std::fs::File::open(path).map_err(err)?.take(MAX_GLTF_BYTES + 1).read_to_end(&mut bytes).map_err(err)?;
+    if bytes.len() as u64 > MAX_GLTF_BYTES {
+        return Err(format!("{} is larger than the {MAX_GLTF_BYTES} bytes read", path.display()));
+    }
+    Ok(bytes)
+}
+
+/// The accessor kinds the `gltf` crate's readers handle for each attribute
+/// this renderer reads; anything else reaches an `unreachable!` or a debug
+/// assertion inside the crate, so it is rejected first.
+fn check_primitive(prim: &gltf::Primitive<'_>, buffers: &[gltf::buffer::Data]) -> Result<(), String> {
+    use DataType::{F32, U8, U16, U32};
+    use Dimensions::{Scalar, Vec2, Vec3, Vec4};
+    if let Some(a) = prim.indices() {
+        check_accessor(&a, buffers, &[(U8, Scalar), (U16, Scalar), (U32, Scalar)])
+            .map_err(|p| format!("indices: {p}"))?;
+    }
+    let kinds: [(Semantic, &[(DataType, Dimensions)]); 6] = [
+        (Semantic::Positions, &[(F32, Vec3)]),
+        (Semantic::Normals, &[(F32, Vec3)]),
+        (Semantic::TexCoords(0), &[(F32, Vec2), (U8, Vec2), (U16, Vec2)]),
+        (Semantic::Colors(0), &[(F32, Vec3), (U8, Vec3), (U16, Vec3), (F32, Vec4), (U8, Vec4), (U16, Vec4)]),
+        (Semantic::Joints(0), &[(U8, Vec4), (U16, Vec4)]),
+        (Semantic::Weights(0), &[(F32, Vec4), (U8, Vec4), (U16, Vec4)]),
+    ];
+    for (semantic, allowed) in kinds {
+        if let Some(a) = prim.get(&semantic) {
+            check_accessor(&a, buffers, allowed).map_err(|p| format!("{semantic:?}: {p}"))?;
+        }
+    }
+    Ok(())
+}
+
+/// One of the `allowed` component types and shapes, dense (not sparse),
+/// and every element inside its buffer view and the view inside its buffer.
+fn check_accessor(
+    a: &gltf::Accessor<'_>,
+    buffers: &[gltf::buffer::Data],
+    allowed: &[(DataType, Dimensions)],
+) -> Result<(), String> {
+    let (ty, dims) = (a.data_type(), a.dimensions());
+    if !allowed.contains(&(ty, dims)) {
+        let names: Vec<String> = allowed.iter().map(|(t, d)| format!("{d:?} of {t:?}")).collect();
+        return Err(format!("accessor {} is {dims:?} of {ty:?}; expected {}", a.index(), names.join(" or ")));
+    }
+    if a.sparse().is_some() {
+        return Err(format!("accessor {} is sparse, which is not supported", a.index()));
+    }
+    let view = a.view().ok_or_else(|| format!("accessor {} has no buffer view", a.index()))?;
+    let data =
+        buffers.get(view.buffer().index()).ok_or_else(|| format!("buffer {} is missing", view.buffer().index()))?;
+    let size = a.size();
+    let stride = view.stride().unwrap_or(size);
+    let view_end = view.offset().checked_add(view.length());
+    let last = a.count().checked_sub(1).and_then(|n| n.checked_mul(stride));
+    let end = last.and_then(|l| l.checked_add(a.offset())).and_then(|l| l.checked_add(size));
+    match (view_end, end) {
+        _ if stride < size => {
+            Err(format!("accessor {}: stride {stride} is smaller than an element ({size} bytes)", a.index()))
+        }
+        (Some(ve), Some(e)) if ve <= data.len() && e <= view.length() => Ok(()),
+        _ => Err(format!(
+            "accessor {} ({} elements) does not fit in buffer view {} ({} bytes)",
+            a.index(),
+            a.count(),
+            view.index(),
+            view.length()
+        )),
+    }
 }
 
 /// Parents-before-children order, or `None` on a cycle.
