@@ -36,6 +36,13 @@ fn a_small_model_trained_on_real_clips_beats_the_mean() {
     assert_eq!(info["schema"], "mann-2018");
     assert_eq!(info["joint_names"].as_array().unwrap().len(), 27);
     let p = &info["provenance"];
+    // Provenance names files, never this machine's folders.
+    let command = p["command"].as_str().unwrap();
+    assert!(command.starts_with("mann train ds ") && command.ends_with("-o dog.safetensors"), "{command}");
+    assert!(!command.contains('/') && p["dataset"] == "ds", "{p}");
+    for clip in p["validation_clips"].as_array().unwrap() {
+        assert!(!clip.as_str().unwrap().starts_with('/'), "{clip}");
+    }
     let (val, mean) = (p["validation_loss"].as_f64().unwrap(), p["validation_loss_of_mean"].as_f64().unwrap());
     eprintln!("validation loss {val:.4}, predicting the mean {mean:.4}");
     assert!(val < 0.75 * mean, "validation loss {val} is not well below the mean predictor's {mean}");

@@ -116,7 +116,7 @@ fn parse(text: &str, origin: &str) -> Result<Script, ScriptError> {
     if !(duration_s > 0.0 && duration_s <= MAX_SCRIPT_DURATION_S as f64) {
         return Err(field_err(
             "duration_s",
-            format!("expected seconds > 0 and at most {MAX_SCRIPT_DURATION_S} (one hour), found {duration_s}"),
+            format!("expected seconds > 0 and at most {MAX_SCRIPT_DURATION_S} (one hour), found {}", show(duration_s)),
         ));
     }
     let duration_s = duration_s as f32;
@@ -138,7 +138,7 @@ fn parse(text: &str, origin: &str) -> Result<Script, ScriptError> {
         if !(at_s >= 0.0 && at_s <= MAX_SCRIPT_DURATION_S as f64) {
             return Err(field_err(
                 &at("at_s"),
-                format!("expected seconds from 0 to {MAX_SCRIPT_DURATION_S}, found {at_s}"),
+                format!("expected seconds from 0 to {MAX_SCRIPT_DURATION_S}, found {}", show(at_s)),
             ));
         }
         let at_s = at_s as f32;
@@ -236,11 +236,16 @@ fn number(
     }
 }
 
+/// A number as a message shows it: `1e308`, not 309 digits.
+fn show(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e7).contains(&x.abs()) { format!("{x:e}") } else { format!("{x}") }
+}
+
 fn in_unit(x: f64, field: &str, err: &impl Fn(&str, String) -> ScriptError) -> Result<f32, ScriptError> {
     if (-1.0..=1.0).contains(&x) {
         Ok(x as f32)
     } else {
-        Err(err(field, format!("expected a value in [-1, 1], found {x}")))
+        Err(err(field, format!("expected a value in [-1, 1], found {}", show(x))))
     }
 }
 

@@ -15,7 +15,7 @@ fn durations_beyond_an_hour_are_too_long() {
         assert!(!e.contains("inf"), "{d} is reported as itself, not as inf: {e}");
     }
     let e = error_of(r#"{"duration_s": 1e308, "commands": []}"#);
-    assert!(e.contains("1e308") || e.contains("100000000"), "{e}");
+    assert!(e.contains("found 1e308"), "{e}");
     // The limit itself is accepted.
     let s = Script::from_json_str(&format!(r#"{{"duration_s": {MAX_SCRIPT_DURATION_S}, "commands": []}}"#)).unwrap();
     assert_eq!(s.duration_s(), MAX_SCRIPT_DURATION_S);

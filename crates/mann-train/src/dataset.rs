@@ -63,11 +63,11 @@ impl Dataset {
         let ok = |v: &f32| v.is_finite() && v.abs() <= MAX_ABS_ROW_VALUE;
         if let Some(i) = self.x.iter().position(|v| !ok(v)) {
             let (r, c, v) = (i / self.inputs, i % self.inputs, self.x[i]);
-            return bad(format!("input row {r}, column {c} is {v}: not a finite number of magnitude ≤ 1e6"));
+            return bad(format!("input row {r}, column {c} is {v:e}: not a finite number of magnitude ≤ 1e6"));
         }
         if let Some(i) = self.y.iter().position(|v| !ok(v)) {
             let (r, c, v) = (i / self.outputs, i % self.outputs, self.y[i]);
-            return bad(format!("output row {r}, column {c} is {v}: not a finite number of magnitude ≤ 1e6"));
+            return bad(format!("output row {r}, column {c} is {v:e}: not a finite number of magnitude ≤ 1e6"));
         }
         Ok(())
     }
