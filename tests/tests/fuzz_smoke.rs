@@ -282,11 +282,11 @@ fn labels_csv_mutations_never_panic() {
 /// A binary glTF from a JSON document and its buffer.
 fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
     let mut j = serde_json::to_vec(json).unwrap();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + b.len();
@@ -489,7 +489,7 @@ fn gltf_accessors_of_the_wrong_kind_are_errors_not_panics() {
     let mut j = json.clone();
     j["accessors"][0]["sparse"] = serde_json::json!({"count": 1, "indices": {"bufferView": 5, "componentType": 5123},
         "values": {"bufferView": 0}});
-    let e = renderer::Model::from_slice(&glb(&j, &bin), "bad.glb").err().expect("sparse refused").to_string();
+    let e = renderer::Model::from_slice(&glb(&j, &bin), "bad.glb").expect_err("sparse refused").to_string();
     assert!(e.contains("sparse"), "{e}");
 }
 
@@ -500,6 +500,6 @@ fn gltf_position_index_past_the_accessors_is_an_error() {
     let (mut json, bin) = unglb(&tiny_skinned_glb());
     json["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 99.into();
     let r = std::panic::catch_unwind(|| renderer::Model::from_slice(&glb(&json, &bin), "bad.glb"));
-    let e = r.expect("no panic").err().expect("an error").to_string();
+    let e = r.expect("no panic").expect_err("an error").to_string();
     assert!(e.contains("bad.glb") && e.contains("POSITION"), "{e}");
 }

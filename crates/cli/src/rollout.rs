@@ -93,7 +93,7 @@ pub fn rollout_to_csv(character: &mut Character, script: &Script, path: &Path) -
     writeln!(w, "{}", header(character.gating_weights().len(), character.joint_names()))?;
     character.reset();
     // Scripts read from files are at most an hour long; one built in code is held to the same limit.
-    if !(script.duration_s() <= controller::MAX_SCRIPT_DURATION_S) {
+    if script.duration_s().is_nan() || script.duration_s() > controller::MAX_SCRIPT_DURATION_S {
         bail!(
             "the script lasts {} s; rollouts are at most {} s",
             script.duration_s(),

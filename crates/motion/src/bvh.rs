@@ -292,7 +292,7 @@ pub fn parse_bvh(text: &str, file: &str, options: &BvhImport) -> Result<Clip, Bv
     if let Some(target) = options.target_fps {
         // What resampling would make (see `Clip::resampled`), checked before it allocates.
         let out = (frames.saturating_sub(1) as f64 * target as f64 / fps as f64).floor() + 1.0;
-        if !(out * n as f64 <= MAX_CLIP_SAMPLES as f64) {
+        if out * n as f64 > MAX_CLIP_SAMPLES as f64 {
             return Err(fail(
                 0,
                 BvhErrorKind::TooLarge(format!(

@@ -386,7 +386,7 @@ fn clips_longer_than_the_sample_limit_are_rejected_before_resampling() {
     text += "MOTION\nFrames: 80000\nFrame Time: 1\n";
     text += &"0 0 0\n".repeat(80_000);
     let r = parse_bvh(&text, "long.bvh", &BvhImport { target_fps: Some(60.0), ..raw() });
-    let e = r.err().expect("too long once resampled");
+    let e = r.expect_err("too long once resampled");
     assert!(matches!(&e.kind, BvhErrorKind::TooLarge(m) if m.contains("60 Hz")), "{e}");
     // The same clip kept at its own rate is within the limit.
     assert_eq!(parse_bvh(&text, "long.bvh", &raw()).unwrap().frames(), 80_000);
