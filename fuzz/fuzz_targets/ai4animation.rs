@@ -4,9 +4,29 @@
 use libfuzzer_sys::fuzz_target;
 
 const FILES: [&str; 23] = [
-    "Xmean.bin", "Xstd.bin", "Ymean.bin", "Ystd.bin", "wc0_w.bin", "wc0_b.bin", "wc1_w.bin", "wc1_b.bin",
-    "wc2_w.bin", "wc2_b.bin", "cp0_a0.bin", "cp0_b0.bin", "cp1_a0.bin", "cp1_b0.bin", "cp2_a0.bin", "cp2_b0.bin",
-    "cp0_a1.bin", "cp0_b1.bin", "cp1_a1.bin", "cp1_b1.bin", "cp2_a1.bin", "cp2_b1.bin", "shapes.json",
+    "Xmean.bin",
+    "Xstd.bin",
+    "Ymean.bin",
+    "Ystd.bin",
+    "wc0_w.bin",
+    "wc0_b.bin",
+    "wc1_w.bin",
+    "wc1_b.bin",
+    "wc2_w.bin",
+    "wc2_b.bin",
+    "cp0_a0.bin",
+    "cp0_b0.bin",
+    "cp1_a0.bin",
+    "cp1_b0.bin",
+    "cp2_a0.bin",
+    "cp2_b0.bin",
+    "cp0_a1.bin",
+    "cp0_b1.bin",
+    "cp1_a1.bin",
+    "cp1_b1.bin",
+    "cp2_a1.bin",
+    "cp2_b1.bin",
+    "shapes.json",
 ];
 
 fuzz_target!(|data: &[u8]| {
