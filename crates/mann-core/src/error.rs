@@ -43,6 +43,9 @@ pub enum ParamsError {
     Shape { tensor: String, expected: Vec<usize>, found: Vec<usize> },
     #[error("tensor `{tensor}` has a non-finite value ({value}) at element {index}")]
     NotFinite { tensor: String, index: usize, value: f32 },
+    /// A finite value no trained network or normalisation holds.
+    #[error("tensor `{tensor}` element {index} is {value:e}; expected {expected}")]
+    OutOfRange { tensor: String, index: usize, value: f32, expected: &'static str },
 }
 
 impl ParamsError {

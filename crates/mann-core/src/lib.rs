@@ -45,7 +45,7 @@ pub use array::ArrayError;
 pub use config::{MannConfig, PAPER_GATING_HIDDEN, PAPER_GATING_INDICES};
 pub use error::{ModelError, ParamsError, ShapeError};
 pub use network::{CrowdEvaluator, Mann, Precision, Scratch};
-pub use params::{DenseParams, ExpertParams, MannParameters, ModelInfo};
+pub use params::{DenseParams, ExpertParams, MAX_ABS_VALUE, MIN_STD, MannParameters, ModelInfo};
 
 /// For benchmarks and reports: which kernels run here, and the
 /// memory-streaming floor an evaluation is compared with.

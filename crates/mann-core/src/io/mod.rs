@@ -2,11 +2,13 @@
 //! AI4Animation parameter folder.
 
 mod ai4animation;
+mod rows;
 mod safetensors_file;
 
 use std::path::Path;
 
 pub use ai4animation::{AI4ANIMATION_REQUIRED_FILES, load_ai4animation};
+pub use rows::rows_from_le;
 pub use safetensors_file::{FORMAT_VERSION, load_safetensors, save_safetensors};
 
 use crate::{MannParameters, ModelError};
@@ -46,8 +48,24 @@ pub fn load_model_with(path: &Path, options: &LoadOptions) -> Result<MannParamet
     }
 }
 
+/// Largest model file (or AI4Animation folder, all files together) read:
+/// 256 MiB, 64 million float32 parameters, twelve times the paper's network.
+pub const MAX_MODEL_BYTES: u64 = 256 << 20;
+
+/// Reads a whole file of at most [`MAX_MODEL_BYTES`]. Reading stops at the
+/// limit, so a device or pipe (`/dev/zero`) ends in an error too.
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ModelError> {
-    std::fs::read(path).map_err(|source| ModelError::Io { path: path.to_path_buf(), source })
+    use std::io::Read;
+    let io = |source| ModelError::Io { path: path.to_path_buf(), source };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path).map_err(io)?.take(MAX_MODEL_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > MAX_MODEL_BYTES {
+        return Err(ModelError::Format {
+            path: path.to_path_buf(),
+            message: format!("larger than {MAX_MODEL_BYTES} bytes, the most a model file may have"),
+        });
+    }
+    Ok(bytes)
 }
 
 /// Little-endian f32 from raw bytes; `path` names the file in errors.
