@@ -29,3 +29,5 @@ pub mod features;
 pub use features::{ClipFeatures, INPUT_DIM, InputFeatures, OUTPUT_DIM, OutputFeatures};
 pub mod load;
 pub use load::{LabelledClip, LoadError, load_mann_clip};
+pub mod stances;
+pub use stances::{PawStances, StanceRules, measure_paw};
