@@ -12,6 +12,7 @@ mod model;
 mod render;
 mod rollout;
 mod synth;
+mod terrain;
 mod train;
 
 #[derive(Parser)]
@@ -49,6 +50,8 @@ enum Command {
     Rollout(rollout::Args),
     /// Measure a model in the character loop (slip, speed, poses, stability, expert use).
     Eval(eval::Args),
+    /// Write a built-in terrain (hills, steps) as a 16-bit PNG heightmap.
+    Terrain(terrain::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -69,5 +72,6 @@ fn main() -> anyhow::Result<()> {
         Command::MakeDog(a) => make_dog::run(a),
         Command::Rollout(a) => rollout::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Terrain(a) => terrain::run(a),
     }
 }
