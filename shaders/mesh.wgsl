@@ -1,14 +1,4 @@
-// Skinned, lit, shadowed character mesh: linear-blend skinning with 4
-// weights per vertex against a per-model matrix palette.
-struct VsIn {
-    @location(0) position: vec3<f32>,
-    @location(1) normal: vec3<f32>,
-    @location(2) uv: vec2<f32>,
-    @location(3) color: vec4<f32>,
-    @location(4) joints: vec4<u32>,
-    @location(5) weights: vec4<f32>,
-};
-
+// Skinned (skinning.wgsl), lit, shadowed character mesh.
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) world: vec3<f32>,
@@ -21,15 +11,13 @@ struct Material {
     base_color: vec4<f32>,
 };
 
-@group(1) @binding(0) var<storage, read> palette: array<mat4x4<f32>>;
 @group(2) @binding(0) var<uniform> material: Material;
 @group(2) @binding(1) var base_texture: texture_2d<f32>;
 @group(2) @binding(2) var base_sampler: sampler;
 
 @vertex
 fn vs_main(v: VsIn) -> VsOut {
-    let skin = palette[v.joints.x] * v.weights.x + palette[v.joints.y] * v.weights.y
-        + palette[v.joints.z] * v.weights.z + palette[v.joints.w] * v.weights.w;
+    let skin = skin_matrix(v);
     let world = skin * vec4<f32>(v.position, 1.0);
     var out: VsOut;
     out.clip = g.view_proj * world;

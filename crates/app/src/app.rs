@@ -57,18 +57,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Err(e);
     }
     if app.args.exit_after_s.is_some() {
+        // One JSON line on stdout: what a sceptic needs to judge the run.
         let s = &app.stats;
         let frames = s.frames.max(1) as f64;
-        println!(
-            "mann-demo: {} frames in {:.2} s, mean frame time {:.2} ms ({:.1} fps), {:.3} ms per network evaluation ({} steps), {}",
-            s.frames,
-            s.wall_s,
-            s.frame_s_sum * 1e3 / frames,
-            frames / s.frame_s_sum.max(1e-9),
-            s.network_ms_sum / s.steps.max(1) as f64,
-            s.steps,
-            app.panels.network.adapter
-        );
+        let fps = frames / s.frame_s_sum.max(1e-9);
+        let summary = serde_json::json!({
+            "simulated_s": app.sim.time_s,
+            "wall_s": s.wall_s,
+            "frames": s.frames,
+            "fps": fps,
+            "mean_frame_ms": s.frame_s_sum * 1e3 / frames,
+            "sim_steps": s.steps,
+            "sim_steps_per_s": s.steps as f64 / s.wall_s.max(1e-9),
+            "real_time_factor": app.sim.real_time_factor(),
+            "dropped_s": app.sim.dropped_s,
+            "network_ms_per_step": s.network_ms_sum / s.steps.max(1) as f64,
+            "adapter": app.panels.network.adapter,
+        });
+        println!("{summary}");
     }
     Ok(())
 }
@@ -186,23 +192,30 @@ impl App {
 
     fn frame(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
         let now = Instant::now();
-        let dt_s = self.last_frame.map_or(0.0, |t| (now - t).as_secs_f64());
+        // The clock starts once a first frame is drawn: its shader compilation
+        // is start-up, not time the dog owes.
+        let dt_s = if self.stats.frames == 0 { 0.0 } else { self.last_frame.map_or(0.0, |t| (now - t).as_secs_f64()) };
         if self.last_frame.is_some() {
             self.stats.frame_s_sum += dt_s;
             self.stats.wall_s += dt_s;
         }
         self.last_frame = Some(now);
         let frame_ms = dt_s as f32 * 1e3;
-        // A stall (window dragged, debugger) is not time the dog should catch up on.
-        let dt_s = dt_s.min(0.25);
-
+        // The simulation catches up on up to `sim::MAX_CATCH_UP_S` itself and
+        // counts what a longer stall drops; the camera never jumps further.
+        let (owed_before, dropped_before) = (self.sim.owed_s, self.sim.dropped_s);
         let steps = self.sim.advance(dt_s);
         self.count_steps(steps);
+        let dt_s = dt_s.min(sim::MAX_CATCH_UP_S);
         if dt_s > 0.0 {
-            // Below 60 (15 in slow motion) the renderer cannot keep up and the dog runs slow.
-            let rate = steps as f32 / dt_s as f32;
             let timings = &mut self.panels.network.timings;
-            timings.steps_per_s += (rate - timings.steps_per_s) * 0.05;
+            let a = 0.05;
+            timings.steps_per_s += (steps as f32 / dt_s as f32 - timings.steps_per_s) * a;
+            // Recent real-time factor: smoothed simulated time over smoothed owed time.
+            let owed = (self.sim.owed_s - owed_before) as f32;
+            let dropped = (self.sim.dropped_s - dropped_before) as f32;
+            timings.owed_s += (owed - timings.owed_s) * a;
+            timings.dropped_s += (dropped - timings.dropped_s) * a;
         }
         self.update_camera(dt_s as f32);
 

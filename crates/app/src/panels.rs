@@ -200,6 +200,17 @@ pub struct Timings {
     pub frame_ms: f32,
     pub network_ms: f32,
     pub steps_per_s: f32,
+    /// Smoothed simulated seconds owed per frame, and dropped per frame by
+    /// the catch-up limit: their ratio is the recent real-time factor.
+    pub owed_s: f32,
+    pub dropped_s: f32,
+}
+
+impl Timings {
+    /// Share of the owed time that was simulated (1 = real time).
+    pub fn real_time_factor(&self) -> f32 {
+        if self.owed_s > 0.0 { 1.0 - self.dropped_s / self.owed_s } else { 1.0 }
+    }
 }
 
 /// Network: the model and the measured costs.
@@ -230,6 +241,7 @@ impl NetworkPanel {
             row("ms for NN", format!("{:.3} ms", timings.network_ms));
             row("frame time", format!("{:.1} ms ({:.0} fps)", timings.frame_ms, 1000.0 / timings.frame_ms.max(0.01)));
             row("sim steps", format!("{:.0} /s", timings.steps_per_s));
+            row("real time", format!("{:.0} %", 100.0 * timings.real_time_factor()));
         });
         ui.add(egui::Label::new(RichText::new(format!("GPU: {adapter}")).small()).wrap());
     }

@@ -18,9 +18,13 @@ pub const STEP_S: f64 = 1.0 / 60.0;
 pub const HISTORY_S: f64 = 10.0;
 /// Seconds of motion Record saves.
 pub const RECORD_S: f64 = 20.0;
-/// More steps than this per rendered frame means the renderer cannot keep
-/// up; dropping time then is better than a spiral of ever longer frames.
-const MAX_STEPS_PER_FRAME: u32 = 8;
+/// A frame catches up on at most this much simulated time, however slowly
+/// the window draws (a software renderer at 4 fps owes 0.25 s a frame, and
+/// a network step costs well under 1 ms, so the dog still keeps real time).
+/// Only a longer stall (a dragged window, a debugger) is dropped, and
+/// counted in [`Sim::dropped_s`], so the Network panel can show it.
+pub const MAX_CATCH_UP_S: f64 = 0.25;
+const MAX_STEPS_PER_FRAME: u32 = (MAX_CATCH_UP_S * 60.0) as u32;
 /// Slow motion runs the simulation at this fraction of real time.
 const SLOW_MOTION: f64 = 0.25;
 
@@ -126,6 +130,10 @@ pub struct Sim {
     pub slow_motion: bool,
     /// Steps owed to real time, in seconds.
     accumulator_s: f64,
+    /// Simulated seconds the wall clock asked of [`Sim::advance`] (scaled by
+    /// slow motion, not counting pauses), and those dropped by the catch-up limit.
+    pub owed_s: f64,
+    pub dropped_s: f64,
     /// Simulated seconds since start or reset (the script's clock).
     pub time_s: f64,
     pub steps: u64,
@@ -166,6 +174,8 @@ impl Sim {
             paused: false,
             slow_motion: false,
             accumulator_s: 0.0,
+            owed_s: 0.0,
+            dropped_s: 0.0,
             time_s: 0.0,
             steps: 0,
             history: GatingHistory::new(experts),
@@ -196,6 +206,12 @@ impl Sim {
         self.accumulator_s = 0.0;
     }
 
+    /// Simulated time over the time the wall clock asked for (1 when nothing
+    /// was dropped; slow motion asks for a quarter, so it stays 1 there too).
+    pub fn real_time_factor(&self) -> f64 {
+        if self.owed_s > 0.0 { (self.owed_s - self.dropped_s) / self.owed_s } else { 1.0 }
+    }
+
     /// Advances by `dt_s` of real time: as many fixed steps as are due.
     /// Returns the number of steps taken.
     pub fn advance(&mut self, dt_s: f64) -> u32 {
@@ -204,10 +220,13 @@ impl Sim {
             self.accumulator_s = 0.0;
             return 0;
         }
-        self.accumulator_s += dt_s * if self.slow_motion { SLOW_MOTION } else { 1.0 };
+        let owed = dt_s * if self.slow_motion { SLOW_MOTION } else { 1.0 };
+        self.owed_s += owed;
+        self.accumulator_s += owed;
         let mut steps = 0;
         while self.accumulator_s >= STEP_S {
             if steps == MAX_STEPS_PER_FRAME {
+                self.dropped_s += self.accumulator_s;
                 self.accumulator_s = 0.0;
                 break;
             }
@@ -300,8 +319,15 @@ mod tests {
         assert_eq!(sim.advance(0.0134), 1);
         assert_eq!(sim.steps, 7);
         assert!((sim.time_s - 7.0 * STEP_S).abs() < 1e-9);
-        // A long stall runs at most MAX_STEPS_PER_FRAME and forgets the rest.
+        // A frame owing a quarter second (4 fps) catches up completely.
+        assert_eq!(MAX_STEPS_PER_FRAME, 15);
+        let before = sim.time_s;
+        assert_eq!(sim.advance(0.25), 15);
+        assert!((sim.time_s - before - 0.25).abs() < 1e-9);
+        assert_eq!(sim.dropped_s, 0.0);
+        // A longer stall runs 15 steps and drops the rest, visibly.
         assert_eq!(sim.advance(1.0), MAX_STEPS_PER_FRAME);
+        assert!(sim.dropped_s > 0.74 && sim.dropped_s < 0.77, "{}", sim.dropped_s);
         assert_eq!(sim.advance(0.001), 0);
         sim.paused = true;
         assert_eq!(sim.advance(0.5), 0);

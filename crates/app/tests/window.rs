@@ -125,7 +125,19 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     println!("{stdout}");
     assert!(status.success(), "mann-demo exited with {status}\nstdout:\n{stdout}\nstderr:\n{stderr}");
-    assert!(stdout.contains("frames in"), "no frame-time summary on stdout:\n{stdout}");
+    // `--exit-after-s` ends with one JSON line of run figures on stdout.
+    let summary: serde_json::Value = stdout
+        .lines()
+        .last()
+        .and_then(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("no JSON summary line on stdout:\n{stdout}"));
+    let number = |k: &str| summary[k].as_f64().unwrap_or_else(|| panic!("summary lacks `{k}`: {summary}"));
+    assert!(number("simulated_s") >= 2.5, "{summary}");
+    assert!(number("frames") >= 1.0 && number("fps") > 0.0 && number("wall_s") > 0.0, "{summary}");
+    assert!(number("sim_steps_per_s") > 0.0, "{summary}");
+    let rtf = number("real_time_factor");
+    assert!(rtf > 0.0 && rtf <= 1.0, "{summary}");
+    assert!(summary["adapter"].as_str().is_some_and(|a| !a.is_empty()), "{summary}");
 
     let image = image::open(&shot).unwrap_or_else(|e| panic!("{}: {e}", shot.display())).to_rgb8();
     assert_eq!(image.dimensions(), (1280, 720), "the screenshot is not the 1280×720 window");

@@ -52,11 +52,12 @@ fn rollout_writes_one_row_per_frame_with_the_documented_header() {
     }
 }
 
-#[test]
-fn a_malformed_script_names_the_field() {
+/// Runs `mann rollout` with a model that does not exist on the script
+/// `script_json` (written as `name`) and returns its stderr; the run must fail.
+fn failed_rollout(name: &str, script_json: &str) -> String {
     let tmp = tempfile::tempdir().unwrap();
-    let script = tmp.path().join("bad.json");
-    std::fs::write(&script, r#"{"duration_s": 5, "commands": [{"at_s": 0, "gait": "gallop"}]}"#).unwrap();
+    let script = tmp.path().join(name);
+    std::fs::write(&script, script_json).unwrap();
     let out = mann()
         .args(["rollout", "--model", "/nonexistent/model.safetensors", "--script"])
         .arg(&script)
@@ -65,23 +66,17 @@ fn a_malformed_script_names_the_field() {
         .output()
         .unwrap();
     assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn a_malformed_script_names_the_field() {
+    let err = failed_rollout("bad.json", r#"{"duration_s": 5, "commands": [{"at_s": 0, "gait": "gallop"}]}"#);
     assert!(err.contains("bad.json") && err.contains("commands[0].gait") && err.contains("gallop"), "{err}");
 }
 
 #[test]
 fn a_missing_model_is_named() {
-    let tmp = tempfile::tempdir().unwrap();
-    let script = tmp.path().join("s.json");
-    std::fs::write(&script, r#"{"duration_s": 1, "commands": []}"#).unwrap();
-    let out = mann()
-        .args(["rollout", "--model", "/nonexistent/model.safetensors", "--script"])
-        .arg(&script)
-        .arg("-o")
-        .arg(tmp.path().join("o.csv"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = failed_rollout("s.json", r#"{"duration_s": 1, "commands": []}"#);
     assert!(err.contains("/nonexistent/model.safetensors"), "{err}");
 }

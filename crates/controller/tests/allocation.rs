@@ -1,27 +1,9 @@
-//! `Character::step` must not allocate: counted with a global allocator.
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+//! `Character::step` must not allocate: counted with `allocation-counter`
+//! (this thread's allocations; the character steps on the calling thread).
 
 use controller::{Action, Character, CharacterOptions, ControlSignal, Gait};
 use glam::Vec2;
 use mann_core::{Mann, MannConfig, MannParameters, Precision};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn step_allocates_nothing() {
@@ -39,11 +21,12 @@ fn step_allocates_nothing() {
     for ik in [true, false] {
         c.options_mut().ik = ik;
         c.options_mut().fixed_bone_lengths = ik;
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
-        for i in 0..400 {
-            c.step(&signals[(i / 100) % signals.len()]);
-        }
-        let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        let counted = allocation_counter::measure(|| {
+            for i in 0..400 {
+                c.step(&signals[(i / 100) % signals.len()]);
+            }
+        });
+        let n = counted.count_total;
         assert_eq!(n, 0, "400 steps (ik {ik}) allocated {n} times");
     }
     assert_eq!(c.frame(), 801);

@@ -134,6 +134,7 @@ fn shader(device: &wgpu::Device, label: &str, parts: &[&str]) -> wgpu::ShaderMod
 
 const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
 const LIGHTING_WGSL: &str = include_str!("../../../shaders/lighting.wgsl");
+const SKINNING_WGSL: &str = include_str!("../../../shaders/skinning.wgsl");
 const MESH_WGSL: &str = include_str!("../../../shaders/mesh.wgsl");
 const SHADOW_WGSL: &str = include_str!("../../../shaders/shadow.wgsl");
 const GROUND_WGSL: &str = include_str!("../../../shaders/ground.wgsl");
@@ -377,7 +378,7 @@ impl ScenePass {
     fn mesh(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
         let layout =
             Layouts::pipeline_layout(device, "mesh", &[&layouts.lit_globals, &layouts.palette, &layouts.material]);
-        let module = shader(device, "mesh.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, MESH_WGSL]);
+        let module = shader(device, "mesh.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, SKINNING_WGSL, MESH_WGSL]);
         let depth = Self::depth(true, wgpu::CompareFunction::Less);
         self.pipeline(
             device,
@@ -425,7 +426,7 @@ impl ScenePass {
 /// skinning): groups globals, palette.
 fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
     let layout = Layouts::pipeline_layout(device, "shadow", &[&layouts.globals, &layouts.palette]);
-    let module = shader(device, "shadow.wgsl", &[COMMON_WGSL, SHADOW_WGSL]);
+    let module = shader(device, "shadow.wgsl", &[COMMON_WGSL, SKINNING_WGSL, SHADOW_WGSL]);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("shadow"),
         layout: Some(&layout),
