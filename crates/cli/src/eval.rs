@@ -15,6 +15,8 @@ use glam::{Vec2, Vec3};
 use motion::{ActionWeights, MANN_JOINTS, PawPenetration, PawSlip, RootFrame};
 use serde_json::{Value, json};
 
+use crate::stances::{self, GaitTable};
+
 #[derive(ClapArgs, Debug)]
 pub struct Args {
     /// Models to evaluate (files or AI4Animation folders; repeatable) [default: the built-in dog model].
@@ -29,6 +31,12 @@ pub struct Args {
     /// Length of the random-input stability run, seconds.
     #[arg(long, default_value_t = 600.0)]
     pub long_run_s: f32,
+    /// Minutes of generated takes whose stances are measured beside the network's.
+    #[arg(long, default_value_t = 10.0)]
+    pub corpus_minutes: f32,
+    /// Seed of those takes.
+    #[arg(long, default_value_t = 1)]
+    pub corpus_seed: u64,
     /// Also write the results as JSON.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -229,9 +237,14 @@ fn evaluate_model(
     scripts: &[(String, Script)],
     references: Option<&BTreeMap<String, Pose>>,
     long_run_s: f32,
+    corpus: &Value,
 ) -> anyhow::Result<Value> {
     let mut ik = Character::load(model, CharacterOptions::default())?;
     let mut raw = Character::load(model, CharacterOptions { ik: false, ..Default::default() })?;
+    // The network alone: no paw locking, no bone-length fixing.
+    let mut net =
+        Character::load(model, CharacterOptions { ik: false, fixed_bone_lengths: false, ..Default::default() })?;
+    let (mut stances_net, mut stances_post) = (GaitTable::default(), GaitTable::default());
     let k = ik.gating_weights().len();
     let (mut slip_ik, mut slip_raw) = (PawSlip::default(), PawSlip::default());
     let (mut jerk_ik, mut jerk_raw) = ((0.0, 0), (0.0, 0));
@@ -249,6 +262,7 @@ fn evaluate_model(
     for (name, script) in scripts {
         let a = rollout(&mut ik, script);
         let b = rollout(&mut raw, script);
+        let alone = rollout(&mut net, script);
         slip_ik.merge(&slip(&a));
         slip_raw.merge(&slip(&b));
         add(&mut jerk_ik, jerk(&a));
@@ -295,6 +309,10 @@ fn evaluate_model(
                 _ => {
                     let deflection = sig.move_dir.length().min(1.0);
                     if deflection > 0.0 && sig.turn == 0.0 {
+                        let steady = (s + (stances::SETTLE_S * FPS) as usize).min(e);
+                        let joints = |frames: &[Frame]| frames[steady..e].iter().map(|f| f.joints).collect::<Vec<_>>();
+                        stances_net.add_segment(sig.gait, &joints(&alone));
+                        stances_post.add_segment(sig.gait, &joints(&a));
                         let target = sig.gait.speed_mps() * deflection;
                         if a[s].speed < 0.5 * target {
                             let reached = (s..e).find(|&f| a[f].speed >= 0.9 * target).map(t);
@@ -399,6 +417,7 @@ fn evaluate_model(
             "trot_mps_after": after.0, "trot_mps_fresh": fresh.0, "sit_hips_m_after": after.1, "sit_hips_m_fresh": fresh.1,
         },
         "gating": {"mean_per_mode": mean_gating, "l1_distance": distances},
+        "stances": {"network": stances_net.to_json(), "post": stances_post.to_json(), "corpus": corpus.clone()},
     }))
 }
 
@@ -500,6 +519,11 @@ fn markdown(r: &Value) -> String {
         s += &items.join(", ");
         s += "\n";
     }
+    s += "\nFoot contact from joint positions alone, on straight segments after 2 s of settling (`motion::stances`: \
+          a paw is low within 5 mm of its 15th-percentile height, a stance is ≥ 4 low frames, slide is its horizontal \
+          travel from its second to its second-to-last frame); *net* is the network alone, *post* after paw locking \
+          and bone lengths, *corpus* the generator's takes at the same gait:\n\n";
+    s += &stances::markdown(&g("/stances/network"), &g("/stances/post"), &g("/stances/corpus"));
     s
 }
 
@@ -535,6 +559,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     };
     let models = if a.model.is_empty() { vec![controller::default_model_path()] } else { a.model.clone() };
+    tracing::info!("measuring the stances of {} min of generated takes (seed {})", a.corpus_minutes, a.corpus_seed);
+    let corpus = stances::corpus_table(a.corpus_minutes, a.corpus_seed).to_json();
     let mut results = Vec::new();
     for m in &models {
         tracing::info!(
@@ -543,7 +569,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             scripts.len(),
             a.long_run_s
         );
-        let r = evaluate_model(m, &scripts, references.as_ref(), a.long_run_s)?;
+        let r = evaluate_model(m, &scripts, references.as_ref(), a.long_run_s, &corpus)?;
         print!("{}", markdown(&r));
         results.push(r);
     }

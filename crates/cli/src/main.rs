@@ -11,6 +11,7 @@ mod make_dog;
 mod model;
 mod render;
 mod rollout;
+mod stances;
 mod synth;
 mod terrain;
 mod train;
