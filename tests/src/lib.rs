@@ -24,3 +24,19 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
         }
     }
 }
+
+/// Training settings for the 4 → 3 toy datasets of the fuzz smoke and the
+/// fuzz seed corpora (2 experts, 4 hidden units, one epoch): checks of
+/// files, not of learning.
+pub fn tiny_train_config() -> mann_train::TrainConfig {
+    mann_train::TrainConfig {
+        experts: 2,
+        hidden: 4,
+        gating_hidden: 3,
+        gating_indices: vec![0, 2],
+        epochs: 1,
+        batch_size: 4,
+        validation_fraction: 0.3,
+        ..Default::default()
+    }
+}

@@ -34,20 +34,17 @@ pub const HOSTILE_NUMBERS: &[&str] = &[
     "20000",
 ];
 
-/// SplitMix64: tiny and deterministic.
+/// The mutator's random source: the generator's SplitMix64 (deterministic), with picks.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(quadruped_synth::rng::Rng);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Rng(seed ^ 0x5DEE_CE66_D1A4_F87B)
+        // The generator's SplitMix64, started where this mutator's stream always started.
+        Rng(quadruped_synth::rng::Rng::new(seed ^ 0x5DEE_CE66_D1A4_F87B ^ 0x9E37_79B9_7F4A_7C15))
     }
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// Uniform in `0..n` (`n` > 0).
     pub fn below(&mut self, n: usize) -> usize {

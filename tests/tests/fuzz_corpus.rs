@@ -114,16 +114,7 @@ fn write_fuzz_corpus() {
         mann_train::ClipRows { name: "b".into(), rows: 5..12 },
     ];
     let d = mann_train::Dataset { inputs: 4, outputs: 3, x, y, clips };
-    let cfg = mann_train::TrainConfig {
-        experts: 2,
-        hidden: 4,
-        gating_hidden: 3,
-        gating_indices: vec![0, 2],
-        epochs: 3,
-        batch_size: 4,
-        validation_fraction: 0.3,
-        ..Default::default()
-    };
+    let cfg = mann_train::TrainConfig { epochs: 3, ..mann_tests::tiny_train_config() };
     let mut t = mann_train::Trainer::new(cfg, &d).unwrap();
     t.train(Some(3), &AtomicBool::new(false), |_| {}, |_| Ok(())).unwrap();
     let ck = tmp.path().join("c.safetensors");

@@ -400,19 +400,6 @@ fn write_dataset(dir: &Path) -> Vec<u8> {
     bytes
 }
 
-fn tiny_train_config() -> mann_train::TrainConfig {
-    mann_train::TrainConfig {
-        experts: 2,
-        hidden: 4,
-        gating_hidden: 3,
-        gating_indices: vec![0, 2],
-        epochs: 1,
-        batch_size: 4,
-        validation_fraction: 0.3,
-        ..Default::default()
-    }
-}
-
 #[test]
 fn dataset_manifest_mutations_never_panic() {
     let tmp = tempfile::tempdir().unwrap();
@@ -424,7 +411,7 @@ fn dataset_manifest_mutations_never_panic() {
         write(&dir.join("manifest.json"), c);
         match mann_train::Dataset::load(&dir) {
             Ok((data, _)) => {
-                let _ = mann_train::Trainer::new(tiny_train_config(), &data);
+                let _ = mann_train::Trainer::new(mann_tests::tiny_train_config(), &data);
                 true
             }
             Err(_) => false,
@@ -440,7 +427,9 @@ fn checkpoint_mutations_never_panic() {
     std::fs::create_dir(&dir).unwrap();
     write_dataset(&dir);
     let (data, _) = mann_train::Dataset::load(&dir).unwrap();
-    let mut t = mann_train::Trainer::new(mann_train::TrainConfig { epochs: 3, ..tiny_train_config() }, &data).unwrap();
+    let mut t =
+        mann_train::Trainer::new(mann_train::TrainConfig { epochs: 3, ..mann_tests::tiny_train_config() }, &data)
+            .unwrap();
     let never = AtomicBool::new(false);
     t.train(Some(3), &never, |_| {}, |_| Ok(())).unwrap();
     let ck = tmp.path().join("m.checkpoint.safetensors");

@@ -116,32 +116,15 @@ pub fn load_safetensors(path: &Path) -> Result<MannParameters, ModelError> {
 
     let mut params = MannParameters::zeros(config);
     params.info = ModelInfo { schema: get("schema")?.clone(), joint_names, provenance };
-    let expected: Vec<(String, Vec<usize>)> =
-        params.tensors().iter().map(|t| (t.name.clone(), t.shape.clone())).collect();
-    if let Some((name, _)) = st.tensors().iter().find(|(n, _)| !expected.iter().any(|(e, _)| e == n)) {
-        return Err(ModelError::Format { path: path.to_path_buf(), message: format!("unexpected tensor `{name}`") });
-    }
-    for (name, shape) in expected {
+    // `check_shapes` has already found every tensor with its shape and a
+    // supported dtype, and no others: only the values are left to read.
+    for (name, _) in expected_shapes(&params.config) {
         let view = st
             .tensor(&name)
             .map_err(|_| ModelError::MissingTensor { path: path.to_path_buf(), tensor: name.clone() })?;
-        if view.shape() != shape.as_slice() {
-            return Err(ModelError::Shape {
-                path: path.to_path_buf(),
-                tensor: name,
-                expected: shape,
-                found: view.shape().to_vec(),
-            });
-        }
         let values: Vec<f32> = match view.dtype() {
-            Dtype::F32 => view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
             Dtype::F16 => view.data().chunks_exact(2).map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
-            other => {
-                return Err(ModelError::Format {
-                    path: path.to_path_buf(),
-                    message: format!("tensor `{name}` has dtype {other:?}; expected F32 or F16"),
-                });
-            }
+            _ => view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
         };
         *tensor_mut(&mut params, &name) = values;
     }
