@@ -427,6 +427,18 @@ pub fn skin_position(v: &Vertex, palette: &[Mat4]) -> Vec3 {
 fn parse_gltf(bytes: &[u8], file: &Path) -> Result<gltf::Gltf, GltfError> {
     use gltf::json::validation::{Checked, Validate};
     let read = |source| GltfError::Read { file: file.to_path_buf(), source };
+    // The gltf crate subtracts the 12-byte header from the GLB's declared
+    // length unchecked (an overflow panic in builds with overflow checks):
+    // a declared length shorter than the header is refused here.
+    if let Some(declared) = bytes.strip_prefix(b"glTF").and_then(|rest| rest.get(4..8)) {
+        let declared = u32::from_le_bytes([declared[0], declared[1], declared[2], declared[3]]);
+        if declared < 12 {
+            return Err(GltfError::Unsupported {
+                file: file.to_path_buf(),
+                problem: format!("the GLB header declares {declared} bytes, fewer than the 12-byte header itself"),
+            });
+        }
+    }
     let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(read)?;
     let root = gltf.document.as_json();
     for (m, mesh) in root.meshes.iter().enumerate() {

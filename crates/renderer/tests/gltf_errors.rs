@@ -77,6 +77,18 @@ fn garbage_and_truncated_files_are_read_errors() {
 }
 
 #[test]
+fn a_glb_declaring_less_than_its_header_is_an_error() {
+    // Found by the `gltf` fuzz target: the gltf crate's GLB reader subtracts
+    // the header size from the declared length without a check.
+    let mut bytes = glb(&triangle_json(4, true), &triangle_bin(0, 2));
+    for declared in [0u32, 2, 11] {
+        bytes[8..12].copy_from_slice(&declared.to_le_bytes());
+        let msg = error(&bytes, "short.glb");
+        assert!(msg.contains("declares") && msg.contains("12-byte header"), "{msg}");
+    }
+}
+
+#[test]
 fn non_triangle_primitives_are_unsupported() {
     let msg = error(&glb(&triangle_json(1, true), &triangle_bin(0, 2)), "lines.glb");
     assert!(msg.contains("mode") && msg.contains("only triangle lists"), "{msg}");
