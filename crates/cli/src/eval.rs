@@ -31,10 +31,10 @@ pub struct Args {
     /// Length of the random-input stability run, seconds.
     #[arg(long, default_value_t = 600.0)]
     pub long_run_s: f32,
-    /// Minutes of generated takes whose stances are measured beside the network's.
+    /// Minutes of the generator's corpus (the takes `mann synth --seed S` writes first) whose stances are measured beside the network's.
     #[arg(long, default_value_t = 10.0)]
     pub corpus_minutes: f32,
-    /// Seed of those takes.
+    /// Seed of that corpus (the built-in model's is 1).
     #[arg(long, default_value_t = 1)]
     pub corpus_seed: u64,
     /// Also write the results as JSON.

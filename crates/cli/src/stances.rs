@@ -9,7 +9,8 @@ use glam::{Vec2, Vec3};
 use motion::rig::LEGS;
 use motion::stances::{PawStances, StanceRules, measure_paw};
 use motion::{Action, Gait, MANN_FPS};
-use quadruped_synth::{Take, TakeConfig};
+use quadruped_synth::corpus::clip_seed;
+use quadruped_synth::{CorpusConfig, Take, TakeConfig};
 use serde_json::{Value, json};
 
 /// Seconds at the start of a commanded gait segment left out while the dog
@@ -125,14 +126,17 @@ pub fn add_take(table: &mut GaitTable, take: &Take) {
     }
 }
 
-/// The same measures on `minutes` of the generator's takes (seeds from
-/// `seed`), as the training corpus has them.
+/// The same measures on the first `minutes` of the corpus `mann synth
+/// --seed SEED` writes (the same takes: its clip seeds and clip length).
 pub fn corpus_table(minutes: f32, seed: u64) -> GaitTable {
     let mut table = GaitTable::default();
-    let config = TakeConfig::default();
-    let takes = (minutes * 60.0 / config.seconds).ceil().max(1.0) as u64;
+    let config = CorpusConfig::default();
+    let total_s = (minutes * 60.0).max(1.0);
+    let takes = (total_s / config.clip_seconds).ceil() as usize;
     for i in 0..takes {
-        add_take(&mut table, &Take::generate(seed.wrapping_add(i), &config));
+        let seconds = (total_s - i as f32 * config.clip_seconds).min(config.clip_seconds);
+        let take = Take::generate(clip_seed(seed, i), &TakeConfig { seconds, mix: config.mix });
+        add_take(&mut table, &take);
     }
     table
 }
