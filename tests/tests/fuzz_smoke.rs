@@ -281,26 +281,9 @@ fn labels_csv_mutations_never_panic() {
 
 /// A binary glTF from a JSON document and its buffer.
 fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
-    let mut j = serde_json::to_vec(json).unwrap();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let mut b = bin.to_vec();
-    while !b.len().is_multiple_of(4) {
-        b.push(0);
-    }
-    let total = 12 + 8 + j.len() + 8 + b.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b);
-    out
+    let header = gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 };
+    let json = serde_json::to_vec(json).unwrap();
+    gltf::binary::Glb { header, json: json.into(), bin: Some(bin.into()) }.to_vec().unwrap()
 }
 
 /// Splits a `.glb` into its JSON document and binary chunk.

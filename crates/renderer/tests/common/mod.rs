@@ -23,28 +23,11 @@ pub fn project_dog_path() -> PathBuf {
         .unwrap_or_else(|| panic!("no assets/dog.glb above {}", manifest.display()))
 }
 
-/// A binary glTF from a JSON string and a BIN chunk.
+/// A binary glTF from a JSON string and a BIN chunk (the gltf crate's own
+/// GLB writer: chunks padded to 4 bytes, the header's length computed).
 pub fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
-    let mut j = json.as_bytes().to_vec();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let mut b = bin.to_vec();
-    while !b.len().is_multiple_of(4) {
-        b.push(0);
-    }
-    let total = 12 + 8 + j.len() + 8 + b.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b);
-    out
+    let header = gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 };
+    gltf::binary::Glb { header, json: json.as_bytes().into(), bin: Some(bin.into()) }.to_vec().expect("GLB into memory")
 }
 
 /// `views` laid out one after another (4-byte aligned) as a BIN chunk, and
