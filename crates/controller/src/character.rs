@@ -5,6 +5,7 @@
 //! listed with its source in `docs/controller.md`.
 
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use glam::{Mat4, Quat, Vec2, Vec3};
@@ -14,6 +15,7 @@ use motion::features::{
     RootUpdate, SAMPLE_STEP, SCHEMA, TRAJECTORY_SAMPLES, TrajectorySample,
 };
 use motion::{Action, ActionWeights, JointPose, MANN_JOINTS, RootFrame};
+use terrain::Terrain;
 
 use crate::input::ControlSignal;
 use crate::post::{self, JOINTS, PawLock, PostSettings, Rig};
@@ -143,6 +145,9 @@ pub struct Character {
     last_network_ms: f32,
     frame: u64,
     rejected_frames: u64,
+    /// The ground the pose is adapted to after the network (`None`: the flat
+    /// plane y = 0). Shared, so a crowd holds one copy.
+    terrain: Option<Arc<Terrain>>,
 }
 
 impl std::fmt::Debug for Character {
@@ -209,6 +214,7 @@ impl Character {
             last_network_ms: 0.0,
             frame: 0,
             rejected_frames: 0,
+            terrain: None,
         };
         c.parents = c.rig.parents;
         c.reset();
@@ -616,6 +622,16 @@ impl Character {
         for j in 0..JOINTS {
             self.matrices[j] = Mat4::from_rotation_translation(self.rotations[j], self.positions[j]);
         }
+    }
+
+    /// Sets the ground the displayed pose stands on (`None`: flat ground at
+    /// y = 0). The network's own state never sees it.
+    pub fn set_terrain(&mut self, terrain: Option<Arc<Terrain>>) {
+        self.terrain = terrain;
+    }
+    /// The ground the displayed pose stands on, if not flat.
+    pub fn terrain(&self) -> Option<&Arc<Terrain>> {
+        self.terrain.as_ref()
     }
 
     pub fn options(&self) -> &CharacterOptions {

@@ -46,6 +46,7 @@ pub use input::{ControlSignal, Gait, Key, Keyboard};
 pub use motion::{Action, ContactThresholds};
 pub use post::PostSettings;
 pub use script::{Command, MAX_SCRIPT_BYTES, MAX_SCRIPT_DURATION_S, Script, ScriptError};
+pub use terrain::Terrain;
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 
 /// The character loop's fixed rate (the training data's).
