@@ -16,6 +16,12 @@ use crate::record::Recorder;
 pub const STEP_S: f64 = 1.0 / 60.0;
 /// Seconds of gating weights the Experts plot shows.
 pub const HISTORY_S: f64 = 10.0;
+/// Seconds of paw contacts the Footfall view keeps.
+pub const FOOTFALL_S: f64 = 5.0;
+/// A displayed paw site this close to the ground counts as planted in the
+/// Footfall view's measured strip (the training labels' contact height,
+/// `motion::ContactThresholds::height_on_m`).
+pub const PLANTED_HEIGHT_M: f32 = 0.035;
 /// Seconds of motion Record saves.
 pub const RECORD_S: f64 = 20.0;
 /// A frame catches up on at most this much simulated time, however slowly
@@ -31,6 +37,9 @@ const SLOW_MOTION: f64 = 0.25;
 /// A loaded network and where it came from (for the Network panel).
 pub struct LoadedModel {
     pub mann: mann_core::Mann,
+    /// The first expert layer in its editable form (the runtime network
+    /// keeps its weights packed): what the Network weights view blends.
+    pub first_layer: mann_core::ExpertParams,
     pub path: PathBuf,
     pub name: String,
     pub file_bytes: u64,
@@ -53,7 +62,8 @@ pub fn load_model(path: &Path) -> anyhow::Result<LoadedModel> {
         std::fs::metadata(path).map(|m| m.len()).unwrap_or(0)
     };
     let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
-    Ok(LoadedModel { mann, path: path.to_path_buf(), name, file_bytes })
+    let [first_layer, _, _] = params.experts;
+    Ok(LoadedModel { mann, first_layer, path: path.to_path_buf(), name, file_bytes })
 }
 
 /// Ring buffer of the last [`HISTORY_S`] seconds of gating weights.
@@ -104,6 +114,50 @@ impl GatingHistory {
     }
 }
 
+/// Ring buffer of the last [`FOOTFALL_S`] seconds of paw contacts, one
+/// byte per step: bit `p` the controller's contact of paw `p` (its order:
+/// left fore, right fore, left hind, right hind), bit `4 + p` the displayed
+/// paw site within [`PLANTED_HEIGHT_M`] of the ground.
+pub struct FootfallHistory {
+    capacity: usize,
+    masks: Vec<u8>,
+    times_s: Vec<f64>,
+    start: usize,
+    len: usize,
+}
+
+impl FootfallHistory {
+    pub fn new() -> FootfallHistory {
+        let capacity = (FOOTFALL_S / STEP_S).round() as usize;
+        FootfallHistory { capacity, masks: vec![0; capacity], times_s: vec![0.0; capacity], start: 0, len: 0 }
+    }
+
+    pub fn clear(&mut self) {
+        self.start = 0;
+        self.len = 0;
+    }
+
+    pub fn push(&mut self, t_s: f64, contacts: [bool; 4], planted: [bool; 4]) {
+        let slot = crate::record::ring_push(&mut self.start, &mut self.len, self.capacity);
+        let mut mask = 0;
+        for p in 0..4 {
+            mask |= u8::from(contacts[p]) << p | u8::from(planted[p]) << (4 + p);
+        }
+        self.masks[slot] = mask;
+        self.times_s[slot] = t_s;
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// The `i`-th oldest sample: time and contact mask.
+    pub fn get(&self, i: usize) -> (f64, u8) {
+        let slot = (self.start + i) % self.capacity;
+        (self.times_s[slot], self.masks[slot])
+    }
+}
+
 /// Where this frame's control comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum InputSource {
@@ -138,6 +192,13 @@ pub struct Sim {
     pub time_s: f64,
     pub steps: u64,
     pub history: GatingHistory,
+    pub footfalls: FootfallHistory,
+    /// Joint indices of the paw sites, in the controller's contact order.
+    paws: [Option<usize>; 4],
+    /// The loaded model's first expert layer (see [`LoadedModel::first_layer`]).
+    pub first_layer: mann_core::ExpertParams,
+    /// Counts model loads, so views built from the model know to rebuild.
+    pub model_serial: u64,
     pub recorder: Recorder,
     pub last_signal: ControlSignal,
     pub source: InputSource,
@@ -164,6 +225,7 @@ impl Sim {
             .with_context(|| format!("model {}", model_info.path.display()))?;
         character.reset();
         let joints = character.joint_names().len();
+        let paws = motion::rig::find_paw_sites(character.joint_names());
         Ok(Sim {
             character,
             model_info,
@@ -179,6 +241,10 @@ impl Sim {
             time_s: 0.0,
             steps: 0,
             history: GatingHistory::new(experts),
+            footfalls: FootfallHistory::new(),
+            paws,
+            first_layer: model.first_layer,
+            model_serial: 0,
             recorder: Recorder::new(joints, (RECORD_S / STEP_S).round() as usize),
             last_signal: ControlSignal::IDLE,
             source: InputSource::Keyboard,
@@ -193,6 +259,8 @@ impl Sim {
             Character::new(model.mann, options).with_context(|| format!("model {}", info.path.display()))?;
         self.character = character;
         self.history = GatingHistory::new(info.experts);
+        self.first_layer = model.first_layer;
+        self.model_serial += 1;
         self.model_info = info;
         self.reset();
         Ok(())
@@ -201,6 +269,7 @@ impl Sim {
     pub fn reset(&mut self) {
         self.character.reset();
         self.history.clear();
+        self.footfalls.clear();
         self.recorder.clear();
         self.time_s = 0.0;
         self.accumulator_s = 0.0;
@@ -256,8 +325,22 @@ impl Sim {
         self.time_s += STEP_S;
         self.steps += 1;
         self.history.push(self.time_s, self.character.gating_weights());
+        self.footfalls.push(self.time_s, self.character.contacts(), self.planted_paws());
         let world: &[Mat4] = self.character.joint_world_matrices();
         self.recorder.push(world, &signal);
+    }
+
+    /// Which displayed paw sites touch the ground (the terrain, if any).
+    fn planted_paws(&self) -> [bool; 4] {
+        let c = &self.character;
+        let positions = c.joint_positions();
+        self.paws.map(|paw| {
+            paw.is_some_and(|j| {
+                let p = positions[j];
+                let ground = c.terrain().map_or(0.0, |t| t.height(p.x, p.z));
+                p.y - ground < PLANTED_HEIGHT_M
+            })
+        })
     }
 
     fn control(&self) -> (ControlSignal, InputSource) {
@@ -335,9 +418,11 @@ mod tests {
         sim.slow_motion = true;
         assert_eq!(sim.advance(0.2), 3, "a quarter of 0.2 s is 3 steps");
         assert_eq!(sim.history.len(), sim.steps as usize);
+        assert_eq!(sim.footfalls.len(), sim.steps as usize);
         assert_eq!(sim.recorder.frames(), sim.steps as usize);
         sim.reset();
         assert_eq!((sim.time_s, sim.history.len(), sim.recorder.frames()), (0.0, 0, 0));
+        assert_eq!(sim.footfalls.len(), 0);
     }
 
     #[test]
@@ -375,5 +460,28 @@ mod tests {
         sim.ui.action = Some(Action::Idle);
         sim.step();
         assert_eq!(sim.last_signal.move_dir, glam::Vec2::ZERO, "idle stops like S");
+    }
+
+    #[test]
+    fn footfalls_keep_the_last_seconds_of_every_paws_contacts() {
+        let Some(model) = built_in() else { return };
+        let mut sim = Sim::new(model, None).unwrap();
+        sim.gamepads = Gamepads::inert();
+        assert_eq!(sim.paws.iter().flatten().count(), 4, "the MANN skeleton has four paw sites");
+        sim.keyboard.set(controller::Key::W, true);
+        sim.keyboard.set(controller::Key::LeftCtrl, true);
+        for _ in 0..(7.0 / STEP_S) as usize {
+            sim.step();
+        }
+        let f = &sim.footfalls;
+        assert_eq!(f.len(), (FOOTFALL_S / STEP_S).round() as usize, "the ring is full and wraps");
+        assert!((f.get(f.len() - 1).0 - sim.time_s).abs() < 1e-9, "the newest sample is now");
+        assert!((f.get(0).0 - (sim.time_s - FOOTFALL_S + STEP_S)).abs() < 1e-6, "the oldest is 5 s ago");
+        assert!((1..f.len()).all(|i| f.get(i).0 > f.get(i - 1).0), "oldest first");
+        // Trotting: every paw both plants and swings within 5 s, by either measure.
+        for bit in 0..8 {
+            let planted = (0..f.len()).filter(|&i| f.get(i).1 & (1 << bit) != 0).count();
+            assert!(planted > 10 && planted < f.len() - 10, "bit {bit}: planted in {planted} of {} steps", f.len());
+        }
     }
 }

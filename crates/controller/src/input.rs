@@ -80,17 +80,36 @@ impl Key {
 /// demo: W forward, A/D sideways, S stop, Q/E turn, Left-Alt walk, no
 /// modifier pace, Left-Ctrl trot, Left-Shift canter, Space jump, V sit,
 /// R stand (rear up), F lie.
+///
+/// The action keys (Space, V, R, F) act while held, as in the original.
+/// With [`Keyboard::set_toggle_actions`] they become toggles instead: a
+/// press starts the action, a second press of the same key ends it, and a
+/// press of another action key switches to that one.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Keyboard {
     held: u16,
+    toggle_actions: bool,
+    /// The action a toggle press started (toggle mode only).
+    latched: Option<Action>,
 }
+
+/// The action keys, in the order they win when several are held.
+const ACTION_KEYS: [(Key, Action); 4] =
+    [(Key::Space, Action::Jump), (Key::V, Action::Sit), (Key::F, Action::Lie), (Key::R, Action::Stand)];
 
 impl Keyboard {
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// A key went down (`true`) or up. Auto-repeated presses of a held key
+    /// are not new presses, so they do not flip a toggle.
     pub fn set(&mut self, key: Key, down: bool) {
+        if down && !self.is_down(key) && self.toggle_actions {
+            if let Some(&(_, action)) = ACTION_KEYS.iter().find(|(k, _)| *k == key) {
+                self.latched = if self.latched == Some(action) { None } else { Some(action) };
+            }
+        }
         if down {
             self.held |= key.bit();
         } else {
@@ -102,9 +121,27 @@ impl Keyboard {
         self.held & key.bit() != 0
     }
 
-    /// Releases every key (e.g. when the window loses focus).
+    /// Releases every key (e.g. when the window loses focus). A toggled
+    /// action stays on: it is not a held key.
     pub fn clear(&mut self) {
         self.held = 0;
+    }
+
+    /// Whether the action keys toggle (see [`Keyboard`]) rather than act while held.
+    pub fn toggle_actions(&self) -> bool {
+        self.toggle_actions
+    }
+
+    /// Switches between held and toggled action keys; either way the dog
+    /// starts from no toggled action.
+    pub fn set_toggle_actions(&mut self, on: bool) {
+        self.toggle_actions = on;
+        self.latched = None;
+    }
+
+    /// The action a toggle started and no second press has ended yet.
+    pub fn toggled_action(&self) -> Option<Action> {
+        self.latched
     }
 
     pub fn signal(&self) -> ControlSignal {
@@ -140,11 +177,11 @@ impl Keyboard {
         } else {
             Gait::Pace
         };
-        let action =
-            [(Key::Space, Action::Jump), (Key::V, Action::Sit), (Key::F, Action::Lie), (Key::R, Action::Stand)]
-                .into_iter()
-                .find(|(key, _)| k(*key))
-                .map(|(_, a)| a);
+        let action = if self.toggle_actions {
+            self.latched
+        } else {
+            ACTION_KEYS.into_iter().find(|(key, _)| k(*key)).map(|(_, a)| a)
+        };
         ControlSignal { move_dir, turn, gait, action }
     }
 }
@@ -180,5 +217,37 @@ mod tests {
         assert_eq!((kb.signal().gait, kb.signal().turn), (Gait::Walk, -1.0));
         kb.set(Key::LeftAlt, false);
         assert_eq!(kb.signal().gait, Gait::Pace);
+    }
+
+    #[test]
+    fn action_keys_act_while_held_or_toggle_on_presses() {
+        let mut kb = Keyboard::new();
+        assert!(!kb.toggle_actions(), "held, as in the original, by default");
+        kb.set(Key::V, true);
+        assert_eq!(kb.signal().action, Some(Action::Sit));
+        kb.set(Key::V, false);
+        assert_eq!(kb.signal().action, None, "held mode: releasing V ends sitting");
+
+        kb.set_toggle_actions(true);
+        kb.set(Key::V, true);
+        // Auto-repeat sends more presses of the held key: not a second press.
+        kb.set(Key::V, true);
+        kb.set(Key::V, false);
+        assert_eq!(kb.signal().action, Some(Action::Sit), "one press sits, and the dog stays seated");
+        assert_eq!(kb.toggled_action(), Some(Action::Sit));
+        kb.set(Key::W, true);
+        assert_eq!(kb.signal().action, Some(Action::Sit), "other keys leave the toggle alone");
+        kb.set(Key::F, true);
+        kb.set(Key::F, false);
+        assert_eq!(kb.signal().action, Some(Action::Lie), "another action key switches to its action");
+        kb.clear();
+        assert_eq!(kb.signal().action, Some(Action::Lie), "losing focus releases keys, not the toggle");
+        kb.set(Key::F, true);
+        assert_eq!(kb.signal().action, None, "a second press stands the dog up again");
+        kb.set(Key::F, false);
+        kb.set(Key::Space, true);
+        kb.set_toggle_actions(false);
+        assert_eq!(kb.toggled_action(), None);
+        assert_eq!(kb.signal().action, Some(Action::Jump), "back in held mode the held key acts");
     }
 }

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{MannConfig, ParamsError};
+use crate::{MannConfig, ParamsError, ShapeError};
 
 /// Largest magnitude a weight, bias or mean may have. Trained networks stay
 /// below 10 (the reference AI4Animation model below 3.2); a value beyond this
@@ -37,6 +37,35 @@ pub struct ExpertParams {
     pub outputs: usize,
     pub weight: Vec<f32>,
     pub bias: Vec<f32>,
+}
+
+impl ExpertParams {
+    /// Expert `k`'s weight matrix, row-major `[outputs][inputs]`; `None`
+    /// when `k` is not below [`ExpertParams::experts`].
+    pub fn expert_weight(&self, k: usize) -> Option<&[f32]> {
+        let n = self.outputs * self.inputs;
+        if k < self.experts { self.weight.get(k * n..(k + 1) * n) } else { None }
+    }
+
+    /// Writes `Σ_k gating[k] · W_k` into `out` (`[outputs][inputs]`): the
+    /// weight matrix this layer applies for these gating weights. The
+    /// runtime [`crate::Mann`] blends the experts' outputs instead (equal,
+    /// the layer being linear before its activation) and keeps its weights
+    /// packed, so this reads the editable form, e.g. to show the blended
+    /// weights. Allocates nothing; `gating` must hold one weight per expert.
+    pub fn blend_weights_into(&self, gating: &[f32], out: &mut [f32]) -> Result<(), ShapeError> {
+        ShapeError::check("gating", self.experts, gating.len())?;
+        let n = self.outputs * self.inputs;
+        ShapeError::check("blended weight", n, out.len())?;
+        ShapeError::check("expert weight", self.experts * n, self.weight.len())?;
+        out.fill(0.0);
+        for (w, &g) in self.weight.chunks_exact(n).zip(gating) {
+            if g != 0.0 {
+                out.iter_mut().zip(w).for_each(|(o, &w)| *o += g * w);
+            }
+        }
+        Ok(())
+    }
 }
 
 /// What the model was trained on and for: carried in the model file so that
@@ -232,5 +261,61 @@ impl MannParameters {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> MannParameters {
+        let config = MannConfig {
+            inputs: 5,
+            outputs: 3,
+            hidden: 4,
+            experts: 3,
+            gating_hidden: 2,
+            gating_indices: vec![0, 2],
+        };
+        MannParameters::random(config, 7)
+    }
+
+    #[test]
+    fn blended_expert_weights_apply_like_the_blended_outputs() {
+        let p = small();
+        let layer = &p.experts[0];
+        let (i, h) = (layer.inputs, layer.outputs);
+        assert_eq!((i, h), (5, 4));
+        let gating = [0.2, 0.5, 0.3];
+        let mut blended = vec![f32::NAN; h * i];
+        layer.blend_weights_into(&gating, &mut blended).unwrap();
+        // Blending weights then multiplying equals blending the experts' products.
+        let x = [0.3, -1.0, 0.7, 2.0, -0.4];
+        for r in 0..h {
+            let by_blend: f32 = (0..i).map(|c| blended[r * i + c] * x[c]).sum();
+            let by_outputs: f32 = (0..3)
+                .map(|k| {
+                    let w = layer.expert_weight(k).unwrap();
+                    gating[k] * (0..i).map(|c| w[r * i + c] * x[c]).sum::<f32>()
+                })
+                .sum();
+            assert!((by_blend - by_outputs).abs() < 1e-5, "row {r}: {by_blend} vs {by_outputs}");
+        }
+        // One-hot gating gives that expert's matrix exactly.
+        layer.blend_weights_into(&[0.0, 1.0, 0.0], &mut blended).unwrap();
+        assert_eq!(blended.as_slice(), layer.expert_weight(1).unwrap());
+        assert_ne!(layer.expert_weight(0), layer.expert_weight(1));
+        assert_eq!(layer.expert_weight(3), None);
+    }
+
+    #[test]
+    fn blending_weights_checks_the_buffers() {
+        let p = small();
+        let layer = &p.experts[0];
+        let mut out = vec![0.0; 20];
+        let err = layer.blend_weights_into(&[0.5, 0.5], &mut out).unwrap_err();
+        assert_eq!(err, ShapeError { buffer: "gating", expected: 3, found: 2 });
+        let err = layer.blend_weights_into(&[0.5, 0.5, 0.0], &mut out[..19]).unwrap_err();
+        assert_eq!(err, ShapeError { buffer: "blended weight", expected: 20, found: 19 });
     }
 }
