@@ -17,6 +17,7 @@ use winit::keyboard::{KeyCode, PhysicalKey};
 use winit::window::{Window, WindowId};
 
 use crate::Args;
+use crate::camera_rig::{CameraPreset, CameraRig, Subject};
 use crate::gfx::{Drawn, EguiFrame, Gfx, Scene};
 use crate::panels::{Panels, Requests, StatusLine, ViewOptions};
 use crate::sim::{self, Sim};
@@ -43,7 +44,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         pending_character: Some(character),
         window: None,
         egui_ctx: egui::Context::default(),
-        camera: OrbitCamera { distance_m: 2.6, pitch_rad: 0.3, yaw_rad: 0.8, ..OrbitCamera::default() },
+        camera: CameraRig::new(OrbitCamera { distance_m: 2.6, pitch_rad: 0.3, yaw_rad: 0.8, ..OrbitCamera::default() }),
         panels,
         lines: DebugLines::default(),
         last_frame: None,
@@ -52,6 +53,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         error: None,
     };
     app.paws = motion::rig::find_paw_sites(app.sim.character.joint_names());
+    app.panels.weights.open = app.args.weights;
+    if let Some(preset) = app.args.camera {
+        app.camera.select(preset);
+        let follow = app.panels.view.options.follow;
+        app.camera.snap(&camera_subject(&app.sim), follow);
+    }
     event_loop.run_app(&mut app).context("event loop")?;
     if let Some(e) = app.error {
         return Err(e);
@@ -73,6 +80,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "dropped_s": app.sim.dropped_s,
             "network_ms_per_step": s.network_ms_sum / s.steps.max(1) as f64,
             "adapter": app.panels.network.adapter,
+            "views": app.panels.shown_views(),
+            "camera": app.camera.preset().name(),
+            "camera_pitch_rad": app.camera.camera.pitch_rad,
         });
         println!("{summary}");
     }
@@ -101,7 +111,7 @@ struct App {
     pending_character: Option<Model>,
     window: Option<WindowState>,
     egui_ctx: egui::Context,
-    camera: OrbitCamera,
+    camera: CameraRig,
     panels: Panels,
     lines: DebugLines,
     last_frame: Option<Instant>,
@@ -149,6 +159,13 @@ impl ApplicationHandler for App {
                 && let Some(k) = map_key(code)
             {
                 self.sim.keyboard.set(k, key.state == ElementState::Pressed);
+            }
+            if key.state == ElementState::Pressed
+                && !key.repeat
+                && !(response.consumed || self.egui_ctx.egui_wants_keyboard_input())
+                && let PhysicalKey::Code(code) = key.physical_key
+            {
+                camera_key(&mut self.camera, code);
             }
         }
     }
@@ -248,7 +265,7 @@ impl App {
         };
         let root = self.sim.character.root_position();
         let scene = Scene {
-            camera: &self.camera,
+            camera: &self.camera.camera,
             viewport_px,
             joint_world: self.sim.character.joint_world_matrices(),
             show_mesh: self.panels.view.options.mesh,
@@ -285,10 +302,8 @@ impl App {
     fn update_camera(&mut self, dt_s: f32) {
         let stick = self.sim.gamepads.camera_stick();
         self.camera.orbit(-stick.x * 2.0 * dt_s, stick.y * 1.5 * dt_s);
-        if self.panels.view.options.follow {
-            let root = self.sim.character.root_position();
-            self.camera.follow(Vec3::new(root.x, 0.35, root.z), dt_s, 0.25);
-        }
+        let follow = self.panels.view.options.follow;
+        self.camera.update(&camera_subject(&self.sim), follow, dt_s);
     }
 
     fn act_on(&mut self, requests: Requests) {
@@ -366,6 +381,25 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
             }
         }
     }
+}
+
+/// What the camera presets frame: the dog's body above its root, and its heading.
+fn camera_subject(sim: &Sim) -> Subject {
+    let root = sim.character.root_position();
+    Subject { focus: Vec3::new(root.x, 0.35, root.z), forward: sim.character.root_direction() }
+}
+
+/// 1–4 choose a camera preset, C the next one.
+fn camera_key(rig: &mut CameraRig, code: KeyCode) {
+    let preset = match code {
+        KeyCode::Digit1 => CameraPreset::Follow,
+        KeyCode::Digit2 => CameraPreset::Side,
+        KeyCode::Digit3 => CameraPreset::Top,
+        KeyCode::Digit4 => CameraPreset::Free,
+        KeyCode::KeyC => rig.preset().next(),
+        _ => return,
+    };
+    rig.select(preset);
 }
 
 fn map_key(code: KeyCode) -> Option<Key> {

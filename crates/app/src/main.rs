@@ -6,10 +6,13 @@
 //! drawn into the window surface (`gfx`). See `docs/app.md`.
 
 mod app;
+mod camera_rig;
+mod footfall;
 mod gfx;
 mod panels;
 mod record;
 mod sim;
+mod weights;
 
 use std::path::{Path, PathBuf};
 
@@ -37,6 +40,12 @@ pub struct Args {
     /// Window size, WIDTHxHEIGHT (logical pixels).
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),
+    /// The camera preset to start with: follow, side, top or free (keys 1–4 and C switch).
+    #[arg(long, value_parser = camera_rig::CameraPreset::parse)]
+    pub camera: Option<camera_rig::CameraPreset>,
+    /// Open the Network weights view at start (the Network panel toggles it).
+    #[arg(long)]
+    pub weights: bool,
 }
 
 /// A file of the workspace: beside the sources when run from a checkout

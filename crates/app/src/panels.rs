@@ -8,9 +8,11 @@ use std::path::PathBuf;
 use egui::{Color32, RichText, Ui};
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoint, PlotPoints};
 use motion::Action;
-use renderer::OrbitCamera;
 
+use crate::camera_rig::{CameraPreset, CameraRig};
+use crate::footfall::FootfallPanel;
 use crate::sim::{HISTORY_S, InputSource, Sim};
+use crate::weights::WeightsView;
 use controller::Gait;
 
 /// What the user asked for this frame (done by the app after the UI pass).
@@ -30,6 +32,8 @@ pub struct Panels {
     pub network: NetworkPanel,
     pub files: FilesPanel,
     pub experts: ExpertsPanel,
+    pub footfall: FootfallPanel,
+    pub weights: WeightsView,
     pub viewport: Viewport,
 }
 
@@ -42,29 +46,81 @@ impl Panels {
             network: NetworkPanel::default(),
             files: FilesPanel::new(model_path, character_path),
             experts: ExpertsPanel::default(),
+            footfall: FootfallPanel,
+            weights: WeightsView::default(),
             viewport: Viewport::default(),
         }
     }
 
-    /// The controls on the left, the Experts plot at the bottom, the scene
+    /// The views on screen, by name (for the exit summary and the tests).
+    pub fn shown_views(&self) -> Vec<&'static str> {
+        let mut views = vec!["actions", "view", "camera", "network", "files", "experts", "footfall"];
+        if self.weights.open {
+            views.push("weights");
+        }
+        views
+    }
+
+    /// The controls on the left, the Experts plot and the footfalls at the
+    /// bottom, the network weights (if shown) at the top right, the scene
     /// viewport in what is left.
-    pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, camera: &mut OrbitCamera) -> Requests {
-        let Self { actions, view, network, files, experts, viewport } = self;
+    pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, camera: &mut CameraRig) -> Requests {
+        let Self { actions, view, network, files, experts, footfall, weights, viewport } = self;
         let mut requests = Requests::default();
         egui::Panel::left("controls").resizable(true).default_size(300.0).max_size(420.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("MANN dog");
                 egui::CollapsingHeader::new("Actions").default_open(true).show(ui, |ui| actions.ui(ui, sim));
                 egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| view.ui(ui, sim, &mut requests));
-                egui::CollapsingHeader::new("Network").default_open(true).show(ui, |ui| network.ui(ui, sim));
+                egui::CollapsingHeader::new("Camera").default_open(true).show(ui, |ui| camera_ui(ui, camera));
+                egui::CollapsingHeader::new("Network").default_open(true).show(ui, |ui| {
+                    network.ui(ui, sim);
+                    ui.checkbox(&mut weights.open, "network weights view").on_hover_text(
+                        "the first expert layer's blended weights as an image, updated 10 times a second",
+                    );
+                });
                 egui::CollapsingHeader::new("Files and record")
                     .default_open(false)
                     .show(ui, |ui| files.ui(ui, sim, &mut requests));
             });
         });
-        egui::Panel::bottom("experts").resizable(true).default_size(210.0).show(ui, |ui| experts.ui(ui, sim));
+        egui::Panel::bottom("experts").resizable(true).default_size(210.0).show(ui, |ui| {
+            let footfall_w = 300.0_f32.min(ui.available_width() * 0.3);
+            // Measured outside the row: inside it the height is one line's.
+            let height = ui.available_height();
+            ui.horizontal(|ui| {
+                let experts_size = egui::vec2(ui.available_width() - footfall_w - 8.0, height);
+                ui.allocate_ui_with_layout(experts_size, egui::Layout::top_down(egui::Align::Min), |ui| {
+                    experts.ui(ui, sim)
+                });
+                footfall.ui(ui, sim, egui::vec2(footfall_w, height));
+            });
+        });
+        weights.ui(ui, sim);
         egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| viewport.ui(ui, camera));
         requests
+    }
+}
+
+/// Camera: one button per preset (lit while shown); the keys say the same.
+fn camera_ui(ui: &mut Ui, rig: &mut CameraRig) {
+    ui.horizontal_wrapped(|ui| {
+        for p in CameraPreset::ALL {
+            let text = format!("{} {}", p.key(), p.name());
+            if ui.selectable_label(rig.preset() == p, text).on_hover_text(preset_help(p)).clicked() {
+                rig.select(p);
+            }
+        }
+    });
+    ui.label(RichText::new("keys 1–4 or C (next); dragging in the scene is a free orbit").small());
+}
+
+fn preset_help(p: CameraPreset) -> &'static str {
+    match p {
+        CameraPreset::Follow => "behind the dog, turning with it",
+        CameraPreset::Side => "from the dog's left, level: the gait in profile",
+        CameraPreset::Top => "from above, the dog heading up the screen",
+        CameraPreset::Free => "your own orbit: drag, wheel, right stick (follows the dog with *follow camera*)",
     }
 }
 
@@ -113,12 +169,28 @@ impl ActionsPanel {
             sim.character.speed_mps(),
             sim.last_signal.gait.name()
         ));
+        let mut toggles = sim.keyboard.toggle_actions();
+        let hint = "Space, V, R, F: press once to start the action, again to stop; \
+                    off: they act while held, as in the original demo";
+        if ui.checkbox(&mut toggles, "action keys toggle").on_hover_text(hint).changed() {
+            sim.keyboard.set_toggle_actions(toggles);
+        }
         egui::CollapsingHeader::new("Keys and pad").default_open(false).show(ui, |ui| {
+            let how = if toggles { "press to start, again to stop" } else { "while held" };
             egui::Grid::new("help").num_columns(2).striped(true).show(ui, |ui| {
-                for (k, what) in HELP {
-                    ui.label(RichText::new(*k).monospace());
-                    ui.label(*what);
+                let mut row = |k: &str, what: &str| {
+                    ui.label(RichText::new(k).monospace());
+                    ui.label(what);
                     ui.end_row();
+                };
+                for (k, what) in HELP {
+                    row(k, what);
+                }
+                for (k, what) in ACTION_HELP {
+                    row(k, &format!("{what}, {how}"));
+                }
+                for (k, what) in CAMERA_HELP {
+                    row(k, what);
                 }
             });
         });
@@ -130,13 +202,17 @@ const HELP: &[(&str, &str)] = &[
     ("Q E", "turn left / right"),
     ("Shift", "canter"),
     ("Ctrl / Alt", "pace / walk"),
-    ("Space", "jump"),
-    ("V", "sit"),
-    ("R", "stand (rear up)"),
-    ("F", "lie down"),
-    ("mouse drag, wheel", "orbit, zoom"),
     ("pad: left stick", "move"),
-    ("pad: right stick", "camera"),
+];
+
+/// The action keys: held by default, toggles with *action keys toggle*.
+const ACTION_HELP: &[(&str, &str)] = &[("Space", "jump"), ("V", "sit"), ("R", "stand (rear up)"), ("F", "lie down")];
+
+const CAMERA_HELP: &[(&str, &str)] = &[
+    ("1 2 3 4", "camera: follow / side / top / free orbit"),
+    ("C", "next camera preset"),
+    ("mouse drag, wheel", "orbit (free), zoom"),
+    ("pad: right stick", "orbit (free)"),
 ];
 
 /// What the View panel toggles.
@@ -440,7 +516,7 @@ impl Default for Viewport {
 }
 
 impl Viewport {
-    pub fn ui(&mut self, ui: &mut Ui, camera: &mut OrbitCamera) {
+    pub fn ui(&mut self, ui: &mut Ui, camera: &mut CameraRig) {
         let rect = ui.max_rect();
         self.rect = rect;
         let response = ui.interact(rect, ui.scope_id().with("viewport"), egui::Sense::drag());
@@ -457,7 +533,7 @@ impl Viewport {
         ui.painter().text(
             rect.right_bottom() + egui::vec2(-8.0, -6.0),
             egui::Align2::RIGHT_BOTTOM,
-            "drag: orbit · wheel: zoom · W A S D Q E: steer",
+            "drag: orbit · wheel: zoom · 1–4, C: camera · W A S D Q E: steer",
             egui::FontId::proportional(13.0),
             egui::Color32::from_black_alpha(170),
         );
@@ -495,7 +571,7 @@ mod tests {
         ctx: &egui::Context,
         panels: &mut Panels,
         sim: &mut Sim,
-        camera: &mut OrbitCamera,
+        camera: &mut CameraRig,
         events: Vec<Event>,
     ) -> Requests {
         let input = RawInput {
@@ -527,7 +603,8 @@ mod tests {
         }
         let ctx = egui::Context::default();
         let mut panels = Panels::new("model".into(), "character".into());
-        let mut camera = OrbitCamera::default();
+        let mut camera = CameraRig::new(renderer::OrbitCamera::default());
+        camera.select(CameraPreset::Side);
         let requests = pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new());
         assert_eq!(requests, Requests::default(), "nothing was clicked");
         assert_eq!(panels.experts.lines.len(), sim.history.experts);
@@ -536,7 +613,7 @@ mod tests {
         assert!(viewport.min.x > 200.0 && viewport.max.x == 1280.0, "left panel: {viewport:?}");
         assert!(viewport.min.y == 0.0 && viewport.max.y < 600.0, "bottom panel: {viewport:?}");
 
-        let yaw = camera.yaw_rad;
+        let yaw = camera.camera.yaw_rad;
         let from = viewport.center();
         let to = from + vec2(60.0, 0.0);
         let press = |pressed, pos| Event::PointerButton {
@@ -548,6 +625,29 @@ mod tests {
         pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(from), press(true, from)]);
         pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(to)]);
         pass(&ctx, &mut panels, &mut sim, &mut camera, vec![press(false, to)]);
-        assert!(camera.yaw_rad < yaw - 0.2, "dragging right orbits left: yaw {yaw} → {}", camera.yaw_rad);
+        assert!(camera.camera.yaw_rad < yaw - 0.2, "dragging right orbits left: yaw {yaw} → {}", camera.camera.yaw_rad);
+        assert_eq!(camera.preset(), CameraPreset::Free, "a drag in a preset is a free orbit");
+    }
+
+    #[test]
+    fn the_weights_view_blends_the_loaded_model_and_the_panels_list_their_views() {
+        let Some(mut sim) = sim() else { return };
+        for _ in 0..10 {
+            sim.step();
+        }
+        let ctx = egui::Context::default();
+        let mut panels = Panels::new("model".into(), "character".into());
+        let mut camera = CameraRig::new(renderer::OrbitCamera::default());
+        pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new());
+        assert_eq!(panels.weights.image_size(), [1, 1], "closed: nothing is built");
+        assert!(!panels.shown_views().contains(&"weights"));
+        panels.weights.open = true;
+        pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new());
+        let c = sim.model_info.clone();
+        assert_eq!(panels.weights.image_size(), [c.inputs / 2, c.hidden / 2], "inputs across, hidden units down");
+        assert_eq!(
+            panels.shown_views(),
+            ["actions", "view", "camera", "network", "files", "experts", "footfall", "weights"]
+        );
     }
 }

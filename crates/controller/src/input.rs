@@ -105,10 +105,12 @@ impl Keyboard {
     /// A key went down (`true`) or up. Auto-repeated presses of a held key
     /// are not new presses, so they do not flip a toggle.
     pub fn set(&mut self, key: Key, down: bool) {
-        if down && !self.is_down(key) && self.toggle_actions {
-            if let Some(&(_, action)) = ACTION_KEYS.iter().find(|(k, _)| *k == key) {
-                self.latched = if self.latched == Some(action) { None } else { Some(action) };
-            }
+        if down
+            && !self.is_down(key)
+            && self.toggle_actions
+            && let Some(&(_, action)) = ACTION_KEYS.iter().find(|(k, _)| *k == key)
+        {
+            self.latched = if self.latched == Some(action) { None } else { Some(action) };
         }
         if down {
             self.held |= key.bit();

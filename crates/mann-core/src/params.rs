@@ -269,14 +269,8 @@ mod tests {
     use super::*;
 
     fn small() -> MannParameters {
-        let config = MannConfig {
-            inputs: 5,
-            outputs: 3,
-            hidden: 4,
-            experts: 3,
-            gating_hidden: 2,
-            gating_indices: vec![0, 2],
-        };
+        let config =
+            MannConfig { inputs: 5, outputs: 3, hidden: 4, experts: 3, gating_hidden: 2, gating_indices: vec![0, 2] };
         MannParameters::random(config, 7)
     }
 
