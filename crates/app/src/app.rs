@@ -385,8 +385,10 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
 
 /// What the camera presets frame: the dog's body above its root, and its heading.
 fn camera_subject(sim: &Sim) -> Subject {
-    let root = sim.character.root_position();
-    Subject { focus: Vec3::new(root.x, 0.35, root.z), forward: sim.character.root_direction() }
+    let c = &sim.character;
+    let root = c.root_position();
+    let t = c.trajectory();
+    Subject { focus: Vec3::new(root.x, 0.35, root.z), forward: c.root_direction(), velocity: t.velocity(t.current()) }
 }
 
 /// 1–4 choose a camera preset, C the next one.

@@ -55,12 +55,13 @@ impl CameraPreset {
     }
 }
 
-/// What the camera frames this frame: the point to look at and the dog's
-/// forward direction (horizontal, need not be unit length).
+/// What the camera frames this frame: the point to look at, the dog's
+/// forward direction (horizontal, need not be unit length) and velocity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Subject {
     pub focus: Vec3,
     pub forward: Vec3,
+    pub velocity: Vec3,
 }
 
 /// An orbit around the target.
@@ -73,7 +74,8 @@ struct Orbit {
 
 /// Angular frequency of the blend springs (1/s): a switch covers 95 % of
 /// the way in 0.6 s and 99.9 % in 1.1 s. The dog's position is followed by
-/// the same spring, which trails a trotting dog by about 0.5 m.
+/// the same spring, aimed ahead of the dog by the spring's lag at its
+/// velocity (2v/ω), so that a dog at a steady speed stays centred.
 pub const BLEND_OMEGA: f32 = 8.0;
 /// `OrbitCamera::orbit`'s pitch limits, kept by the free orbit too.
 const PITCH_LIMIT_RAD: f32 = 1.45;
@@ -180,13 +182,15 @@ impl CameraRig {
         // The dog's left: +x when it faces +z (its right is −x).
         let left = yaw_towards(Vec3::new(f.z, 0.0, -f.x));
         let z = self.zoom;
+        // A critically damped spring trails a steady motion by 2v/ω.
+        let v = subject.velocity;
+        let lead = Vec3::new(v.x, 0.0, v.z) * (2.0 / BLEND_OMEGA);
+        let focus = subject.focus + lead;
         match self.preset {
-            CameraPreset::Follow => {
-                (subject.focus, Orbit { yaw_rad: behind + 0.45, pitch_rad: 0.32, distance_m: 3.0 * z })
-            }
-            CameraPreset::Side => (subject.focus, Orbit { yaw_rad: left, pitch_rad: 0.08, distance_m: 3.2 * z }),
-            CameraPreset::Top => (subject.focus, Orbit { yaw_rad: behind, pitch_rad: 1.4, distance_m: 4.5 * z }),
-            CameraPreset::Free => (if follow { subject.focus } else { self.camera.target }, self.free),
+            CameraPreset::Follow => (focus, Orbit { yaw_rad: behind + 0.45, pitch_rad: 0.32, distance_m: 3.0 * z }),
+            CameraPreset::Side => (focus, Orbit { yaw_rad: left, pitch_rad: 0.08, distance_m: 3.2 * z }),
+            CameraPreset::Top => (focus, Orbit { yaw_rad: behind, pitch_rad: 1.4, distance_m: 4.5 * z }),
+            CameraPreset::Free => (if follow { focus } else { self.camera.target }, self.free),
         }
     }
 }
@@ -219,7 +223,7 @@ mod tests {
         CameraRig::new(OrbitCamera { distance_m: 2.6, pitch_rad: 0.3, yaw_rad: 0.8, ..OrbitCamera::default() })
     }
 
-    const DOG: Subject = Subject { focus: Vec3::new(0.0, 0.35, 0.0), forward: Vec3::Z };
+    const DOG: Subject = Subject { focus: Vec3::new(0.0, 0.35, 0.0), forward: Vec3::Z, velocity: Vec3::ZERO };
 
     fn state(c: &OrbitCamera) -> [f32; 6] {
         [c.target.x, c.target.y, c.target.z, c.yaw_rad, c.pitch_rad, c.distance_m]
@@ -235,7 +239,8 @@ mod tests {
 
     #[test]
     fn presets_look_at_the_dog_from_behind_the_side_and_above() {
-        let dog = Subject { focus: Vec3::new(2.0, 0.35, -1.0), forward: Vec3::new(1.0, 0.0, 0.0) };
+        let dog =
+            Subject { focus: Vec3::new(2.0, 0.35, -1.0), forward: Vec3::new(1.0, 0.0, 0.0), velocity: Vec3::ZERO };
         let eye = |p| {
             let mut rig = start();
             rig.select(p);
@@ -394,5 +399,21 @@ mod tests {
         }
         assert_eq!(p, CameraPreset::Follow);
         assert!(CameraPreset::parse("orbit").unwrap_err().contains("follow, side, top, free"));
+    }
+
+    #[test]
+    fn a_dog_at_a_steady_speed_stays_centred() {
+        let mut rig = start();
+        rig.select(CameraPreset::Follow);
+        let v = Vec3::new(0.0, 0.0, 3.0);
+        let mut dog = Subject { velocity: v, ..DOG };
+        rig.snap(&dog, true);
+        for _ in 0..180 {
+            dog.focus += v / 60.0;
+            rig.update(&dog, true, 1.0 / 60.0);
+        }
+        let off = rig.camera.target - dog.focus;
+        // What is left is half a frame's motion (the goal is held over each step); without the lead 2v/ω = 0.75 m.
+        assert!(off.length() < 0.03, "the camera trails a dog at 3 m/s by {off}");
     }
 }

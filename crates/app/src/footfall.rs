@@ -45,14 +45,12 @@ fn draw(ui: &Ui, rect: Rect, sim: &Sim) {
     for s in 0..=FOOTFALL_S as i32 {
         let x = x_of(now - s as f64);
         painter.line_segment([pos2(x, plot.min.y), pos2(x, plot.max.y)], (1.0, visuals.faint_bg_color));
-        let label = if s == 0 { "now".to_string() } else { format!("−{s}") };
-        painter.text(
-            pos2(x, plot.max.y + 1.0),
-            egui::Align2::CENTER_TOP,
-            label,
-            egui::FontId::proportional(10.0),
-            text,
-        );
+        let (label, align) = if s == 0 {
+            ("now".to_string(), egui::Align2::RIGHT_TOP)
+        } else {
+            (format!("−{s} s"), egui::Align2::CENTER_TOP)
+        };
+        painter.text(pos2(x, plot.max.y + 1.0), align, label, egui::FontId::proportional(10.0), text);
     }
     let row_h = plot.height() / 4.0;
     let f = &sim.footfalls;

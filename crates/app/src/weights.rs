@@ -97,13 +97,14 @@ impl WeightsView {
         let [w, h] = self.image_size();
         let (kind, scale, show_change) =
             (if self.show_change { "change" } else { "weights" }, self.scale, &mut self.show_change);
+        let display = egui::vec2(w as f32, h as f32) * (220.0 / w.max(1) as f32);
         egui::Window::new("Network weights")
             .open(&mut open)
+            .default_width(display.x)
             .anchor(egui::Align2::RIGHT_TOP, [-8.0, 8.0])
             .resizable(false)
             .collapsible(true)
             .show(ui.ctx(), |ui| {
-                let display = egui::vec2(w as f32, h as f32) * (200.0 / w.max(1) as f32);
                 let (rect, _) = ui.allocate_exact_size(display, egui::Sense::hover());
                 ui.painter().image(
                     texture,
@@ -111,10 +112,9 @@ impl WeightsView {
                     egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)),
                     Color32::WHITE,
                 );
-                ui.label(
-                    RichText::new(format!("first expert layer, Σ gₖWₖ: {} inputs →, {} units ↓", w * POOL, h * POOL))
-                        .small(),
-                );
+                ui.set_max_width(display.x);
+                let what = format!("first expert layer, blended: {} inputs across, {} units down", w * POOL, h * POOL);
+                ui.add(egui::Label::new(RichText::new(what).small()).wrap());
                 ui.horizontal(|ui| {
                     ui.label(
                         RichText::new(format!("{kind} ±{scale:.3}")).small().color(Color32::from_rgb(120, 160, 255)),

@@ -1,6 +1,7 @@
 //! The app end to end under a virtual X server: `mann-demo` follows a short
 //! control script, writes a screenshot of its window and exits with status
-//! 0; the screenshot shows the dog in the viewport and the panels.
+//! 0; the screenshot shows the dog in the viewport, the panels, the
+//! footfall diagram and the network weights, seen through a camera preset.
 //!
 //! Needs `Xvfb` (apt package `xvfb`) and the built-in model; without them
 //! the test says it is skipped, except in CI (`CI` set), where it fails.
@@ -99,7 +100,7 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
         .arg(workspace().join("assets/scripts/app-smoke.json"))
         .arg("--screenshot")
         .arg(&shot)
-        .args(["--exit-after-s", "2.5"])
+        .args(["--exit-after-s", "2.5", "--weights", "--camera", "top"])
         .env("DISPLAY", &display.display)
         .env_remove("WAYLAND_DISPLAY")
         .env("XDG_RUNTIME_DIR", &runtime_dir)
@@ -138,6 +139,13 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     let rtf = number("real_time_factor");
     assert!(rtf > 0.0 && rtf <= 1.0, "{summary}");
     assert!(summary["adapter"].as_str().is_some_and(|a| !a.is_empty()), "{summary}");
+    let views: Vec<&str> = summary["views"].as_array().into_iter().flatten().filter_map(|v| v.as_str()).collect();
+    for view in ["experts", "footfall", "weights", "camera"] {
+        assert!(views.contains(&view), "the {view} view is not shown: {summary}");
+    }
+    // The top preset looks down on the dog (the free orbit's pitch is 0.3).
+    assert_eq!(summary["camera"], "top", "{summary}");
+    assert!(number("camera_pitch_rad") > 1.2, "the camera does not look down: {summary}");
 
     let image = image::open(&shot).unwrap_or_else(|e| panic!("{}: {e}", shot.display())).to_rgb8();
     assert_eq!(image.dimensions(), (1280, 720), "the screenshot is not the 1280×720 window");
@@ -151,11 +159,23 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     assert!(panel.luma_std > 15.0, "the left panel is flat (luma σ {:.1})", panel.luma_std);
 
     // Bottom panel: the expert plot's coloured lines.
-    let plot = region(&image, 360, h - 190, w - 240, h - 30);
+    let plot = region(&image, 360, h - 190, 760, h - 30);
     assert!(plot.saturated_share > 0.01, "no coloured plot lines in the Experts panel ({:.4})", plot.saturated_share);
 
-    // Viewport centre: the dog (a warm brown coat) on the grey ground and sky.
-    let view = region(&image, 420, 60, w - 60, h - 240);
+    // Bottom right: the footfall diagram's stance bars, orange for the fore
+    // paws (upper rows) and blue for the hind paws (lower rows).
+    let fore = share(&image, (w - 250, h - 190, w - 10, h - 110), [240, 150, 50]);
+    let hind = share(&image, (w - 250, h - 110, w - 10, h - 30), [60, 170, 250]);
+    println!("footfall bars: {fore:.3} of the fore rows, {hind:.3} of the hind rows");
+    assert!(fore > 0.03 && hind > 0.03, "no footfall bars: {fore:.3} fore, {hind:.3} hind");
+
+    // Top right: the network weights, red (positive) and blue (negative).
+    let (red, blue) = weight_colours(&image, (w - 200, 60, w - 20, 250));
+    println!("weights image: {red:.3} red, {blue:.3} blue");
+    assert!(red > 0.1 && blue > 0.1, "no weights image: {red:.3} red, {blue:.3} blue");
+
+    // Viewport centre (left of the weights): the dog (a warm brown coat) on the grey ground and sky.
+    let view = region(&image, 420, 60, w - 360, h - 240);
     assert!(view.luma_std > 10.0, "the viewport is flat: only the clear colour? (σ {:.1})", view.luma_std);
     assert!(view.warm_share > 0.01, "no dog in the viewport ({:.4} of its pixels are coat-coloured)", view.warm_share);
 }
@@ -191,4 +211,30 @@ fn region(image: &image::RgbImage, x0: u32, y0: u32, x1: u32, y1: u32) -> Stats 
         saturated_share: saturated / n,
         warm_share: warm / n,
     }
+}
+
+/// Share of the pixels in `(x0, y0, x1, y1)` within 12 of `rgb` in every channel.
+fn share(image: &image::RgbImage, (x0, y0, x1, y1): (u32, u32, u32, u32), rgb: [u8; 3]) -> f64 {
+    let mut hits = 0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let p = image.get_pixel(x, y).0;
+            hits += u32::from(p.iter().zip(rgb).all(|(&a, b)| a.abs_diff(b) <= 12));
+        }
+    }
+    f64::from(hits) / f64::from((x1 - x0) * (y1 - y0))
+}
+
+/// Shares of clearly red and clearly blue pixels (the weights' colour map).
+fn weight_colours(image: &image::RgbImage, (x0, y0, x1, y1): (u32, u32, u32, u32)) -> (f64, f64) {
+    let (mut red, mut blue) = (0, 0);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let [r, _, b] = image.get_pixel(x, y).0.map(i32::from);
+            red += u32::from(r - b > 30);
+            blue += u32::from(b - r > 30);
+        }
+    }
+    let n = f64::from((x1 - x0) * (y1 - y0));
+    (f64::from(red) / n, f64::from(blue) / n)
 }
