@@ -36,6 +36,16 @@ impl CameraPreset {
         }
     }
 
+    /// Its button's text: the key and the name.
+    pub fn label(self) -> &'static str {
+        match self {
+            CameraPreset::Follow => "1 follow",
+            CameraPreset::Side => "2 side",
+            CameraPreset::Top => "3 top",
+            CameraPreset::Free => "4 free",
+        }
+    }
+
     /// The preset's key: 1, 2, 3, 4.
     pub fn key(self) -> char {
         (b'1' + self as u8) as char
@@ -395,6 +405,7 @@ mod tests {
         let mut p = CameraPreset::Follow;
         for _ in 0..4 {
             assert_eq!(CameraPreset::parse(p.name()), Ok(p));
+            assert_eq!(p.label(), format!("{} {}", p.key(), p.name()));
             p = p.next();
         }
         assert_eq!(p, CameraPreset::Follow);

@@ -16,6 +16,10 @@ pub const HIND_COLOR: Color32 = Color32::from_rgb(60, 170, 250);
 /// The measured strip: the displayed paw on the ground.
 const MEASURED_COLOR: Color32 = Color32::from_rgb(215, 215, 215);
 const LABEL_W: f32 = 46.0;
+/// Second ticks from now back ([`FOOTFALL_S`] of them), as fixed strings so a frame formats nothing.
+const TICKS: [&str; 6] = ["now", "−1 s", "−2 s", "−3 s", "−4 s", "−5 s"];
+const TITLE: &str = "Footfalls, last 5 s";
+const _: () = assert!(TICKS.len() == FOOTFALL_S as usize + 1);
 
 /// The gait diagram; it keeps no state (the ring is the simulation's).
 #[derive(Debug, Default)]
@@ -25,7 +29,7 @@ impl FootfallPanel {
     pub fn ui(&mut self, ui: &mut Ui, sim: &Sim, size: egui::Vec2) {
         ui.vertical(|ui| {
             ui.set_width(size.x);
-            ui.strong(format!("Footfalls, last {FOOTFALL_S:.0} s"))
+            ui.strong(TITLE)
                 .on_hover_text("filled: the controller's paw contact; thin strip: the drawn paw on the ground");
             let (rect, _) = ui.allocate_exact_size(vec2(size.x, (size.y - 24.0).max(60.0)), egui::Sense::hover());
             draw(ui, rect, sim);
@@ -45,11 +49,8 @@ fn draw(ui: &Ui, rect: Rect, sim: &Sim) {
     for s in 0..=FOOTFALL_S as i32 {
         let x = x_of(now - s as f64);
         painter.line_segment([pos2(x, plot.min.y), pos2(x, plot.max.y)], (1.0, visuals.faint_bg_color));
-        let (label, align) = if s == 0 {
-            ("now".to_string(), egui::Align2::RIGHT_TOP)
-        } else {
-            (format!("−{s} s"), egui::Align2::CENTER_TOP)
-        };
+        let align = if s == 0 { egui::Align2::RIGHT_TOP } else { egui::Align2::CENTER_TOP };
+        let label = TICKS[s as usize];
         painter.text(pos2(x, plot.max.y + 1.0), align, label, egui::FontId::proportional(10.0), text);
     }
     let row_h = plot.height() / 4.0;

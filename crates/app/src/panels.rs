@@ -106,8 +106,7 @@ impl Panels {
 fn camera_ui(ui: &mut Ui, rig: &mut CameraRig) {
     ui.horizontal_wrapped(|ui| {
         for p in CameraPreset::ALL {
-            let text = format!("{} {}", p.key(), p.name());
-            if ui.selectable_label(rig.preset() == p, text).on_hover_text(preset_help(p)).clicked() {
+            if ui.selectable_label(rig.preset() == p, p.label()).on_hover_text(preset_help(p)).clicked() {
                 rig.select(p);
             }
         }
@@ -176,7 +175,6 @@ impl ActionsPanel {
             sim.keyboard.set_toggle_actions(toggles);
         }
         egui::CollapsingHeader::new("Keys and pad").default_open(false).show(ui, |ui| {
-            let how = if toggles { "press to start, again to stop" } else { "while held" };
             egui::Grid::new("help").num_columns(2).striped(true).show(ui, |ui| {
                 let mut row = |k: &str, what: &str| {
                     ui.label(RichText::new(k).monospace());
@@ -186,8 +184,8 @@ impl ActionsPanel {
                 for (k, what) in HELP {
                     row(k, what);
                 }
-                for (k, what) in ACTION_HELP {
-                    row(k, &format!("{what}, {how}"));
+                for (k, held, toggled) in ACTION_HELP {
+                    row(k, if toggles { toggled } else { held });
                 }
                 for (k, what) in CAMERA_HELP {
                     row(k, what);
@@ -206,7 +204,12 @@ const HELP: &[(&str, &str)] = &[
 ];
 
 /// The action keys: held by default, toggles with *action keys toggle*.
-const ACTION_HELP: &[(&str, &str)] = &[("Space", "jump"), ("V", "sit"), ("R", "stand (rear up)"), ("F", "lie down")];
+const ACTION_HELP: &[(&str, &str, &str)] = &[
+    ("Space", "jump, while held", "jump: press to start, again to stop"),
+    ("V", "sit, while held", "sit: press to start, again to stand up"),
+    ("R", "stand (rear up), while held", "stand (rear up): press to start, again to stop"),
+    ("F", "lie down, while held", "lie down: press to start, again to get up"),
+];
 
 const CAMERA_HELP: &[(&str, &str)] = &[
     ("1 2 3 4", "camera: follow / side / top / free orbit"),

@@ -9,6 +9,7 @@
 //! averaged experts equals averaging the blended weights), the blend runs
 //! at 10 Hz into buffers made once, and the texture is 240 × 256 texels.
 
+use std::fmt::Write as _;
 use std::sync::Arc;
 
 use egui::{Color32, ColorImage, RichText, TextureHandle, TextureOptions, Ui};
@@ -42,8 +43,12 @@ pub struct WeightsView {
     texture: Option<TextureHandle>,
     last_update_s: f64,
     last_step: u64,
-    /// The value the colour map saturates at (shown in the legend).
+    /// The value the colour map saturates at.
     scale: f32,
+    /// The caption (per model) and the legend (per update), kept so that a
+    /// frame formats nothing.
+    caption: String,
+    legend: String,
     lut: [Color32; 256],
 }
 
@@ -61,6 +66,8 @@ impl Default for WeightsView {
             last_update_s: f64::NEG_INFINITY,
             last_step: u64::MAX,
             scale: 0.0,
+            caption: String::new(),
+            legend: String::new(),
             lut: diverging_lut(),
         }
     }
@@ -95,8 +102,7 @@ impl WeightsView {
             .id();
         let mut open = self.open;
         let [w, h] = self.image_size();
-        let (kind, scale, show_change) =
-            (if self.show_change { "change" } else { "weights" }, self.scale, &mut self.show_change);
+        let Self { show_change, caption, legend, .. } = self;
         let display = egui::vec2(w as f32, h as f32) * (220.0 / w.max(1) as f32);
         egui::Window::new("Network weights")
             .open(&mut open)
@@ -113,13 +119,10 @@ impl WeightsView {
                     Color32::WHITE,
                 );
                 ui.set_max_width(display.x);
-                let what = format!("first expert layer, blended: {} inputs across, {} units down", w * POOL, h * POOL);
-                ui.add(egui::Label::new(RichText::new(what).small()).wrap());
+                ui.add(egui::Label::new(RichText::new(caption.as_str()).small()).wrap());
                 ui.horizontal(|ui| {
-                    ui.label(
-                        RichText::new(format!("{kind} ±{scale:.3}")).small().color(Color32::from_rgb(120, 160, 255)),
-                    );
-                    ui.checkbox(show_change, "change");
+                    ui.label(RichText::new(legend.as_str()).small().color(Color32::from_rgb(120, 160, 255)));
+                    ui.checkbox(show_change, "change").on_hover_text("the change since the last update (0.1 s)");
                 });
             });
         self.open = open;
@@ -145,6 +148,8 @@ impl WeightsView {
         self.previous = vec![0.0; rows * cols];
         self.image = Arc::new(ColorImage::filled([cols.max(1), rows.max(1)], Color32::BLACK));
         self.texture = None;
+        self.caption =
+            format!("first expert layer, blended: {} inputs across, {} units down", cols * POOL, rows * POOL);
         self.last_update_s = f64::NEG_INFINITY;
         self.last_step = u64::MAX;
     }
@@ -168,6 +173,10 @@ impl WeightsView {
             *px = self.lut[((t + 1.0) * 127.5).round() as usize];
         }
         self.scale = scale;
+        self.legend.clear();
+        // Writing into the kept string reuses its capacity.
+        let kind = if change { "change" } else { "weights" };
+        let _ = write!(self.legend, "{kind} ±{scale:.3}");
         if let Some(t) = &mut self.texture {
             t.set(self.image.clone(), TextureOptions::NEAREST);
         }
