@@ -430,3 +430,30 @@ fn release_all_keys(sim: &mut Sim) {
 fn unix_seconds() -> u64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn number_keys_choose_camera_presets_and_c_cycles_them() {
+        let mut rig = CameraRig::new(OrbitCamera::default());
+        assert_eq!(rig.preset(), CameraPreset::Free);
+        for (code, preset) in [
+            (KeyCode::Digit2, CameraPreset::Side),
+            (KeyCode::Digit3, CameraPreset::Top),
+            (KeyCode::Digit1, CameraPreset::Follow),
+            (KeyCode::KeyC, CameraPreset::Side),
+            (KeyCode::Digit4, CameraPreset::Free),
+            (KeyCode::KeyC, CameraPreset::Follow),
+            (KeyCode::KeyW, CameraPreset::Follow),
+        ] {
+            camera_key(&mut rig, code);
+            assert_eq!(rig.preset(), preset, "after {code:?}");
+        }
+        // The camera keys steer nothing: they are not the dog's keys.
+        for code in [KeyCode::Digit1, KeyCode::Digit2, KeyCode::Digit3, KeyCode::Digit4, KeyCode::KeyC] {
+            assert_eq!(map_key(code), None, "{code:?}");
+        }
+    }
+}
