@@ -31,4 +31,6 @@ pub enum RenderError {
     Write { file: PathBuf, problem: String },
     #[error("a pose cannot be bound to the skin: {0}")]
     Binding(String),
+    #[error("cannot draw this ground: {0}")]
+    Ground(String),
 }

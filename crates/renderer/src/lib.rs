@@ -40,6 +40,7 @@ pub mod model;
 pub mod pose;
 pub mod renderer;
 pub mod snapshot;
+pub mod terrain_mesh;
 
 /// Re-exported so callers name the same versions.
 pub use glam;
@@ -53,6 +54,7 @@ pub use model::{MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Model, Vertex, skin_position};
 pub use pose::{Pose, PoseBinding};
 pub use renderer::{FrameData, Lighting, ModelDraw, ModelId, Renderer};
 pub use snapshot::{Snapshot, View};
+pub use terrain_mesh::{HeightField, MAX_TERRAIN_VERTICES, TerrainMesh};
 
 /// Renders one frame into `target` and reads it back.
 pub fn render_to_image(

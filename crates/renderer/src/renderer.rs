@@ -10,6 +10,7 @@ use wgpu::util::DeviceExt;
 use crate::camera::CameraMatrices;
 use crate::lines::{DebugLines, LineVertex};
 use crate::model::{Model, Vertex};
+use crate::terrain_mesh::{GpuTerrain, HeightField, MAX_TERRAIN_VERTICES, TerrainMesh, terrain_vertex_layout};
 
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 const SHADOW_MAP_SIZE: u32 = 2048;
@@ -123,6 +124,8 @@ pub struct Renderer {
     line_capacity: usize,
     models: Vec<GpuModel>,
     targets: Targets,
+    /// The height field drawn instead of the flat ground (`set_ground`).
+    terrain: Option<GpuTerrain>,
 }
 
 fn shader(device: &wgpu::Device, label: &str, parts: &[&str]) -> wgpu::ShaderModule {
@@ -140,6 +143,7 @@ const SHADOW_WGSL: &str = include_str!("../../../shaders/shadow.wgsl");
 const GROUND_WGSL: &str = include_str!("../../../shaders/ground.wgsl");
 const SKY_WGSL: &str = include_str!("../../../shaders/sky.wgsl");
 const LINES_WGSL: &str = include_str!("../../../shaders/lines.wgsl");
+const TERRAIN_WGSL: &str = include_str!("../../../shaders/terrain.wgsl");
 
 const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 6] = wgpu::vertex_attr_array![
     0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x4, 4 => Uint32x4, 5 => Float32x4
@@ -399,6 +403,15 @@ impl ScenePass {
         self.pipeline(device, "ground", &layout, &module, &[], wgpu::PrimitiveTopology::TriangleList, depth)
     }
 
+    /// A height field's mesh, receiving the shadow (`terrain.wgsl`).
+    fn terrain(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
+        let layout = Layouts::pipeline_layout(device, "terrain", &[&layouts.lit_globals]);
+        let module = shader(device, "terrain.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, TERRAIN_WGSL]);
+        let depth = Self::depth(true, wgpu::CompareFunction::Less);
+        let buffers = [Some(terrain_vertex_layout())];
+        self.pipeline(device, "terrain", &layout, &module, &buffers, wgpu::PrimitiveTopology::TriangleList, depth)
+    }
+
     /// The sky gradient behind everything (`sky.wgsl`), no depth write.
     fn sky(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
         let layout = Layouts::pipeline_layout(device, "sky", &[&layouts.globals]);
@@ -460,6 +473,7 @@ struct Pipelines {
     mesh: wgpu::RenderPipeline,
     lines: wgpu::RenderPipeline,
     overlay: wgpu::RenderPipeline,
+    terrain: wgpu::RenderPipeline,
 }
 
 impl Pipelines {
@@ -478,6 +492,7 @@ impl Pipelines {
             mesh: scene.mesh(device, layouts),
             lines,
             overlay,
+            terrain: scene.terrain(device, layouts),
         }
     }
 }
@@ -534,6 +549,7 @@ impl Renderer {
             line_capacity,
             models: Vec::new(),
             targets,
+            terrain: None,
         }
     }
 
@@ -555,6 +571,21 @@ impl Renderer {
         if (width, height) != self.size() {
             self.targets = create_targets(&self.device, self.color_format, self.sample_count, width, height);
         }
+    }
+
+    /// The ground: `Some` draws `field` (its mesh built and uploaded once,
+    /// here, decimated to at most [`MAX_TERRAIN_VERTICES`]), `None` the flat
+    /// grid on y = 0. An invalid field is an error and changes nothing.
+    pub fn set_ground(&mut self, field: Option<HeightField>) -> Result<(), crate::RenderError> {
+        self.terrain = match field {
+            Some(f) => {
+                let mesh = TerrainMesh::build(&f, MAX_TERRAIN_VERTICES).map_err(crate::RenderError::Ground)?;
+                tracing::debug!(vertices = mesh.vertices.len(), stride = mesh.stride, "terrain mesh");
+                Some(GpuTerrain::new(&self.device, &mesh))
+            }
+            None => None,
+        };
+        Ok(())
     }
 
     /// Uploads a model's meshes, materials and textures.
@@ -728,10 +759,20 @@ impl Renderer {
         pass.set_pipeline(&self.pipelines.sky);
         pass.set_bind_group(0, &self.globals.bind_group, &[]);
         pass.draw(0..3, 0..1);
-        if frame.ground {
-            pass.set_pipeline(&self.pipelines.ground);
-            pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
-            pass.draw(0..6, 0..1);
+        match (&self.terrain, frame.ground) {
+            (Some(t), true) => {
+                pass.set_pipeline(&self.pipelines.terrain);
+                pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
+                pass.set_vertex_buffer(0, t.vertices.slice(..));
+                pass.set_index_buffer(t.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..t.index_count, 0, 0..1);
+            }
+            (None, true) => {
+                pass.set_pipeline(&self.pipelines.ground);
+                pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
+                pass.draw(0..6, 0..1);
+            }
+            (_, false) => {}
         }
         pass.set_pipeline(&self.pipelines.mesh);
         pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);

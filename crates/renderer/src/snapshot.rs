@@ -107,6 +107,13 @@ impl Snapshot {
         crate::render_to_image(&self.gpu, &mut self.renderer, &self.target, &frame)
     }
 
+    /// The ground: a height field, or `None` for the flat grid (the
+    /// default). Move [`bounds`](Self::bounds) with the character so the
+    /// shadow map covers it where it stands.
+    pub fn set_ground(&mut self, field: Option<crate::HeightField>) -> Result<(), RenderError> {
+        self.renderer.set_ground(field)
+    }
+
     /// Renders the rest pose.
     pub fn render_rest(&mut self, view: View) -> Result<image::RgbaImage, RenderError> {
         let world = self.model.rest_world();
