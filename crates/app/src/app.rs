@@ -33,10 +33,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(p) => Some((p.clone(), sim::read_script(p)?)),
         None => None,
     };
-    let sim = Sim::new(model, script)?;
+    let mut sim = Sim::new(model, script)?;
+    let terrain = sim::TerrainChoice::from_args(&args.terrain, args.terrain_extent_m, args.terrain_height_m)?;
+    sim.set_terrain(sim::load_terrain(&terrain)?);
     let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
     event_loop.set_control_flow(ControlFlow::Poll);
-    let panels = Panels::new(args.model.display().to_string(), args.character.display().to_string());
+    let mut panels = Panels::new(args.model.display().to_string(), args.character.display().to_string());
+    panels.terrain.current = terrain;
     let mut app = App {
         args,
         sim,
@@ -50,6 +53,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         stats: RunStats::default(),
         paws: [None; 4],
         error: None,
+        ground_y: 0.0,
     };
     app.paws = motion::rig::find_paw_sites(app.sim.character.joint_names());
     event_loop.run_app(&mut app).context("event loop")?;
@@ -73,6 +77,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "dropped_s": app.sim.dropped_s,
             "network_ms_per_step": s.network_ms_sum / s.steps.max(1) as f64,
             "adapter": app.panels.network.adapter,
+            "terrain": app.panels.terrain.current.label(),
         });
         println!("{summary}");
     }
@@ -109,6 +114,9 @@ struct App {
     /// Joint indices of the paws in contact order (left hand, right hand, left foot, right foot).
     paws: [Option<usize>; 4],
     error: Option<anyhow::Error>,
+    /// The ground under the dog as its paws show it (`sim::ground_under_paws`):
+    /// the camera and the shadow follow it over terrain.
+    ground_y: f32,
 }
 
 impl ApplicationHandler for App {
@@ -169,13 +177,14 @@ impl App {
         let window = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
         let character = self.pending_character.take().context("the character was already uploaded")?;
         let c = &self.sim.character;
-        let gfx = Gfx::new(
+        let mut gfx = Gfx::new(
             window.clone(),
             event_loop.owned_display_handle(),
             character,
             c.joint_names(),
             c.standing_world_matrices(),
         )?;
+        gfx.set_ground(self.sim.terrain().map(|t| t.as_ref()))?;
         self.panels.network.adapter = gfx.gpu.adapter_summary();
         let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
         let egui = egui_winit::State::new(
@@ -253,7 +262,7 @@ impl App {
             joint_world: self.sim.character.joint_world_matrices(),
             show_mesh: self.panels.view.options.mesh,
             lines: &self.lines,
-            focus: Vec3::new(root.x, 0.35, root.z),
+            focus: Vec3::new(root.x, self.ground_y + 0.35, root.z),
         };
         let due = self.args.exit_after_s.is_some_and(|t| self.sim.time_s >= t as f64);
         let screenshot = if due { self.args.screenshot.as_deref() } else { None };
@@ -285,9 +294,17 @@ impl App {
     fn update_camera(&mut self, dt_s: f32) {
         let stick = self.sim.gamepads.camera_stick();
         self.camera.orbit(-stick.x * 2.0 * dt_s, stick.y * 1.5 * dt_s);
+        let c = &self.sim.character;
+        self.ground_y = sim::ground_under_paws(
+            c.joint_positions(),
+            c.standing_world_matrices(),
+            &self.paws,
+            c.contacts(),
+            self.ground_y,
+        );
         if self.panels.view.options.follow {
             let root = self.sim.character.root_position();
-            self.camera.follow(Vec3::new(root.x, 0.35, root.z), dt_s, 0.25);
+            self.camera.follow(Vec3::new(root.x, self.ground_y + 0.35, root.z), dt_s, 0.25);
         }
     }
 
@@ -318,6 +335,9 @@ impl App {
                 Err(e) => StatusLine::error(format!("{e:#} (the current character is kept)")),
             });
         }
+        if let Some(choice) = requests.terrain {
+            self.switch_terrain(choice);
+        }
         if requests.save_recording {
             let stem = format!("mann-demo-{}", unix_seconds());
             let dir = PathBuf::from(self.panels.files.record_dir.trim());
@@ -329,9 +349,34 @@ impl App {
     }
 }
 
+impl App {
+    /// Loads `choice` and puts the dog and the renderer on it; on error the
+    /// Files panel says why and the current terrain stays.
+    fn switch_terrain(&mut self, choice: sim::TerrainChoice) {
+        let result = sim::load_terrain(&choice).and_then(|t| {
+            if let Some(w) = &mut self.window {
+                w.gfx.set_ground(t.as_deref())?;
+            }
+            Ok(t)
+        });
+        self.panels.files.status = Some(match result {
+            Ok(t) => {
+                self.sim.set_terrain(t);
+                let text = format!("terrain {}", choice.label());
+                self.panels.terrain.current = choice;
+                StatusLine::ok(text)
+            }
+            Err(e) => StatusLine::error(format!("{e:#} (the current terrain is kept)")),
+        });
+    }
+}
+
 fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Option<usize>; 4]) {
     lines.clear();
     let c = &sim.character;
+    // Lines on the ground lie on the terrain (the trajectory the network
+    // sees is flat).
+    let ground = |x: f32, z: f32| sim.terrain().map_or(0.0, |t| t.height(x, z));
     if view.skeleton {
         lines.skeleton(c.joint_positions(), c.parents(), colors::SKELETON);
     }
@@ -341,7 +386,8 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
         let (mut p, mut d, mut v) = ([Vec3::ZERO; 12], [Vec3::ZERO; 12], [Vec3::ZERO; 12]);
         for i in 0..n.min(12) {
             // Lifted a little so the line is not lost in the grid.
-            p[i] = t.position(i) + Vec3::Y * 0.01;
+            let q = t.position(i);
+            p[i] = Vec3::new(q.x, q.y.max(ground(q.x, q.z)) + 0.01, q.z);
             d[i] = t.direction(i);
             v[i] = t.velocity(i);
         }
@@ -362,7 +408,7 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
                 && in_contact
             {
                 let p = positions[*j];
-                lines.ring(Vec3::new(p.x, 0.003, p.z), 0.035, colors::CONTACT);
+                lines.ring(Vec3::new(p.x, ground(p.x, p.z) + 0.003, p.z), 0.035, colors::CONTACT);
             }
         }
     }

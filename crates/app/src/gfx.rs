@@ -125,6 +125,18 @@ impl Gfx {
         self.standing.extend_from_slice(standing);
     }
 
+    /// Draws `terrain` as the ground (`None`: the flat grid); on error the
+    /// current ground stays.
+    pub fn set_ground(&mut self, terrain: Option<&terrain::Terrain>) -> anyhow::Result<()> {
+        let field = terrain.map(|t| renderer::HeightField {
+            width: t.width(),
+            depth: t.depth(),
+            extent_m: t.extent_m(),
+            heights_m: t.heights_m(),
+        });
+        Ok(self.renderer.set_ground(field)?)
+    }
+
     pub fn resize(&mut self, width: u32, height: u32) {
         if self.surface.resize(&self.gpu.device, width, height) {
             self.renderer.resize(width, height);

@@ -37,6 +37,15 @@ pub struct Args {
     /// Window size, WIDTHxHEIGHT (logical pixels).
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),
+    /// The ground: flat, hills, steps, or a 16-bit grayscale PNG heightmap.
+    #[arg(long, default_value = "flat")]
+    pub terrain: String,
+    /// With a PNG --terrain: the side of the square it covers, centred at the origin (m).
+    #[arg(long)]
+    pub terrain_extent_m: Option<f32>,
+    /// With a PNG --terrain: the height of pixel value 65535 (m).
+    #[arg(long)]
+    pub terrain_height_m: Option<f32>,
 }
 
 /// A file of the workspace: beside the sources when run from a checkout

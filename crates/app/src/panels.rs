@@ -10,7 +10,7 @@ use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoint, PlotPoints};
 use motion::Action;
 use renderer::OrbitCamera;
 
-use crate::sim::{HISTORY_S, InputSource, Sim};
+use crate::sim::{HISTORY_S, InputSource, Sim, TerrainChoice};
 use controller::Gait;
 
 /// What the user asked for this frame (done by the app after the UI pass).
@@ -21,6 +21,8 @@ pub struct Requests {
     pub save_recording: bool,
     pub single_step: bool,
     pub reset: bool,
+    /// Switch the ground (View: flat / hills / steps; Files: a heightmap PNG).
+    pub terrain: Option<TerrainChoice>,
 }
 
 /// Every panel of the window.
@@ -31,6 +33,7 @@ pub struct Panels {
     pub files: FilesPanel,
     pub experts: ExpertsPanel,
     pub viewport: Viewport,
+    pub terrain: TerrainPanel,
 }
 
 impl Panels {
@@ -43,23 +46,28 @@ impl Panels {
             files: FilesPanel::new(model_path, character_path),
             experts: ExpertsPanel::default(),
             viewport: Viewport::default(),
+            terrain: TerrainPanel::default(),
         }
     }
 
     /// The controls on the left, the Experts plot at the bottom, the scene
     /// viewport in what is left.
     pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, camera: &mut OrbitCamera) -> Requests {
-        let Self { actions, view, network, files, experts, viewport } = self;
+        let Self { actions, view, network, files, experts, viewport, terrain } = self;
         let mut requests = Requests::default();
         egui::Panel::left("controls").resizable(true).default_size(300.0).max_size(420.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("MANN dog");
                 egui::CollapsingHeader::new("Actions").default_open(true).show(ui, |ui| actions.ui(ui, sim));
-                egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| view.ui(ui, sim, &mut requests));
+                egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| {
+                    view.ui(ui, sim, &mut requests);
+                    terrain.switch_ui(ui, &mut requests);
+                });
                 egui::CollapsingHeader::new("Network").default_open(true).show(ui, |ui| network.ui(ui, sim));
-                egui::CollapsingHeader::new("Files and record")
-                    .default_open(false)
-                    .show(ui, |ui| files.ui(ui, sim, &mut requests));
+                egui::CollapsingHeader::new("Files and record").default_open(false).show(ui, |ui| {
+                    terrain.open_ui(ui, &mut requests);
+                    files.ui(ui, sim, &mut requests);
+                });
             });
         });
         egui::Panel::bottom("experts").resizable(true).default_size(210.0).show(ui, |ui| experts.ui(ui, sim));
@@ -191,6 +199,56 @@ impl ViewPanel {
             }
             ui.label(format!("t = {:.1} s", sim.time_s));
         });
+    }
+}
+
+/// The ground: the View panel's switch between the built-in terrains, and
+/// the Files panel's *open heightmap* with its extent and height.
+#[derive(Debug)]
+pub struct TerrainPanel {
+    /// What the dog stands on now (the app sets it once a switch succeeded).
+    pub current: TerrainChoice,
+    pub png_path: String,
+    pub extent_m: f32,
+    pub height_m: f32,
+}
+
+impl Default for TerrainPanel {
+    fn default() -> Self {
+        TerrainPanel { current: TerrainChoice::default(), png_path: String::new(), extent_m: 40.0, height_m: 2.0 }
+    }
+}
+
+impl TerrainPanel {
+    pub fn switch_ui(&mut self, ui: &mut Ui, requests: &mut Requests) {
+        ui.horizontal_wrapped(|ui| {
+            ui.label("Terrain");
+            for b in terrain::BuiltIn::ALL {
+                let choice = TerrainChoice::BuiltIn(b);
+                if ui.selectable_label(self.current == choice, b.name()).clicked() && self.current != choice {
+                    requests.terrain = Some(choice);
+                }
+            }
+            if let TerrainChoice::Png { .. } = &self.current {
+                let _ = ui.selectable_label(true, self.current.label());
+            }
+        });
+    }
+
+    pub fn open_ui(&mut self, ui: &mut Ui, requests: &mut Requests) {
+        let Self { current: _, png_path, extent_m, height_m } = self;
+        ui.label("Heightmap (16-bit grayscale PNG)");
+        ui.horizontal(|ui| {
+            ui.label("side");
+            ui.add(egui::DragValue::new(extent_m).range(0.1..=100_000.0).speed(0.5).suffix(" m"));
+            ui.label("height of white");
+            ui.add(egui::DragValue::new(height_m).range(0.001..=10_000.0).speed(0.05).suffix(" m"));
+        });
+        if path_field(ui, png_path) {
+            let path = PathBuf::from(png_path.trim());
+            requests.terrain = Some(TerrainChoice::Png { path, extent_m: *extent_m, height_m: *height_m });
+        }
+        ui.separator();
     }
 }
 

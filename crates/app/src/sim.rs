@@ -3,12 +3,14 @@
 //! plus the history the Experts plot and the recorder read.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use anyhow::Context as _;
 use glam::Mat4;
 
 use controller::{Character, CharacterOptions, ControlSignal, Gait, Gamepads, Keyboard, Script};
 use motion::Action;
+use terrain::{BuiltIn, Terrain};
 
 use crate::record::Recorder;
 
@@ -189,13 +191,23 @@ impl Sim {
     pub fn replace_model(&mut self, model: LoadedModel) -> anyhow::Result<()> {
         let info = summary(&model);
         let options = *self.character.options();
-        let character =
+        let mut character =
             Character::new(model.mann, options).with_context(|| format!("model {}", info.path.display()))?;
+        character.set_terrain(self.character.terrain().cloned());
         self.character = character;
         self.history = GatingHistory::new(info.experts);
         self.model_info = info;
         self.reset();
         Ok(())
+    }
+
+    /// The ground the dog stands on (`None`: flat); kept across model loads.
+    pub fn set_terrain(&mut self, terrain: Option<Arc<Terrain>>) {
+        self.character.set_terrain(terrain);
+    }
+
+    pub fn terrain(&self) -> Option<&Arc<Terrain>> {
+        self.character.terrain()
     }
 
     pub fn reset(&mut self) {
@@ -274,6 +286,93 @@ impl Sim {
         }
         (self.keyboard.signal(), InputSource::Keyboard)
     }
+}
+
+/// The ground the dog walks on: a built-in terrain or a heightmap file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TerrainChoice {
+    BuiltIn(BuiltIn),
+    /// A 16-bit grayscale PNG covering `extent_m` × `extent_m`, pixel 65535 at `height_m`.
+    Png {
+        path: PathBuf,
+        extent_m: f32,
+        height_m: f32,
+    },
+}
+
+impl Default for TerrainChoice {
+    fn default() -> Self {
+        TerrainChoice::BuiltIn(BuiltIn::Flat)
+    }
+}
+
+impl TerrainChoice {
+    /// `--terrain NAME|PNG` with `--terrain-extent-m` and `--terrain-height-m`
+    /// (needed by a PNG, meaningless for a built-in terrain).
+    pub fn from_args(terrain: &str, extent_m: Option<f32>, height_m: Option<f32>) -> anyhow::Result<TerrainChoice> {
+        if let Some(b) = BuiltIn::from_name(terrain) {
+            if extent_m.is_some() || height_m.is_some() {
+                anyhow::bail!(
+                    "--terrain {terrain} is built in: --terrain-extent-m and --terrain-height-m apply to a PNG heightmap"
+                );
+            }
+            return Ok(TerrainChoice::BuiltIn(b));
+        }
+        match (extent_m, height_m) {
+            (Some(extent_m), Some(height_m)) => Ok(TerrainChoice::Png { path: terrain.into(), extent_m, height_m }),
+            _ => anyhow::bail!(
+                "--terrain {terrain}: not a built-in terrain (flat, hills, steps), so a 16-bit PNG heightmap, \
+                 which needs --terrain-extent-m and --terrain-height-m"
+            ),
+        }
+    }
+
+    /// A short name: the built-in's, or the file name.
+    pub fn label(&self) -> String {
+        match self {
+            TerrainChoice::BuiltIn(b) => b.name().to_string(),
+            TerrainChoice::Png { path, .. } => {
+                path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
+            }
+        }
+    }
+}
+
+/// Builds or reads the chosen terrain; `None` is flat ground (the network's own).
+pub fn load_terrain(choice: &TerrainChoice) -> anyhow::Result<Option<Arc<Terrain>>> {
+    Ok(match choice {
+        TerrainChoice::BuiltIn(BuiltIn::Flat) => None,
+        TerrainChoice::BuiltIn(b) => Some(Arc::new(Terrain::built_in(*b))),
+        TerrainChoice::Png { path, extent_m, height_m } => {
+            Some(Arc::new(Terrain::load_png(path, *extent_m, *height_m).context("loading the heightmap")?))
+        }
+    })
+}
+
+/// Height of the ground under the dog as its paws show it: the mean height
+/// of the paws in contact (`paws` into `positions`, in contact order) above
+/// their height in the `standing` pose on flat ground; `previous` while no
+/// paw is in contact (a jump). So the camera follows the dog over terrain,
+/// whatever places the pose there.
+pub fn ground_under_paws(
+    positions: &[glam::Vec3],
+    standing: &[Mat4],
+    paws: &[Option<usize>; 4],
+    contacts: [bool; 4],
+    previous: f32,
+) -> f32 {
+    let (mut sum, mut n) = (0.0, 0);
+    for (paw, contact) in paws.iter().zip(contacts) {
+        if let Some(j) = *paw
+            && contact
+            && j < positions.len()
+            && j < standing.len()
+        {
+            sum += positions[j].y - standing[j].w_axis.y;
+            n += 1;
+        }
+    }
+    if n == 0 { previous } else { sum / n as f32 }
 }
 
 fn summary(model: &LoadedModel) -> ModelSummary {
@@ -356,6 +455,68 @@ mod tests {
         std::fs::remove_file(&bad).ok();
         assert_eq!((sim.time_s, sim.character.root_position(), sim.model_info.name.clone()), before);
         assert_eq!(sim.advance(STEP_S * 1.5), 1, "still steps after the failed loads");
+    }
+
+    #[test]
+    fn terrain_choices_come_from_names_or_pngs_with_their_sizes() {
+        assert_eq!(TerrainChoice::from_args("hills", None, None).unwrap(), TerrainChoice::BuiltIn(BuiltIn::Hills));
+        let png = TerrainChoice::from_args("a/b.png", Some(40.0), Some(2.0)).unwrap();
+        assert_eq!(png, TerrainChoice::Png { path: "a/b.png".into(), extent_m: 40.0, height_m: 2.0 });
+        assert_eq!(png.label(), "b.png");
+        let err = TerrainChoice::from_args("b.png", Some(40.0), None).unwrap_err().to_string();
+        assert!(err.contains("--terrain-height-m"), "{err}");
+        assert!(TerrainChoice::from_args("steps", Some(1.0), None).is_err());
+        assert!(load_terrain(&TerrainChoice::default()).unwrap().is_none(), "flat is the plain ground");
+        let steps = load_terrain(&TerrainChoice::BuiltIn(BuiltIn::Steps)).unwrap().unwrap();
+        assert!(steps.height_range_m().1 > 0.5);
+    }
+
+    #[test]
+    fn bad_heightmaps_are_errors_naming_the_file() {
+        let dir = std::env::temp_dir().join(format!("mann-demo-terrain-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let not_png = dir.join("not.png");
+        std::fs::write(&not_png, b"not a png").unwrap();
+        let rgb = dir.join("rgb.png");
+        image::RgbImage::new(4, 4).save(&rgb).unwrap();
+        for (path, extent_m, height_m, what) in [
+            (not_png.clone(), 10.0, 1.0, "not a readable PNG"),
+            (rgb.clone(), 10.0, 1.0, "16-bit grayscale"),
+            (dir.join("missing.png"), 10.0, 1.0, "missing.png"),
+            (rgb.clone(), -1.0, 1.0, "extent"),
+            (rgb.clone(), 10.0, 0.0, "height"),
+        ] {
+            let err = load_terrain(&TerrainChoice::Png { path: path.clone(), extent_m, height_m }).unwrap_err();
+            let text = format!("{err:#}");
+            assert!(text.contains(&path.display().to_string()) && text.contains(what), "{text}");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn the_terrain_stays_when_another_model_is_loaded() {
+        let Some(model) = built_in() else { return };
+        let mut sim = Sim::new(model, None).unwrap();
+        let hills = load_terrain(&TerrainChoice::BuiltIn(BuiltIn::Hills)).unwrap();
+        sim.set_terrain(hills.clone());
+        sim.replace_model(built_in().unwrap()).unwrap();
+        assert!(Arc::ptr_eq(sim.terrain().unwrap(), hills.as_ref().unwrap()));
+    }
+
+    #[test]
+    fn the_ground_under_the_paws_is_their_height_above_standing() {
+        let standing: Vec<Mat4> =
+            (0..4).map(|k| Mat4::from_translation(glam::Vec3::new(k as f32, 0.03, 0.0))).collect();
+        let paws = [Some(0), Some(1), Some(2), Some(3)];
+        let at = |ys: [f32; 4]| -> Vec<glam::Vec3> { ys.iter().map(|y| glam::Vec3::new(0.0, *y, 0.0)).collect() };
+        let flat = at([0.03; 4]);
+        assert_eq!(ground_under_paws(&flat, &standing, &paws, [true; 4], 9.0), 0.0);
+        // On a slope: the front paws 0.2 m higher than the hind paws, a hind paw in the air.
+        let slope = at([1.23, 1.23, 1.03, 1.5]);
+        let g = ground_under_paws(&slope, &standing, &paws, [true, true, true, false], 0.0);
+        assert!((g - (1.2 + 1.2 + 1.0) / 3.0).abs() < 1e-5, "{g}");
+        assert_eq!(ground_under_paws(&slope, &standing, &paws, [false; 4], 0.7), 0.7, "in the air: as before");
+        assert_eq!(ground_under_paws(&slope, &standing, &[None; 4], [true; 4], 0.7), 0.7);
     }
 
     #[test]
