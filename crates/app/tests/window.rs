@@ -1,6 +1,7 @@
 //! The app end to end under a virtual X server: `mann-demo` follows a short
-//! control script, writes a screenshot of its window and exits with status
-//! 0; the screenshot shows the dog in the viewport and the panels.
+//! control script on the built-in steps terrain, writes a screenshot of its
+//! window and exits with status 0; the screenshot shows the dog in the
+//! viewport and the panels. A bad `--terrain` stops it before any window.
 //!
 //! Needs `Xvfb` (apt package `xvfb`) and the built-in model; without them
 //! the test says it is skipped, except in CI (`CI` set), where it fails.
@@ -100,6 +101,8 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
         .arg("--screenshot")
         .arg(&shot)
         .args(["--exit-after-s", "2.5"])
+        // The start of `steps` is level: the dog trots onto the first stairs.
+        .args(["--terrain", "steps"])
         .env("DISPLAY", &display.display)
         .env_remove("WAYLAND_DISPLAY")
         .env("XDG_RUNTIME_DIR", &runtime_dir)
@@ -138,6 +141,7 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     let rtf = number("real_time_factor");
     assert!(rtf > 0.0 && rtf <= 1.0, "{summary}");
     assert!(summary["adapter"].as_str().is_some_and(|a| !a.is_empty()), "{summary}");
+    assert_eq!(summary["terrain"], "steps", "{summary}");
 
     let image = image::open(&shot).unwrap_or_else(|e| panic!("{}: {e}", shot.display())).to_rgb8();
     assert_eq!(image.dimensions(), (1280, 720), "the screenshot is not the 1280×720 window");
@@ -158,6 +162,31 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     let view = region(&image, 420, 60, w - 60, h - 240);
     assert!(view.luma_std > 10.0, "the viewport is flat: only the clear colour? (σ {:.1})", view.luma_std);
     assert!(view.warm_share > 0.01, "no dog in the viewport ({:.4} of its pixels are coat-coloured)", view.warm_share);
+}
+
+#[test]
+fn a_bad_heightmap_stops_the_app_before_a_window_with_the_file_named() {
+    let model = workspace().join("assets/models/dog.safetensors");
+    let Some(()) = prerequisite(&format!("the model {}", model.display()), model.exists()) else { return };
+    let not_png = workspace().join("assets/scripts/app-smoke.json");
+    let missing = PathBuf::from("/no/such/heightmap.png");
+    for (terrain, sizes, expected) in [
+        (not_png.display().to_string(), true, "not a readable PNG"),
+        (missing.display().to_string(), true, "heightmap.png"),
+        (not_png.display().to_string(), false, "--terrain-extent-m"),
+    ] {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_mann-demo"));
+        command.arg("--model").arg(&model).args(["--terrain", &terrain]);
+        if sizes {
+            command.args(["--terrain-extent-m", "10", "--terrain-height-m", "1"]);
+        }
+        // No display: the error must come before the app asks for one.
+        let output = command.env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().expect("start mann-demo");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{terrain}: exited with success");
+        assert!(stderr.contains(expected) && stderr.contains(&terrain), "{terrain}: {stderr}");
+        assert!(!stderr.contains("display"), "{terrain}: got as far as the display: {stderr}");
+    }
 }
 
 struct Stats {
