@@ -101,7 +101,8 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
         .arg("--screenshot")
         .arg(&shot)
         .args(["--exit-after-s", "2.5"])
-        // The start of `steps` is level: the dog trots onto the first stairs.
+        // The start of `steps` is level and the script stays on it: the
+        // terrain's mesh and shader run in the window, the checks hold as on flat ground.
         .args(["--terrain", "steps"])
         .env("DISPLAY", &display.display)
         .env_remove("WAYLAND_DISPLAY")
