@@ -39,7 +39,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut panels = Panels::new(args.model.display().to_string(), args.character.display().to_string());
-    panels.terrain.current = terrain;
+    panels.terrain.set_current(terrain);
     let mut app = App {
         args,
         sim,
@@ -363,7 +363,7 @@ impl App {
             Ok(t) => {
                 self.sim.set_terrain(t);
                 let text = format!("terrain {}", choice.label());
-                self.panels.terrain.current = choice;
+                self.panels.terrain.set_current(choice);
                 StatusLine::ok(text)
             }
             Err(e) => StatusLine::error(format!("{e:#} (the current terrain is kept)")),

@@ -220,6 +220,14 @@ impl Default for TerrainPanel {
 }
 
 impl TerrainPanel {
+    /// Shows `choice` as the current terrain (a heightmap also fills the Files fields).
+    pub fn set_current(&mut self, choice: TerrainChoice) {
+        if let TerrainChoice::Png { path, extent_m, height_m } = &choice {
+            (self.png_path, self.extent_m, self.height_m) = (path.display().to_string(), *extent_m, *height_m);
+        }
+        self.current = choice;
+    }
+
     pub fn switch_ui(&mut self, ui: &mut Ui, requests: &mut Requests) {
         ui.horizontal_wrapped(|ui| {
             ui.label("Terrain");
@@ -566,6 +574,17 @@ mod tests {
         // Nothing is drawn: the font texture is dropped on purpose.
         output.textures_delta.clear();
         requests
+    }
+
+    #[test]
+    fn a_heightmap_shown_as_current_fills_the_files_fields() {
+        let mut panel = TerrainPanel::default();
+        panel.set_current(TerrainChoice::BuiltIn(terrain::BuiltIn::Steps));
+        assert_eq!((panel.png_path.as_str(), panel.extent_m, panel.height_m), ("", 40.0, 2.0));
+        let png = TerrainChoice::Png { path: "maps/alps.png".into(), extent_m: 120.0, height_m: 9.5 };
+        panel.set_current(png.clone());
+        assert_eq!((panel.png_path.as_str(), panel.extent_m, panel.height_m), ("maps/alps.png", 120.0, 9.5));
+        assert_eq!(panel.current, png);
     }
 
     #[test]
