@@ -46,6 +46,15 @@ pub struct Args {
     /// Open the Network weights view at start (the Network panel toggles it).
     #[arg(long)]
     pub weights: bool,
+    /// The ground: flat, hills, steps, or a 16-bit grayscale PNG heightmap.
+    #[arg(long, default_value = "flat")]
+    pub terrain: String,
+    /// With a PNG --terrain: the side of the square it covers, centred at the origin (m).
+    #[arg(long)]
+    pub terrain_extent_m: Option<f32>,
+    /// With a PNG --terrain: the height of pixel value 65535 (m).
+    #[arg(long)]
+    pub terrain_height_m: Option<f32>,
 }
 
 /// A file of the workspace: beside the sources when run from a checkout

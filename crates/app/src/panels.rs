@@ -11,7 +11,7 @@ use motion::Action;
 
 use crate::camera_rig::{CameraPreset, CameraRig};
 use crate::footfall::FootfallPanel;
-use crate::sim::{HISTORY_S, InputSource, Sim};
+use crate::sim::{HISTORY_S, InputSource, Sim, TerrainChoice};
 use crate::weights::WeightsView;
 use controller::Gait;
 
@@ -23,6 +23,8 @@ pub struct Requests {
     pub save_recording: bool,
     pub single_step: bool,
     pub reset: bool,
+    /// Switch the ground (View: flat / hills / steps; Files: a heightmap PNG).
+    pub terrain: Option<TerrainChoice>,
 }
 
 /// Every panel of the window.
@@ -35,6 +37,7 @@ pub struct Panels {
     pub footfall: FootfallPanel,
     pub weights: WeightsView,
     pub viewport: Viewport,
+    pub terrain: TerrainPanel,
 }
 
 impl Panels {
@@ -49,6 +52,7 @@ impl Panels {
             footfall: FootfallPanel,
             weights: WeightsView::default(),
             viewport: Viewport::default(),
+            terrain: TerrainPanel::default(),
         }
     }
 
@@ -65,13 +69,16 @@ impl Panels {
     /// bottom, the network weights (if shown) at the top right, the scene
     /// viewport in what is left.
     pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, camera: &mut CameraRig) -> Requests {
-        let Self { actions, view, network, files, experts, footfall, weights, viewport } = self;
+        let Self { actions, view, network, files, experts, footfall, weights, viewport, terrain } = self;
         let mut requests = Requests::default();
         egui::Panel::left("controls").resizable(true).default_size(300.0).max_size(420.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("MANN dog");
                 egui::CollapsingHeader::new("Actions").default_open(true).show(ui, |ui| actions.ui(ui, sim));
-                egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| view.ui(ui, sim, &mut requests));
+                egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| {
+                    view.ui(ui, sim, &mut requests);
+                    terrain.switch_ui(ui, &mut requests);
+                });
                 egui::CollapsingHeader::new("Camera").default_open(true).show(ui, |ui| camera_ui(ui, camera));
                 egui::CollapsingHeader::new("Network").default_open(true).show(ui, |ui| {
                     network.ui(ui, sim);
@@ -79,9 +86,10 @@ impl Panels {
                         "the first expert layer's blended weights as an image, updated 10 times a second",
                     );
                 });
-                egui::CollapsingHeader::new("Files and record")
-                    .default_open(false)
-                    .show(ui, |ui| files.ui(ui, sim, &mut requests));
+                egui::CollapsingHeader::new("Files and record").default_open(false).show(ui, |ui| {
+                    terrain.open_ui(ui, &mut requests);
+                    files.ui(ui, sim, &mut requests);
+                });
             });
         });
         egui::Panel::bottom("experts").resizable(true).default_size(210.0).show(ui, |ui| {
@@ -270,6 +278,64 @@ impl ViewPanel {
             }
             ui.label(format!("t = {:.1} s", sim.time_s));
         });
+    }
+}
+
+/// The ground: the View panel's switch between the built-in terrains, and
+/// the Files panel's *open heightmap* with its extent and height.
+#[derive(Debug)]
+pub struct TerrainPanel {
+    /// What the dog stands on now (the app sets it once a switch succeeded).
+    pub current: TerrainChoice,
+    pub png_path: String,
+    pub extent_m: f32,
+    pub height_m: f32,
+}
+
+impl Default for TerrainPanel {
+    fn default() -> Self {
+        TerrainPanel { current: TerrainChoice::default(), png_path: String::new(), extent_m: 40.0, height_m: 2.0 }
+    }
+}
+
+impl TerrainPanel {
+    /// Shows `choice` as the current terrain (a heightmap also fills the Files fields).
+    pub fn set_current(&mut self, choice: TerrainChoice) {
+        if let TerrainChoice::Png { path, extent_m, height_m } = &choice {
+            (self.png_path, self.extent_m, self.height_m) = (path.display().to_string(), *extent_m, *height_m);
+        }
+        self.current = choice;
+    }
+
+    pub fn switch_ui(&mut self, ui: &mut Ui, requests: &mut Requests) {
+        ui.horizontal_wrapped(|ui| {
+            ui.label("Terrain");
+            for b in terrain::BuiltIn::ALL {
+                let choice = TerrainChoice::BuiltIn(b);
+                if ui.selectable_label(self.current == choice, b.name()).clicked() && self.current != choice {
+                    requests.terrain = Some(choice);
+                }
+            }
+            if let TerrainChoice::Png { .. } = &self.current {
+                let _ = ui.selectable_label(true, self.current.label());
+            }
+        });
+    }
+
+    pub fn open_ui(&mut self, ui: &mut Ui, requests: &mut Requests) {
+        let Self { current: _, png_path, extent_m, height_m } = self;
+        ui.label("Heightmap (16-bit grayscale PNG)");
+        ui.horizontal(|ui| {
+            ui.label("side");
+            ui.add(egui::DragValue::new(extent_m).range(0.1..=100_000.0).speed(0.5).suffix(" m"));
+            ui.label("height of white");
+            ui.add(egui::DragValue::new(height_m).range(0.001..=10_000.0).speed(0.05).suffix(" m"));
+        });
+        if path_field(ui, png_path) {
+            let path = PathBuf::from(png_path.trim());
+            requests.terrain = Some(TerrainChoice::Png { path, extent_m: *extent_m, height_m: *height_m });
+        }
+        ui.separator();
     }
 }
 
@@ -587,6 +653,17 @@ mod tests {
         // Nothing is drawn: the font texture is dropped on purpose.
         output.textures_delta.clear();
         requests
+    }
+
+    #[test]
+    fn a_heightmap_shown_as_current_fills_the_files_fields() {
+        let mut panel = TerrainPanel::default();
+        panel.set_current(TerrainChoice::BuiltIn(terrain::BuiltIn::Steps));
+        assert_eq!((panel.png_path.as_str(), panel.extent_m, panel.height_m), ("", 40.0, 2.0));
+        let png = TerrainChoice::Png { path: "maps/alps.png".into(), extent_m: 120.0, height_m: 9.5 };
+        panel.set_current(png.clone());
+        assert_eq!((panel.png_path.as_str(), panel.extent_m, panel.height_m), ("maps/alps.png", 120.0, 9.5));
+        assert_eq!(panel.current, png);
     }
 
     #[test]
