@@ -73,26 +73,50 @@ impl PackedMatrix {
     }
 
     /// `z[c * z_stride + r] = dot(x[c * padded_cols ..][..cols], w[r])` for
-    /// `chars` inputs, for every padded row (padding rows give zero).
-    pub(crate) fn multiply(&self, x: &[f32], chars: usize, z: &mut [f32], z_stride: usize) {
+    /// `chars` inputs, for every padded row (padding rows give zero), with
+    /// `kernel`, or the portable loop if this CPU lacks its instructions.
+    pub(crate) fn multiply(&self, kernel: Kernel, x: &[f32], chars: usize, z: &mut [f32], z_stride: usize) {
         let (rp, cp) = (self.padded_rows(), self.padded_cols());
         assert!(x.len() >= chars * cp, "input buffer too small");
         assert!(z_stride >= rp && z.len() >= (chars.max(1) - 1) * z_stride + rp, "output buffer too small");
         #[cfg(target_arch = "x86_64")]
-        if x86::available() {
-            // SAFETY: the features were detected and the buffer sizes checked above.
-            unsafe {
-                match &self.data {
-                    Store::F32(w) => {
-                        x86::multiply::<false>(w.as_ptr().cast(), rp, cp, x.as_ptr(), chars, z.as_mut_ptr(), z_stride)
+        {
+            let (w, half) = match &self.data {
+                Store::F32(w) => (w.as_ptr().cast::<u8>(), false),
+                Store::F16(w) => (w.as_ptr().cast::<u8>(), true),
+            };
+            let (xp, zp) = (x.as_ptr(), z.as_mut_ptr());
+            // One character is bound by memory bandwidth, not arithmetic:
+            // it takes the AVX2 kernel, which streams at the floor already.
+            let kernel = if kernel == Kernel::Avx512 && chars < 2 { Kernel::Avx2 } else { kernel };
+            // SAFETY (both arms): the features were detected and the buffer
+            // sizes checked above.
+            match kernel {
+                Kernel::Avx512 if x86::avx512_available() => {
+                    unsafe {
+                        if half {
+                            x86::multiply512::<true>(w, rp, cp, xp, chars, zp, z_stride)
+                        } else {
+                            x86::multiply512::<false>(w, rp, cp, xp, chars, zp, z_stride)
+                        }
                     }
-                    Store::F16(w) => {
-                        x86::multiply::<true>(w.as_ptr().cast(), rp, cp, x.as_ptr(), chars, z.as_mut_ptr(), z_stride)
-                    }
+                    return;
                 }
+                Kernel::Avx512 | Kernel::Avx2 if x86::available() => {
+                    unsafe {
+                        if half {
+                            x86::multiply::<true>(w, rp, cp, xp, chars, zp, z_stride)
+                        } else {
+                            x86::multiply::<false>(w, rp, cp, xp, chars, zp, z_stride)
+                        }
+                    }
+                    return;
+                }
+                _ => {}
             }
-            return;
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = kernel;
         match &self.data {
             Store::F32(w) => portable::multiply(w, |v| v, rp, cp, x, chars, z, z_stride),
             Store::F16(w) => portable::multiply(w, f16::to_f32, rp, cp, x, chars, z, z_stride),
@@ -100,13 +124,75 @@ impl PackedMatrix {
     }
 }
 
-/// Which kernels are in use on this machine (for reports).
-pub fn simd_kernel_name() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    if x86::available() {
-        return "avx2+fma+f16c";
+/// The instruction set of the matrix kernels. [`Kernel::detect`] picks the
+/// best one this CPU has; another can be chosen with
+/// [`crate::Mann::set_kernel`] (for comparisons and tests).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Kernel {
+    /// AVX-512F for batches of characters (also needs AVX2/FMA/F16C: one
+    /// character, bound by memory bandwidth rather than arithmetic, runs
+    /// the AVX2 kernel).
+    Avx512,
+    /// AVX2 + FMA + F16C.
+    Avx2,
+    /// Plain Rust, any CPU.
+    Portable,
+}
+
+impl Kernel {
+    /// Every kernel, fastest first.
+    pub const ALL: [Kernel; 3] = [Kernel::Avx512, Kernel::Avx2, Kernel::Portable];
+
+    /// The fastest kernel this CPU runs.
+    pub fn detect() -> Self {
+        Self::ALL.into_iter().find(|k| k.is_available()).unwrap_or(Self::Portable)
     }
-    "portable"
+
+    /// Whether this CPU has the instructions the kernel needs.
+    pub fn is_available(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx512 => x86::avx512_available(),
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx2 => x86::available(),
+            Self::Portable => true,
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Avx512 => "avx512",
+            Self::Avx2 => "avx2",
+            Self::Portable => "portable",
+        }
+    }
+}
+
+impl std::fmt::Display for Kernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Kernel {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown kernel `{s}` (expected avx512, avx2 or portable)"))
+    }
+}
+
+/// Which instructions the best kernel here uses (for reports).
+pub fn simd_kernel_name() -> &'static str {
+    match Kernel::detect() {
+        Kernel::Avx512 => "avx512f+avx2+fma+f16c",
+        Kernel::Avx2 => "avx2+fma+f16c",
+        Kernel::Portable => "portable",
+    }
 }
 
 /// Sums `v`, reading it once at full speed: the memory-streaming floor that
@@ -118,6 +204,25 @@ pub fn stream_sum(v: &[f32]) -> f32 {
         return unsafe { x86::stream_sum(v) };
     }
     v.chunks(CHUNK).map(|c| c.iter().sum::<f32>()).sum()
+}
+
+/// The fused multiply-add peak of the calling thread on `kernel`'s vector
+/// registers, in FLOP/s (two per lane per FMA): the best of 20 short runs
+/// of independent FMA chains. `None` for the portable kernel or one this CPU
+/// lacks.
+pub fn fma_peak_flops(kernel: Kernel) -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if kernel != Kernel::Portable && kernel.is_available() {
+        let run = || {
+            // SAFETY: the kernel's features were detected above.
+            unsafe {
+                if kernel == Kernel::Avx512 { x86::fma_probe::<true>(200_000) } else { x86::fma_probe::<false>(200_000) }
+            }
+        };
+        return Some((0..20).map(|_| run()).fold(0.0, f64::max));
+    }
+    let _ = kernel;
+    None
 }
 
 mod portable {
@@ -166,6 +271,207 @@ mod x86 {
         std::is_x86_feature_detected!("avx2")
             && std::is_x86_feature_detected!("fma")
             && std::is_x86_feature_detected!("f16c")
+    }
+
+    pub(super) fn avx512_available() -> bool {
+        available() && std::is_x86_feature_detected!("avx512f")
+    }
+
+    /// Characters per register block of the AVX-512 kernel: 12 × 2
+    /// accumulators + 2 weight registers + 1 input = 27 of the 32 zmm
+    /// registers, so each weight load feeds 12 FMAs.
+    const MR: usize = 12;
+    /// f32 weights of the group of panels that stays in L2 while every block
+    /// of characters passes over it (64 KB: 8 panels of 512 columns).
+    const GROUP: usize = 8 * PANEL * 512;
+
+    /// A batch with AVX-512F. The panels are taken in groups of about 64 KB
+    /// (widened to f32 once per group when stored as f16); blocks of up to
+    /// 12 characters pass over a group panel by panel, so a block's inputs
+    /// stay in L1 across the group and each weight comes from memory once
+    /// per call. In a panel, each 4-row × 8-column chunk (two zmm registers,
+    /// two rows each) meets each character's 8 inputs broadcast to both
+    /// register halves: two FMAs per character per chunk. The 8 partial
+    /// sums of every row are added at the end of the panel, four characters
+    /// at a time with shuffles.
+    ///
+    /// # Safety
+    /// AVX-512F and AVX2/FMA/F16C available; buffers as for [`multiply`].
+    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
+    pub(super) unsafe fn multiply512<const F16: bool>(
+        w: *const u8,
+        rp: usize,
+        cp: usize,
+        x: *const f32,
+        chars: usize,
+        z: *mut f32,
+        z_stride: usize,
+    ) {
+        let panel = PANEL * cp;
+        if F16 && panel > GROUP {
+            // Rows longer than the tile: the AVX2 kernel widens as it reads.
+            return unsafe { multiply::<true>(w, rp, cp, x, chars, z, z_stride) };
+        }
+        let per_group = (GROUP / panel).max(1);
+        let (panels, chunks, blocks) = (rp / PANEL, cp / CHUNK, chars.div_ceil(MR));
+        // Only written (then read) when widening f16 weights.
+        let mut tile = std::mem::MaybeUninit::<[f32; GROUP]>::uninit();
+        let tp = tile.as_mut_ptr().cast::<f32>();
+        unsafe {
+            let mut g0 = 0;
+            while g0 < panels {
+                let g1 = (g0 + per_group).min(panels);
+                let wg: *const f32 = if F16 {
+                    let src = w.cast::<u16>().add(g0 * panel);
+                    // `panel` is a multiple of 32 (4 rows × whole chunks of 8).
+                    for i in (0..(g1 - g0) * panel).step_by(16) {
+                        _mm512_storeu_ps(tp.add(i), _mm512_cvtph_ps(_mm256_loadu_si256(src.add(i).cast())));
+                    }
+                    tp
+                } else {
+                    w.cast::<f32>().add(g0 * panel)
+                };
+                for b in 0..blocks {
+                    // Blocks of equal size (±1), each at most MR.
+                    let (c0, c1) = (b * chars / blocks, (b + 1) * chars / blocks);
+                    let xb = x.add(c0 * cp);
+                    for p in g0..g1 {
+                        let (wp, zp) = (wg.add((p - g0) * panel), z.add(c0 * z_stride + p * PANEL));
+                        match c1 - c0 {
+                            12 => panel512::<12>(wp, chunks, xb, cp, zp, z_stride),
+                            11 => panel512::<11>(wp, chunks, xb, cp, zp, z_stride),
+                            10 => panel512::<10>(wp, chunks, xb, cp, zp, z_stride),
+                            9 => panel512::<9>(wp, chunks, xb, cp, zp, z_stride),
+                            8 => panel512::<8>(wp, chunks, xb, cp, zp, z_stride),
+                            7 => panel512::<7>(wp, chunks, xb, cp, zp, z_stride),
+                            6 => panel512::<6>(wp, chunks, xb, cp, zp, z_stride),
+                            5 => panel512::<5>(wp, chunks, xb, cp, zp, z_stride),
+                            4 => panel512::<4>(wp, chunks, xb, cp, zp, z_stride),
+                            3 => panel512::<3>(wp, chunks, xb, cp, zp, z_stride),
+                            2 => panel512::<2>(wp, chunks, xb, cp, zp, z_stride),
+                            1 => panel512::<1>(wp, chunks, xb, cp, zp, z_stride),
+                            _ => {}
+                        }
+                    }
+                }
+                g0 = g1;
+            }
+        }
+    }
+
+    /// C characters × one f32 panel of 4 rows over all column chunks.
+    // The accumulators are indexed [character][half] from two loops; iterators would hide that layout.
+    #[allow(clippy::needless_range_loop)]
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn panel512<const C: usize>(
+        w: *const f32,
+        chunks: usize,
+        x: *const f32,
+        cp: usize,
+        z: *mut f32,
+        z_stride: usize,
+    ) {
+        unsafe {
+            // acc[c][h]: rows 2h and 2h + 1 of character c, 8 lanes each.
+            let mut acc = [[_mm512_setzero_ps(); 2]; C];
+            for j in 0..chunks {
+                let w0 = _mm512_loadu_ps(w.add(j * PANEL * CHUNK));
+                let w1 = _mm512_loadu_ps(w.add(j * PANEL * CHUNK + 16));
+                for c in 0..C {
+                    // The character's 8 inputs in both 256-bit halves (the
+                    // f64x4 broadcast is AVX-512F; the f32x8 one needs DQ).
+                    let xv = _mm512_castpd_ps(_mm512_broadcast_f64x4(_mm256_loadu_pd(x.add(c * cp + j * CHUNK).cast())));
+                    acc[c][0] = _mm512_fmadd_ps(xv, w0, acc[c][0]);
+                    acc[c][1] = _mm512_fmadd_ps(xv, w1, acc[c][1]);
+                }
+            }
+            let mut c = 0;
+            while c < C {
+                let mut a = [_mm512_setzero_ps(); 4];
+                let mut b = [_mm512_setzero_ps(); 4];
+                let n = (C - c).min(4);
+                for i in 0..n {
+                    a[i] = acc[c + i][0];
+                    b[i] = acc[c + i][1];
+                }
+                let sums = reduce4(a, b);
+                let zc = z.add(c * z_stride);
+                _mm_storeu_ps(zc, _mm512_castps512_ps128(sums));
+                if n > 1 {
+                    _mm_storeu_ps(zc.add(z_stride), _mm512_extractf32x4_ps::<1>(sums));
+                }
+                if n > 2 {
+                    _mm_storeu_ps(zc.add(2 * z_stride), _mm512_extractf32x4_ps::<2>(sums));
+                }
+                if n > 3 {
+                    _mm_storeu_ps(zc.add(3 * z_stride), _mm512_extractf32x4_ps::<3>(sums));
+                }
+                c += 4;
+            }
+        }
+    }
+
+    /// The 16 row sums of 4 characters × 4 rows, character-major: `a[c]`
+    /// holds rows 0 and 1 of character c (8 partial sums each, one per
+    /// 256-bit half), `b[c]` rows 2 and 3.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn reduce4(a: [__m512; 4], b: [__m512; 4]) -> __m512 {
+        // Each step halves the partial sums per (character, row) and doubles
+        // the (character, row) pairs per register. s[c]: 128-bit lane r =
+        // row r of character c, 4 partials.
+        let mut s = [_mm512_setzero_ps(); 4];
+        for (s, (&a, &b)) in s.iter_mut().zip(a.iter().zip(&b)) {
+            *s = _mm512_add_ps(_mm512_shuffle_f32x4::<0x88>(a, b), _mm512_shuffle_f32x4::<0xDD>(a, b));
+        }
+        // u: lane r = [c, c, c + 1, c + 1] partial pairs of row r.
+        let u01 = _mm512_add_ps(_mm512_shuffle_ps::<0x44>(s[0], s[1]), _mm512_shuffle_ps::<0xEE>(s[0], s[1]));
+        let u23 = _mm512_add_ps(_mm512_shuffle_ps::<0x44>(s[2], s[3]), _mm512_shuffle_ps::<0xEE>(s[2], s[3]));
+        // f: lane r = row r of characters 0..4; transpose to character-major.
+        let f = _mm512_add_ps(_mm512_shuffle_ps::<0x88>(u01, u23), _mm512_shuffle_ps::<0xDD>(u01, u23));
+        _mm512_permutexvar_ps(_mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15), f)
+    }
+
+    /// Floating-point operations per second of fused multiply-adds on 512-bit
+    /// (`WIDE`) or 256-bit registers on the calling thread: 12 independent
+    /// chains, more than FMA latency × units needs, so throughput is the limit.
+    ///
+    /// # Safety
+    /// AVX-512F (for `WIDE`) and AVX2/FMA available.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub(super) unsafe fn fma_probe<const WIDE: bool>(iterations: usize) -> f64 {
+        let t = std::time::Instant::now();
+        let lanes = if WIDE {
+            let (a, b) = (_mm512_set1_ps(0.999_9), _mm512_set1_ps(1e-4));
+            let mut acc = [_mm512_set1_ps(1.0); 12];
+            for _ in 0..iterations {
+                for v in acc.iter_mut() {
+                    *v = _mm512_fmadd_ps(*v, a, b);
+                }
+            }
+            let mut s = _mm512_setzero_ps();
+            for v in acc {
+                s = _mm512_add_ps(s, v);
+            }
+            std::hint::black_box(s);
+            16
+        } else {
+            let (a, b) = (_mm256_set1_ps(0.999_9), _mm256_set1_ps(1e-4));
+            let mut acc = [_mm256_set1_ps(1.0); 12];
+            for _ in 0..iterations {
+                for v in acc.iter_mut() {
+                    *v = _mm256_fmadd_ps(*v, a, b);
+                }
+            }
+            let mut s = _mm256_setzero_ps();
+            for v in acc {
+                s = _mm256_add_ps(s, v);
+            }
+            std::hint::black_box(s);
+            8
+        };
+        (iterations * 12 * lanes * 2) as f64 / t.elapsed().as_secs_f64()
     }
 
     /// # Safety
@@ -297,25 +603,57 @@ mod x86 {
 mod tests {
     use super::*;
 
-    fn reference(w: &[f32], rows: usize, cols: usize, x: &[f32], chars: usize) -> Vec<f32> {
-        let mut z = vec![0.0; rows * chars];
+    /// Exact (f64) products and the sum of the products' magnitudes, which
+    /// bounds the rounding error of any f32 summation order.
+    fn reference(w: &[f32], rows: usize, cols: usize, x: &[f32], chars: usize) -> (Vec<f64>, Vec<f64>) {
+        let (mut z, mut mag) = (vec![0.0; rows * chars], vec![0.0; rows * chars]);
         for c in 0..chars {
             for r in 0..rows {
-                z[c * rows + r] =
-                    (0..cols).map(|k| x[c * cols + k] as f64 * w[r * cols + k] as f64).sum::<f64>() as f32;
+                let terms = (0..cols).map(|k| x[c * cols + k] as f64 * w[r * cols + k] as f64);
+                z[c * rows + r] = terms.clone().sum();
+                mag[c * rows + r] = terms.map(f64::abs).sum();
             }
         }
-        z
+        (z, mag)
     }
 
-    fn check(half: bool, force_portable: bool) {
-        // Sizes that exercise padding of rows, columns and the character blocks.
-        for &(rows, cols, chars) in &[(1, 1, 1), (7, 13, 1), (9, 19, 5), (5, 32, 7), (16, 480, 4), (3, 9, 2)] {
-            let w: Vec<f32> = (0..rows * cols).map(|i| ((i * 37 % 101) as f32 - 50.0) / 50.0).collect();
-            let x: Vec<f32> = (0..chars * cols).map(|i| ((i * 53 % 97) as f32 - 48.0) / 48.0).collect();
+    /// Uniform values in [-1, 1) from a fixed-seed xorshift.
+    fn random(n: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+            })
+            .collect()
+    }
+
+    fn check(half: bool, kernel: Kernel) {
+        assert!(kernel.is_available(), "{kernel} is not available here");
+        // Padding of rows, columns and character blocks; the crowd sizes
+        // 1, 3, 17, 128 on a matrix of the network's width; and rows too long
+        // for the AVX-512 kernel's f16 tile (its AVX2 fallback).
+        let cases: &[(usize, usize, usize)] = &[
+            (1, 1, 1),
+            (7, 13, 1),
+            (9, 19, 5),
+            (5, 32, 7),
+            (16, 480, 4),
+            (3, 9, 2),
+            (40, 480, 1),
+            (40, 480, 3),
+            (40, 480, 17),
+            (37, 480, 128),
+            (5, 4100, 3),
+        ];
+        for (case, &(rows, cols, chars)) in cases.iter().enumerate() {
+            let w = random(rows * cols, 2 * case as u64 + 1);
+            let x = random(chars * cols, 2 * case as u64 + 2);
             let m = PackedMatrix::pack(&w, rows, cols, half);
             let wr: Vec<f32> = w.iter().map(|&v| if half { f16::from_f32(v).to_f32() } else { v }).collect();
-            let expected = reference(&wr, rows, cols, &x, chars);
+            let (expected, magnitude) = reference(&wr, rows, cols, &x, chars);
             let cp = m.padded_cols();
             let mut xp = vec![0.0; chars * cp];
             for c in 0..chars {
@@ -323,38 +661,65 @@ mod tests {
             }
             let stride = m.padded_rows() + 3;
             let mut z = vec![f32::NAN; chars * stride];
-            if force_portable {
-                match &m.data {
-                    Store::F32(wp) => portable::multiply(wp, |v| v, m.padded_rows(), cp, &xp, chars, &mut z, stride),
-                    Store::F16(wp) => {
-                        portable::multiply(wp, f16::to_f32, m.padded_rows(), cp, &xp, chars, &mut z, stride)
-                    }
-                }
-            } else {
-                m.multiply(&xp, chars, &mut z, stride);
-            }
+            m.multiply(kernel, &xp, chars, &mut z, stride);
+            // Any order of summing n f32 products (FMA or not) is within
+            // γₙ·Σ|wₖxₖ| of the exact sum, γₙ = nu/(1 − nu), u = 2⁻²⁴
+            // (Higham, Accuracy and Stability of Numerical Algorithms, §3.1).
+            let u = 2f64.powi(-24);
+            let gamma = cp as f64 * u / (1.0 - cp as f64 * u);
             for c in 0..chars {
                 for r in 0..rows {
-                    let (a, b) = (z[c * stride + r], expected[c * rows + r]);
-                    assert!((a - b).abs() <= 1e-4 * (1.0 + b.abs()), "{rows}x{cols}x{chars} half={half}: {a} vs {b}");
+                    let (a, b, bound) = (z[c * stride + r] as f64, expected[c * rows + r], gamma * magnitude[c * rows + r]);
+                    assert!(
+                        (a - b).abs() <= bound,
+                        "{kernel} {rows}x{cols}x{chars} half={half} z[{c}][{r}]: {a} vs {b} (bound {bound:.2e})"
+                    );
                 }
                 for r in rows..m.padded_rows() {
-                    assert_eq!(z[c * stride + r], 0.0, "padding row {r} must be zero");
+                    assert_eq!(z[c * stride + r], 0.0, "{kernel}: padding row {r} must be zero");
+                }
+                for r in m.padded_rows()..stride {
+                    assert!(z[c * stride + r].is_nan(), "{kernel}: wrote past the padded rows");
                 }
             }
         }
     }
 
     #[test]
-    fn packed_kernels_match_reference_for_awkward_sizes() {
-        check(false, false);
-        check(true, false);
+    fn every_kernel_here_matches_the_exact_products() {
+        let here: Vec<Kernel> = Kernel::ALL.into_iter().filter(|k| k.is_available()).collect();
+        assert!(here.contains(&Kernel::Portable) && here[0] == Kernel::detect());
+        for kernel in here {
+            check(false, kernel);
+            check(true, kernel);
+        }
+    }
+
+    /// On the project's machine (AVX-512) every path must really be tested;
+    /// elsewhere, the ones that exist.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn the_avx512_kernel_implies_the_avx2_one() {
+        if Kernel::Avx512.is_available() {
+            assert!(Kernel::Avx2.is_available());
+            assert_eq!(Kernel::detect(), Kernel::Avx512);
+        }
     }
 
     #[test]
-    fn portable_kernels_match_reference() {
-        check(false, true);
-        check(true, true);
+    fn kernel_names_parse_back() {
+        for k in Kernel::ALL {
+            assert_eq!(k.name().parse::<Kernel>(), Ok(k));
+        }
+        assert!("sse".parse::<Kernel>().is_err());
+    }
+
+    #[test]
+    fn fma_peak_is_measured_for_vector_kernels_only() {
+        assert_eq!(fma_peak_flops(Kernel::Portable), None);
+        for k in [Kernel::Avx512, Kernel::Avx2] {
+            assert_eq!(fma_peak_flops(k).is_some(), k.is_available());
+        }
     }
 
     #[test]

@@ -44,11 +44,13 @@ mod pool;
 pub use array::ArrayError;
 pub use config::{MannConfig, PAPER_GATING_HIDDEN, PAPER_GATING_INDICES};
 pub use error::{ModelError, ParamsError, ShapeError};
-pub use network::{CrowdEvaluator, Mann, Precision, Scratch};
+pub use kernels::Kernel;
+pub use network::{CrowdEvaluator, KernelUnavailable, Mann, Precision, Scratch};
 pub use params::{DenseParams, ExpertParams, MAX_ABS_VALUE, MIN_STD, MannParameters, ModelInfo};
 
-/// For benchmarks and reports: which kernels run here, and the
-/// memory-streaming floor an evaluation is compared with.
+/// For benchmarks and reports: which kernels run here, the
+/// memory-streaming floor an evaluation is compared with, and the FMA peak
+/// a batch is compared with.
 pub mod bench {
-    pub use crate::kernels::{simd_kernel_name, stream_sum};
+    pub use crate::kernels::{fma_peak_flops, simd_kernel_name, stream_sum};
 }

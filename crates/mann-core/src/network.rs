@@ -10,7 +10,7 @@
 
 use std::sync::Mutex;
 
-use crate::kernels::{CHUNK, PackedMatrix, round_up};
+use crate::kernels::{CHUNK, Kernel, PackedMatrix, round_up};
 use crate::pool::StepPool;
 use crate::{DenseParams, ExpertParams, MannConfig, MannParameters, ModelInfo, ParamsError, ShapeError};
 
@@ -85,9 +85,9 @@ impl Dense {
     }
     /// `y = W x + b` for one input padded to whole chunks; `y` holds the
     /// padded rows.
-    fn forward(&self, x: &[f32], y: &mut [f32]) {
+    fn forward(&self, kernel: Kernel, x: &[f32], y: &mut [f32]) {
         let n = self.weight.padded_rows();
-        self.weight.multiply(x, 1, y, n);
+        self.weight.multiply(kernel, x, 1, y, n);
         for (y, b) in y.iter_mut().zip(&self.bias) {
             *y += b;
         }
@@ -118,6 +118,7 @@ impl ExpertLayer {
     #[allow(clippy::too_many_arguments)]
     fn forward(
         &self,
+        kernel: Kernel,
         x: &[f32],
         chars: usize,
         alpha: &[f32],
@@ -127,7 +128,7 @@ impl ExpertLayer {
         activate: bool,
     ) {
         let (k, out, zs) = (self.experts, self.outputs, self.stack_stride());
-        self.weight.multiply(x, chars, stack, zs);
+        self.weight.multiply(kernel, x, chars, stack, zs);
         for c in 0..chars {
             let yc = &mut y[c * y_stride..c * y_stride + out];
             let zc = &stack[c * zs..c * zs + k * out];
@@ -156,15 +157,15 @@ struct GatingNetwork {
 }
 
 impl GatingNetwork {
-    fn forward(&self, x_norm: &[f32], s: &mut GatingScratch, alpha: &mut [f32]) {
+    fn forward(&self, kernel: Kernel, x_norm: &[f32], s: &mut GatingScratch, alpha: &mut [f32]) {
         for (g, &i) in s.input.iter_mut().zip(&self.indices) {
             *g = x_norm[i];
         }
-        self.layers[0].forward(&s.input, &mut s.h0);
+        self.layers[0].forward(kernel, &s.input, &mut s.h0);
         s.h0.iter_mut().for_each(|v| *v = elu(*v));
-        self.layers[1].forward(&s.h0, &mut s.h1);
+        self.layers[1].forward(kernel, &s.h0, &mut s.h1);
         s.h1.iter_mut().for_each(|v| *v = elu(*v));
-        self.layers[2].forward(&s.h1, &mut s.logits);
+        self.layers[2].forward(kernel, &s.h1, &mut s.logits);
         alpha.copy_from_slice(&s.logits[..alpha.len()]);
         softmax(alpha);
     }
@@ -204,12 +205,18 @@ pub struct Scratch {
     stack: Vec<f32>,
 }
 
+/// [`Mann::set_kernel`] was asked for a kernel whose instructions this CPU lacks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("this CPU lacks the instructions of the `{0}` kernel")]
+pub struct KernelUnavailable(pub Kernel);
+
 /// A runtime MANN: normalisers, gating network and three expert layers.
 #[derive(Debug, Clone)]
 pub struct Mann {
     config: MannConfig,
     info: ModelInfo,
     precision: Precision,
+    kernel: Kernel,
     x_norm: Normaliser,
     y_norm: Normaliser,
     gating: GatingNetwork,
@@ -226,6 +233,7 @@ impl Mann {
             config: c.clone(),
             info: params.info.clone(),
             precision,
+            kernel: Kernel::detect(),
             x_norm: Normaliser::new(&params.x_mean, &params.x_std),
             y_norm: Normaliser::new(&params.y_mean, &params.y_std),
             gating: GatingNetwork {
@@ -248,6 +256,21 @@ impl Mann {
     }
     pub fn precision(&self) -> Precision {
         self.precision
+    }
+    /// The matrix kernel in use: [`Kernel::detect`] unless set.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+    /// Runs the evaluation on `kernel` instead (to compare kernels or test
+    /// each on one machine). Every kernel gives the same results up to the
+    /// order of f32 additions. Fails, keeping the current kernel, if this
+    /// CPU lacks the kernel's instructions.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> Result<(), KernelUnavailable> {
+        if !kernel.is_available() {
+            return Err(KernelUnavailable(kernel));
+        }
+        self.kernel = kernel;
+        Ok(())
     }
     /// The output normaliser's mean (O values): the training set's average
     /// output row, e.g. an average pose to start a character from.
@@ -357,12 +380,12 @@ impl Mann {
             self.x_norm.normalise(xi, &mut xo[..c.inputs]);
         }
         for (xo, alpha) in x.chunks_exact(ip).zip(gating.chunks_exact_mut(c.experts)) {
-            self.gating.forward(xo, &mut s.gating, alpha);
+            self.gating.forward(self.kernel, xo, &mut s.gating, alpha);
         }
         let (h0, h1) = (&mut s.h0[..n * hp], &mut s.h1[..n * hp]);
-        self.layers[0].forward(x, n, gating, &mut s.stack, h0, hp, true);
-        self.layers[1].forward(h0, n, gating, &mut s.stack, h1, hp, true);
-        self.layers[2].forward(h1, n, gating, &mut s.stack, output, c.outputs, false);
+        self.layers[0].forward(self.kernel, x, n, gating, &mut s.stack, h0, hp, true);
+        self.layers[1].forward(self.kernel, h0, n, gating, &mut s.stack, h1, hp, true);
+        self.layers[2].forward(self.kernel, h1, n, gating, &mut s.stack, output, c.outputs, false);
         for y in output.chunks_exact_mut(c.outputs) {
             self.y_norm.denormalise(y);
         }
