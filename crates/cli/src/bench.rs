@@ -1,13 +1,15 @@
 //! `mann bench`: times the per-frame network evaluation after warm-up and
-//! compares one character with the time to stream its expert weights once.
+//! compares one character with the time to stream its expert weights once,
+//! and a batch with the FMA peak of the threads it runs on; `--compare`
+//! alternates matrix kernels in one run.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::bail;
 use clap::Args;
-use mann_core::bench::{simd_kernel_name, stream_sum};
-use mann_core::{CrowdEvaluator, Mann, MannConfig, MannParameters, Precision};
+use mann_core::bench::{fma_peak_flops, simd_kernel_name, stream_sum};
+use mann_core::{CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, Precision};
 
 use crate::model::{GatingIndexArgs, load};
 
@@ -33,7 +35,15 @@ pub struct BenchArgs {
     /// Timed steps (after a warm-up of a tenth as many, at least 20).
     #[arg(long, default_value_t = 2000)]
     pub steps: usize,
-    /// Print one JSON object.
+    /// Matrix kernel: avx512, avx2 or portable (default: the best this CPU has).
+    #[arg(long, conflicts_with = "compare")]
+    pub kernel: Option<Kernel>,
+    /// Alternate the given kernels (comma-separated; none: every kernel this
+    /// CPU has) step by step in one run and report each, so that a busy
+    /// machine slows all of them alike.
+    #[arg(long, num_args = 0..=1, value_delimiter = ',')]
+    pub compare: Option<Vec<Kernel>>,
+    /// Print one JSON object (with `--compare`, one entry per kernel under `kernels`).
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
@@ -49,9 +59,43 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
+/// The FMA peak of `threads` threads running the probe at once, in FLOP/s,
+/// on the widest registers this CPU has.
+fn fma_peak(threads: usize) -> Option<f64> {
+    let widest = Kernel::detect();
+    std::thread::scope(|s| {
+        let probes: Vec<_> = (0..threads).map(|_| s.spawn(move || fma_peak_flops(widest))).collect();
+        probes.into_iter().map(|p| p.join().ok().flatten()).sum()
+    })
+}
+
+/// Timings of one kernel: medians and spread in µs per step.
+struct Timing {
+    kernel: Kernel,
+    times: Vec<f64>,
+}
+
+impl Timing {
+    fn median(&mut self) -> f64 {
+        median(&mut self.times)
+    }
+}
+
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     if a.batch == 0 || a.threads == 0 || a.steps == 0 {
         bail!("--batch, --threads and --steps must be at least 1");
+    }
+    let kernels: Vec<Kernel> = match (&a.compare, a.kernel) {
+        (Some(list), _) if list.is_empty() => Kernel::ALL.into_iter().filter(|k| k.is_available()).collect(),
+        (Some(list), _) => list.clone(),
+        (None, Some(k)) => vec![k],
+        (None, None) => vec![Kernel::detect()],
+    };
+    if let Some(k) = kernels.iter().find(|k| !k.is_available()) {
+        bail!("--kernel/--compare: this CPU lacks the instructions of the `{k}` kernel (it has: {})", {
+            let here: Vec<&str> = Kernel::ALL.into_iter().filter(|k| k.is_available()).map(Kernel::name).collect();
+            here.join(", ")
+        });
     }
     let params = match &a.model {
         Some(path) => load(path, &a.gating)?,
@@ -60,7 +104,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             MannParameters::random(config, 7)
         }
     };
-    let net = Mann::new(&params, a.precision)?;
+    let mut net = Mann::new(&params, a.precision)?;
     let c = net.config().clone();
     let n = a.batch;
     // Inputs drawn around the normalisation means, like real frames.
@@ -71,19 +115,21 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let mut g = vec![0.0; n * c.experts];
     let mut crowd = CrowdEvaluator::new(&net, n, a.threads)?;
     let warmup = (a.steps / 10).max(20);
-    let mut times = Vec::with_capacity(a.steps);
-    for i in 0..warmup + a.steps {
+    // With several kernels, steps alternate between them, so that a machine
+    // shared with other work slows each of them alike.
+    let mut timings: Vec<Timing> =
+        kernels.iter().map(|&kernel| Timing { kernel, times: Vec::with_capacity(a.steps) }).collect();
+    for i in 0..(warmup + a.steps) * kernels.len() {
+        let timing = &mut timings[i % kernels.len()];
+        net.set_kernel(timing.kernel)?;
         let t = Instant::now();
         crowd.evaluate(&net, &x, &mut y, &mut g)?;
         let dt = t.elapsed().as_secs_f64() * 1e6;
-        if i >= warmup {
-            times.push(dt);
+        if i >= warmup * kernels.len() {
+            timing.times.push(dt);
         }
     }
     std::hint::black_box(&y);
-    let med = median(&mut times);
-    let (p10, p90) = (percentile(&times, 0.1), percentile(&times, 0.9));
-    let mean = times.iter().sum::<f64>() / times.len() as f64;
 
     // The floor: reading as many bytes as the expert weights hold, once.
     let bytes = net.expert_weight_bytes();
@@ -97,14 +143,33 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         }
     }
     let floor_us = median(&mut floor);
+    let peak = fma_peak(crowd.threads());
     let flops = 2.0 * c.expert_parameter_count() as f64 * n as f64;
     let f16_error = (a.precision == Precision::F16).then(|| half_precision_error(&params, &net)).transpose()?;
+    let avx2_us = timings.iter_mut().find(|t| t.kernel == Kernel::Avx2).map(Timing::median);
+    let per_kernel: Vec<serde_json::Value> = timings
+        .iter_mut()
+        .map(|t| {
+            let med = t.median();
+            let (p10, p90) = (percentile(&t.times, 0.1), percentile(&t.times, 0.9));
+            let mean = t.times.iter().sum::<f64>() / t.times.len() as f64;
+            let gflops = flops / med * 1e-3;
+            serde_json::json!({
+                "kernel": t.kernel.name(),
+                "median_us_per_step": med,
+                "p10_us_per_step": p10,
+                "p90_us_per_step": p90,
+                "mean_us_per_step": mean,
+                "ms_per_frame": med * 1e-3,
+                "us_per_character": med / n as f64,
+                "ratio_to_stream_floor": med / floor_us,
+                "gflop_per_s": gflops,
+                "ratio_to_fma_peak": peak.map(|p| gflops * 1e9 / p),
+                "speedup_over_avx2": avx2_us.map(|a| a / med),
+            })
+        })
+        .collect();
     let mut report = serde_json::json!({
-        "median_us_per_step": med,
-        "p10_us_per_step": p10,
-        "p90_us_per_step": p90,
-        "mean_us_per_step": mean,
-        "us_per_character": med / n as f64,
         "batch": n,
         "experts": c.experts,
         "hidden": c.hidden,
@@ -112,42 +177,70 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         "outputs": c.outputs,
         "threads": crowd.threads(),
         "precision": a.precision.to_string(),
-        "kernel": simd_kernel_name(),
+        "simd": simd_kernel_name(),
         "steps": a.steps,
+        "flop_per_step": flops,
         "expert_weight_bytes": bytes,
         "weight_stream_floor_us": floor_us,
-        "ratio_to_stream_floor": med / floor_us,
         "stream_gb_per_s": bytes as f64 / floor_us * 1e-3,
-        "gflop_per_s": flops / med * 1e-3,
+        "fma_peak_gflop_per_s": peak.map(|p| p * 1e-9),
     });
     if let Some((max, rms)) = f16_error {
         report["f16_max_error_in_output_std"] = max.into();
         report["f16_rms_error_in_output_std"] = rms.into();
     }
+    if a.compare.is_some() {
+        report["kernels"] = per_kernel.clone().into();
+    } else if let (Some(fields), serde_json::Value::Object(k)) = (report.as_object_mut(), &per_kernel[0]) {
+        fields.extend(k.clone());
+    }
     if a.json {
         println!("{report}");
-    } else {
+        return Ok(());
+    }
+    println!(
+        "{} experts, {} hidden, {} → {}; batch {n}, {} thread(s), {} weights; this CPU: {}",
+        c.experts,
+        c.hidden,
+        c.inputs,
+        c.outputs,
+        crowd.threads(),
+        a.precision,
+        simd_kernel_name()
+    );
+    match peak {
+        Some(p) => println!("FMA peak (probe on {} thread(s) at once): {:.1} GFLOP/s", crowd.threads(), p * 1e-9),
+        None => println!("FMA peak: not measured (no vector kernel)"),
+    }
+    for k in &per_kernel {
+        let f = |key: &str| k[key].as_f64().unwrap_or(f64::NAN);
         println!(
-            "{} experts, {} hidden, {} → {}; batch {n}, {} thread(s), {} weights, {} kernel",
-            c.experts,
-            c.hidden,
-            c.inputs,
-            c.outputs,
-            crowd.threads(),
-            a.precision,
-            simd_kernel_name()
+            "{:>8}: {:.3} ms per step (p10 {:.3}, p90 {:.3}, mean {:.3}) over {} steps; {:.1} µs per character, \
+             {:.1} GFLOP/s{}{}",
+            k["kernel"].as_str().unwrap_or("?"),
+            f("median_us_per_step") * 1e-3,
+            f("p10_us_per_step") * 1e-3,
+            f("p90_us_per_step") * 1e-3,
+            f("mean_us_per_step") * 1e-3,
+            a.steps,
+            f("us_per_character"),
+            f("gflop_per_s"),
+            k["ratio_to_fma_peak"].as_f64().map(|r| format!(" = {:.0} % of peak", r * 100.0)).unwrap_or_default(),
+            k["speedup_over_avx2"]
+                .as_f64()
+                .filter(|_| k["kernel"] != "avx2")
+                .map(|r| format!(", {r:.2}× avx2"))
+                .unwrap_or_default(),
         );
-        println!("per step: median {med:.1} µs (p10 {p10:.1}, p90 {p90:.1}, mean {mean:.1}) over {} steps", a.steps);
-        println!("per character: {:.1} µs, {:.1} GFLOP/s", med / n as f64, flops / med * 1e-3);
-        println!(
-            "weight-streaming floor ({:.1} MB once): {floor_us:.1} µs ({:.1} GB/s); step/floor = {:.2}",
-            bytes as f64 * 1e-6,
-            bytes as f64 / floor_us * 1e-3,
-            med / floor_us
-        );
-        if let Some((max, rms)) = f16_error {
-            println!("f16 against f32 weights: max error {max:.2e}, rms {rms:.2e} (in output standard deviations)");
-        }
+    }
+    println!(
+        "weight-streaming floor ({:.1} MB once): {floor_us:.1} µs ({:.1} GB/s); step/floor = {:.2}",
+        bytes as f64 * 1e-6,
+        bytes as f64 / floor_us * 1e-3,
+        per_kernel[0]["ratio_to_stream_floor"].as_f64().unwrap_or(f64::NAN)
+    );
+    if let Some((max, rms)) = f16_error {
+        println!("f16 against f32 weights: max error {max:.2e}, rms {rms:.2e} (in output standard deviations)");
     }
     Ok(())
 }

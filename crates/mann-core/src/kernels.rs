@@ -216,7 +216,11 @@ pub fn fma_peak_flops(kernel: Kernel) -> Option<f64> {
         let run = || {
             // SAFETY: the kernel's features were detected above.
             unsafe {
-                if kernel == Kernel::Avx512 { x86::fma_probe::<true>(200_000) } else { x86::fma_probe::<false>(200_000) }
+                if kernel == Kernel::Avx512 {
+                    x86::fma_probe::<true>(200_000)
+                } else {
+                    x86::fma_probe::<false>(200_000)
+                }
             }
         };
         return Some((0..20).map(|_| run()).fold(0.0, f64::max));
@@ -381,7 +385,8 @@ mod x86 {
                 for c in 0..C {
                     // The character's 8 inputs in both 256-bit halves (the
                     // f64x4 broadcast is AVX-512F; the f32x8 one needs DQ).
-                    let xv = _mm512_castpd_ps(_mm512_broadcast_f64x4(_mm256_loadu_pd(x.add(c * cp + j * CHUNK).cast())));
+                    let xv =
+                        _mm512_castpd_ps(_mm512_broadcast_f64x4(_mm256_loadu_pd(x.add(c * cp + j * CHUNK).cast())));
                     acc[c][0] = _mm512_fmadd_ps(xv, w0, acc[c][0]);
                     acc[c][1] = _mm512_fmadd_ps(xv, w1, acc[c][1]);
                 }
@@ -669,7 +674,8 @@ mod tests {
             let gamma = cp as f64 * u / (1.0 - cp as f64 * u);
             for c in 0..chars {
                 for r in 0..rows {
-                    let (a, b, bound) = (z[c * stride + r] as f64, expected[c * rows + r], gamma * magnitude[c * rows + r]);
+                    let (a, b, bound) =
+                        (z[c * stride + r] as f64, expected[c * rows + r], gamma * magnitude[c * rows + r]);
                     assert!(
                         (a - b).abs() <= bound,
                         "{kernel} {rows}x{cols}x{chars} half={half} z[{c}][{r}]: {a} vs {b} (bound {bound:.2e})"

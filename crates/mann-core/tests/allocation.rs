@@ -3,7 +3,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use mann_core::{CrowdEvaluator, Mann, MannConfig, MannParameters, Precision};
+use mann_core::{CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, Precision};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -43,5 +43,31 @@ fn evaluation_allocates_nothing() {
         }
         assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0, "{precision} evaluation allocated");
         assert!(y.iter().all(|v| v.is_finite()));
+    }
+    every_kernel_allocates_nothing();
+}
+
+/// Every kernel this CPU has, on batches of several register blocks. Run
+/// from the test above: the counter is global, so tests must not overlap.
+fn every_kernel_allocates_nothing() {
+    let p = MannParameters::random(MannConfig::paper_io(4, 64), 3);
+    for precision in [Precision::F32, Precision::F16] {
+        for kernel in Kernel::ALL.into_iter().filter(|k| k.is_available()) {
+            let mut net = Mann::new(&p, precision).unwrap();
+            net.set_kernel(kernel).unwrap();
+            let n = 29;
+            let mut sb = net.batch_scratch(n);
+            let x = vec![0.25f32; n * 480];
+            let (mut y, mut g) = (vec![0.0; n * 363], vec![0.0; n * 4]);
+            let mut crowd = CrowdEvaluator::new(&net, n, 2).unwrap();
+            crowd.evaluate(&net, &x, &mut y, &mut g).unwrap();
+            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            for _ in 0..10 {
+                net.evaluate_batch(&x, &mut y, &mut g, &mut sb).unwrap();
+                crowd.evaluate(&net, &x, &mut y, &mut g).unwrap();
+            }
+            assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0, "{precision} {kernel} evaluation allocated");
+            assert!(y.iter().all(|v| v.is_finite()));
+        }
     }
 }

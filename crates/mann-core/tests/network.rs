@@ -1,6 +1,6 @@
 mod common;
 
-use mann_core::{CrowdEvaluator, Mann, MannConfig, MannParameters, Precision};
+use mann_core::{CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, Precision};
 
 fn odd_config() -> MannConfig {
     // Sizes that are not multiples of the kernels' panels or chunks, and a
@@ -160,4 +160,80 @@ fn invalid_parameters_are_rejected() {
     let mut c = odd_config();
     c.gating_indices.push(37);
     assert!(Mann::new(&MannParameters::zeros(c), Precision::F32).is_err());
+}
+
+/// Every kernel this CPU has (all three on the project's machine) gives the
+/// same network for the crowd sizes 1, 3, 17 and 128, in f32 and f16: equal
+/// to one character at a time on the portable kernel up to the order of f32
+/// additions, and to the float64 reference.
+#[test]
+fn every_kernel_evaluates_crowds_like_one_character_at_a_time() {
+    let p = MannParameters::random(MannConfig::paper_io(4, 64), 17);
+    let here: Vec<Kernel> = Kernel::ALL.into_iter().filter(|k| k.is_available()).collect();
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        assert_eq!(here, Kernel::ALL, "an AVX-512 machine must test every kernel");
+    }
+    for precision in [Precision::F32, Precision::F16] {
+        let mut net = Mann::new(&p, precision).unwrap();
+        let c = net.config().clone();
+        let n_max = 128;
+        let x = common::inputs(&p, n_max, 6);
+        // One character at a time, portable kernel: the baseline.
+        net.set_kernel(Kernel::Portable).unwrap();
+        let (mut y1, mut g1) = (vec![0.0; n_max * c.outputs], vec![0.0; n_max * c.experts]);
+        let mut s = net.scratch();
+        for i in 0..n_max {
+            let (yi, gi) = (&mut y1[i * c.outputs..][..c.outputs], &mut g1[i * c.experts..][..c.experts]);
+            net.evaluate(&x[i * c.inputs..][..c.inputs], yi, gi, &mut s).unwrap();
+        }
+        if precision == Precision::F32 {
+            for i in (0..n_max).step_by(31) {
+                let (ry, _) = common::reference(&p, &x[i * c.inputs..][..c.inputs]);
+                assert_close(&y1[i * c.outputs..][..c.outputs], &ry, 1e-4, "portable output");
+            }
+        }
+        for &kernel in &here {
+            net.set_kernel(kernel).unwrap();
+            assert_eq!(net.kernel(), kernel);
+            for n in [1, 3, 17, 128] {
+                let (mut y, mut g) = (vec![0.0; n * c.outputs], vec![0.0; n * c.experts]);
+                net.evaluate_batch(&x[..n * c.inputs], &mut y, &mut g, &mut net.batch_scratch(n)).unwrap();
+                let mut crowd = CrowdEvaluator::new(&net, n, 2).unwrap();
+                let (mut yc, mut gc) = (vec![0.0; n * c.outputs], vec![0.0; n * c.experts]);
+                crowd.evaluate(&net, &x[..n * c.inputs], &mut yc, &mut gc).unwrap();
+                // Hidden layers of 64 and inputs of 480: f32 sums in another
+                // order differ by a few units in the last place of their
+                // terms' magnitude, far below 1e-5 of the outputs here.
+                for (what, out, gate) in [("batch", &y, &g), ("crowd", &yc, &gc)] {
+                    for (i, (a, b)) in out.iter().zip(&y1).enumerate() {
+                        assert!(
+                            (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
+                            "{precision} {kernel} {what} of {n}, output {i}: {a} vs {b}"
+                        );
+                    }
+                    for (a, b) in gate.iter().zip(&g1) {
+                        assert!((a - b).abs() <= 1e-6, "{precision} {kernel} {what} of {n}: gating {a} vs {b}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_kernel_this_cpu_lacks_is_refused_and_the_old_one_kept() {
+    let p = MannParameters::random(odd_config(), 1);
+    let mut net = Mann::new(&p, Precision::F32).unwrap();
+    assert_eq!(net.kernel(), Kernel::detect());
+    for k in Kernel::ALL {
+        let before = net.kernel();
+        match net.set_kernel(k) {
+            Ok(()) => assert!(k.is_available() && net.kernel() == k),
+            Err(e) => {
+                assert!(!k.is_available() && net.kernel() == before);
+                assert!(e.to_string().contains(k.name()), "{e}");
+            }
+        }
+    }
 }
