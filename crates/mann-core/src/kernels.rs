@@ -19,10 +19,56 @@ use half::f16;
 pub(crate) const PANEL: usize = 4;
 pub(crate) const CHUNK: usize = 8;
 
+/// One 64-byte cache line of `N` values of `T`.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Line<T, const N: usize>([T; N]);
+
+/// A buffer whose first value starts a cache line, so that the kernels'
+/// 512-bit loads of whole lines never straddle two (a split load costs about
+/// twice as much, measured on the batch kernel; `Vec<f32>` guarantees only
+/// 4-byte alignment).
+#[derive(Debug, Clone)]
+pub(crate) struct Aligned<T, const N: usize> {
+    lines: Vec<Line<T, N>>,
+    len: usize,
+}
+
+/// f32 values on cache-line boundaries.
+pub(crate) type AlignedF32 = Aligned<f32, 16>;
+
+impl<T: Copy + Default, const N: usize> Aligned<T, N> {
+    pub(crate) fn zeros(len: usize) -> Self {
+        const { assert!(std::mem::size_of::<Line<T, N>>() == N * std::mem::size_of::<T>()) };
+        Self { lines: vec![Line([T::default(); N]); len.div_ceil(N)], len }
+    }
+    fn from_slice(v: &[T]) -> Self {
+        let mut a = Self::zeros(v.len());
+        a.copy_from_slice(v);
+        a
+    }
+}
+
+impl<T, const N: usize> std::ops::Deref for Aligned<T, N> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        // SAFETY: lines are N values of T each, with no padding (checked in
+        // `zeros`), and `len ≤ lines × N`.
+        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast::<T>(), self.len) }
+    }
+}
+
+impl<T, const N: usize> std::ops::DerefMut for Aligned<T, N> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        // SAFETY: as for `deref`, with the buffer borrowed mutably.
+        unsafe { std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast::<T>(), self.len) }
+    }
+}
+
 #[derive(Debug, Clone)]
 enum Store {
-    F32(Vec<f32>),
-    F16(Vec<f16>),
+    F32(Aligned<f32, 16>),
+    F16(Aligned<f16, 32>),
 }
 
 /// A weight matrix in the packed panel layout, in f32 or f16.
@@ -51,8 +97,12 @@ impl PackedMatrix {
                 packed[((panel * (cp / CHUNK) + chunk) * PANEL + lane_row) * CHUNK + lane] = w[r * cols + k];
             }
         }
-        let data =
-            if half { Store::F16(packed.iter().map(|&v| f16::from_f32(v)).collect()) } else { Store::F32(packed) };
+        let data = if half {
+            let h: Vec<f16> = packed.iter().map(|&v| f16::from_f32(v)).collect();
+            Store::F16(Aligned::from_slice(&h))
+        } else {
+            Store::F32(Aligned::from_slice(&packed))
+        };
         Self { rows, cols, data }
     }
 
@@ -229,6 +279,23 @@ pub fn fma_peak_flops(kernel: Kernel) -> Option<f64> {
     None
 }
 
+/// FLOP/s of one matrix product with `kernel`: a `rows × cols` f32 matrix
+/// times `chars` inputs, `reps` times over the same operands (so, for small
+/// ones, from cache: the kernel's arithmetic rate without the memory stream).
+pub fn matrix_probe(kernel: Kernel, rows: usize, cols: usize, chars: usize, reps: usize) -> f64 {
+    let w: Vec<f32> = (0..rows * cols).map(|i| (i % 7) as f32 * 0.1).collect();
+    let m = PackedMatrix::pack(&w, rows, cols, false);
+    let mut x = AlignedF32::zeros(chars * m.padded_cols());
+    x.fill(0.5);
+    let mut z = vec![0.0; chars * m.padded_rows()];
+    let t = std::time::Instant::now();
+    for _ in 0..reps {
+        m.multiply(kernel, std::hint::black_box(&x), chars, &mut z, m.padded_rows());
+    }
+    std::hint::black_box(&z);
+    (2 * rows * cols * chars * reps) as f64 / t.elapsed().as_secs_f64()
+}
+
 mod portable {
     use super::{CHUNK, PANEL};
 
@@ -317,6 +384,7 @@ mod x86 {
             return unsafe { multiply::<true>(w, rp, cp, x, chars, z, z_stride) };
         }
         let per_group = (GROUP / panel).max(1);
+        let esize = if F16 { 2 } else { 4 };
         let (panels, chunks, blocks) = (rp / PANEL, cp / CHUNK, chars.div_ceil(MR));
         // Only written (then read) when widening f16 weights.
         let mut tile = std::mem::MaybeUninit::<[f32; GROUP]>::uninit();
@@ -335,11 +403,22 @@ mod x86 {
                 } else {
                     w.cast::<f32>().add(g0 * panel)
                 };
+                // The next group streams into L2 while this one computes:
+                // its lines are prefetched a few per panel pass, evenly.
+                let (next, next_end) = (g1 * panel * esize, (g1 + per_group).min(panels) * panel * esize);
+                let per_pass = (next_end - next).div_ceil(64).div_ceil(blocks * (g1 - g0)).max(1);
+                let mut ahead = next;
                 for b in 0..blocks {
                     // Blocks of equal size (±1), each at most MR.
                     let (c0, c1) = (b * chars / blocks, (b + 1) * chars / blocks);
                     let xb = x.add(c0 * cp);
                     for p in g0..g1 {
+                        for _ in 0..per_pass {
+                            if ahead < next_end {
+                                _mm_prefetch::<_MM_HINT_T1>(w.add(ahead).cast());
+                                ahead += 64;
+                            }
+                        }
                         let (wp, zp) = (wg.add((p - g0) * panel), z.add(c0 * z_stride + p * PANEL));
                         match c1 - c0 {
                             12 => panel512::<12>(wp, chunks, xb, cp, zp, z_stride),
@@ -446,10 +525,12 @@ mod x86 {
     /// AVX-512F (for `WIDE`) and AVX2/FMA available.
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub(super) unsafe fn fma_probe<const WIDE: bool>(iterations: usize) -> f64 {
+        // Opaque operands: constant ones let the compiler fold the loop.
+        let (a, b, one) = std::hint::black_box((0.999_9f32, 1e-4f32, 1.0f32));
         let t = std::time::Instant::now();
         let lanes = if WIDE {
-            let (a, b) = (_mm512_set1_ps(0.999_9), _mm512_set1_ps(1e-4));
-            let mut acc = [_mm512_set1_ps(1.0); 12];
+            let (a, b) = (_mm512_set1_ps(a), _mm512_set1_ps(b));
+            let mut acc = [_mm512_set1_ps(one); 12];
             for _ in 0..iterations {
                 for v in acc.iter_mut() {
                     *v = _mm512_fmadd_ps(*v, a, b);
@@ -462,8 +543,8 @@ mod x86 {
             std::hint::black_box(s);
             16
         } else {
-            let (a, b) = (_mm256_set1_ps(0.999_9), _mm256_set1_ps(1e-4));
-            let mut acc = [_mm256_set1_ps(1.0); 12];
+            let (a, b) = (_mm256_set1_ps(a), _mm256_set1_ps(b));
+            let mut acc = [_mm256_set1_ps(one); 12];
             for _ in 0..iterations {
                 for v in acc.iter_mut() {
                     *v = _mm256_fmadd_ps(*v, a, b);

@@ -52,5 +52,5 @@ pub use params::{DenseParams, ExpertParams, MAX_ABS_VALUE, MIN_STD, MannParamete
 /// memory-streaming floor an evaluation is compared with, and the FMA peak
 /// a batch is compared with.
 pub mod bench {
-    pub use crate::kernels::{fma_peak_flops, simd_kernel_name, stream_sum};
+    pub use crate::kernels::{fma_peak_flops, matrix_probe, simd_kernel_name, stream_sum};
 }

@@ -10,7 +10,7 @@
 
 use std::sync::Mutex;
 
-use crate::kernels::{CHUNK, Kernel, PackedMatrix, round_up};
+use crate::kernels::{AlignedF32, CHUNK, Kernel, PackedMatrix, round_up};
 use crate::pool::StepPool;
 use crate::{DenseParams, ExpertParams, MannConfig, MannParameters, ModelInfo, ParamsError, ShapeError};
 
@@ -198,10 +198,11 @@ pub struct Scratch {
     capacity: usize,
     /// Sizes this scratch was made for, checked on use.
     config: MannConfig,
-    x: Vec<f32>,
+    // The expert layers' inputs, on cache-line boundaries for the kernels.
+    x: AlignedF32,
     gating: GatingScratch,
-    h0: Vec<f32>,
-    h1: Vec<f32>,
+    h0: AlignedF32,
+    h1: AlignedF32,
     stack: Vec<f32>,
 }
 
@@ -296,15 +297,15 @@ impl Mann {
         Scratch {
             capacity: n,
             config: c.clone(),
-            x: vec![0.0; n * pad(c.inputs)],
+            x: AlignedF32::zeros(n * pad(c.inputs)),
             gating: GatingScratch {
                 input: vec![0.0; pad(c.gating_inputs())],
                 h0: vec![0.0; pad(c.gating_hidden)],
                 h1: vec![0.0; pad(c.gating_hidden)],
                 logits: vec![0.0; pad(c.experts)],
             },
-            h0: vec![0.0; n * pad(c.hidden)],
-            h1: vec![0.0; n * pad(c.hidden)],
+            h0: AlignedF32::zeros(n * pad(c.hidden)),
+            h1: AlignedF32::zeros(n * pad(c.hidden)),
             stack: vec![0.0; n * stack],
         }
     }
