@@ -266,3 +266,43 @@ fn half_precision_error(params: &MannParameters, half: &Mann) -> anyhow::Result<
     }
     Ok((max, (sq / y32.len() as f64).sqrt()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        bench: BenchArgs,
+    }
+
+    fn args(extra: &[&str]) -> BenchArgs {
+        let base = ["mann", "--experts", "2", "--hidden", "16", "--batch", "5", "--threads", "2", "--steps", "6"];
+        Cli::try_parse_from(base.iter().chain(extra)).unwrap().bench
+    }
+
+    #[test]
+    fn compare_lists_and_kernels_parse() {
+        assert_eq!(args(&["--compare"]).compare, Some(vec![]));
+        assert_eq!(args(&["--compare", "avx2,portable"]).compare, Some(vec![Kernel::Avx2, Kernel::Portable]));
+        assert_eq!(args(&["--kernel", "portable"]).kernel, Some(Kernel::Portable));
+        assert!(Cli::try_parse_from(["mann", "--kernel", "sse"]).is_err());
+        assert!(Cli::try_parse_from(["mann", "--kernel", "avx2", "--compare"]).is_err());
+    }
+
+    #[test]
+    fn every_kernel_here_runs_in_one_comparison() {
+        run(args(&["--compare", "--json"])).unwrap();
+        run(args(&["--kernel", "portable", "--precision", "f16"])).unwrap();
+    }
+
+    #[test]
+    fn a_kernel_this_cpu_lacks_is_a_clear_error() {
+        if let Some(k) = Kernel::ALL.into_iter().find(|k| !k.is_available()) {
+            let e = run(args(&["--kernel", k.name()])).unwrap_err().to_string();
+            assert!(e.contains(k.name()), "{e}");
+        }
+    }
+}

@@ -279,23 +279,6 @@ pub fn fma_peak_flops(kernel: Kernel) -> Option<f64> {
     None
 }
 
-/// FLOP/s of one matrix product with `kernel`: a `rows × cols` f32 matrix
-/// times `chars` inputs, `reps` times over the same operands (so, for small
-/// ones, from cache: the kernel's arithmetic rate without the memory stream).
-pub fn matrix_probe(kernel: Kernel, rows: usize, cols: usize, chars: usize, reps: usize) -> f64 {
-    let w: Vec<f32> = (0..rows * cols).map(|i| (i % 7) as f32 * 0.1).collect();
-    let m = PackedMatrix::pack(&w, rows, cols, false);
-    let mut x = AlignedF32::zeros(chars * m.padded_cols());
-    x.fill(0.5);
-    let mut z = vec![0.0; chars * m.padded_rows()];
-    let t = std::time::Instant::now();
-    for _ in 0..reps {
-        m.multiply(kernel, std::hint::black_box(&x), chars, &mut z, m.padded_rows());
-    }
-    std::hint::black_box(&z);
-    (2 * rows * cols * chars * reps) as f64 / t.elapsed().as_secs_f64()
-}
-
 mod portable {
     use super::{CHUNK, PANEL};
 

@@ -8,6 +8,9 @@
 //!   [`CrowdEvaluator`] (many) into caller-owned buffers, allocating nothing.
 //!   With the `ndarray` feature, `Mann::evaluate_array` takes a batch as
 //!   `ndarray` views.
+//! * [`Kernel`]: the matrix kernels (AVX-512 for batches, AVX2, portable),
+//!   chosen at run time from the CPU's features; [`Mann::set_kernel`] forces
+//!   one (to compare them, or test each on one machine).
 //!
 //! ```
 //! use mann_core::{Mann, MannConfig, MannParameters, Precision};
@@ -52,5 +55,5 @@ pub use params::{DenseParams, ExpertParams, MAX_ABS_VALUE, MIN_STD, MannParamete
 /// memory-streaming floor an evaluation is compared with, and the FMA peak
 /// a batch is compared with.
 pub mod bench {
-    pub use crate::kernels::{fma_peak_flops, matrix_probe, simd_kernel_name, stream_sum};
+    pub use crate::kernels::{fma_peak_flops, simd_kernel_name, stream_sum};
 }
