@@ -25,9 +25,9 @@ pub(crate) const CHUNK: usize = 8;
 struct Line<T, const N: usize>([T; N]);
 
 /// A buffer whose first value starts a cache line, so that the kernels'
-/// 512-bit loads of whole lines never straddle two (a split load costs about
-/// twice as much, measured on the batch kernel; `Vec<f32>` guarantees only
-/// 4-byte alignment).
+/// 512-bit loads of whole lines never straddle two (split loads; aligning
+/// made the AVX-512 kernel about 7 % faster in cache, and `Vec<f32>`
+/// promises only 4-byte alignment).
 #[derive(Debug, Clone)]
 pub(crate) struct Aligned<T, const N: usize> {
     lines: Vec<Line<T, N>>,
