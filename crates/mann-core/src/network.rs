@@ -394,8 +394,10 @@ impl Mann {
 }
 
 /// Evaluates batches of characters on several threads: the batch is cut into
-/// one contiguous slice per thread, each with its own [`Scratch`]. The
-/// threads are started once, here; a step allocates nothing.
+/// one contiguous slice per thread, each with its own [`Scratch`] and
+/// evaluated with the model's batch kernel ([`Mann::kernel`]), which streams
+/// the weights once per thread. The threads are started once, here; a step
+/// allocates nothing.
 pub struct CrowdEvaluator {
     pool: StepPool,
     scratches: Vec<Mutex<Scratch>>,
