@@ -67,8 +67,11 @@ fn hills_height(x: f32, z: f32) -> f32 {
 
 /// The start (the origin) is flat. Ahead (+z, |x| < 3 m): five 8 cm stairs
 /// 60 cm deep, a plateau at 40 cm, a 7° ramp down. To the dog's left
-/// (+x, |z| < 3 m): a 10° ramp up to 70 cm, a plateau, seven 10 cm steps down.
+/// (+x, |z| < 3 m): a 12° ramp from x = 4 m up to 70 cm (the slope of
+/// issue 16's pitch target), a plateau to x = 12 m, seven 10 cm steps down.
 fn steps_height(x: f32, z: f32) -> f32 {
+    let ramp = (12.0_f32).to_radians().tan();
+    let ramp_end = 4.0 + 0.7 / ramp;
     let ahead = side_fade(x)
         * match z {
             z if z < 3.0 => 0.0,
@@ -79,7 +82,7 @@ fn steps_height(x: f32, z: f32) -> f32 {
     let left = side_fade(z)
         * match x {
             x if x < 4.0 => 0.0,
-            x if x < 8.0 => (x - 4.0) * 0.7 / 4.0,
+            x if x < ramp_end => (x - 4.0) * ramp,
             x if x < 12.0 => 0.7,
             x => (0.7 - 0.1 * (((x - 12.0) / 0.43).floor() + 1.0)).max(0.0),
         };
@@ -122,6 +125,10 @@ mod tests {
         assert_eq!(t.height(0.0, 0.0), 0.0);
         assert!((t.height(0.0, 7.5) - 0.4).abs() < 1e-4, "plateau ahead");
         assert!((t.height(10.0, 0.0) - 0.7).abs() < 1e-4, "plateau to the left");
+        // The ramp up to it rises at 12°.
+        let rise = (t.height(6.0, 0.0) - t.height(5.0, 0.0)).atan().to_degrees();
+        assert!((rise - 12.0).abs() < 0.05, "ramp at {rise}°");
+        assert!((t.slope_deg(5.5, 0.0) - 12.0).abs() < 0.05);
         // One 8 cm stair rise between the middles of two treads.
         assert!((t.height(0.0, 3.9) - t.height(0.0, 3.3) - 0.08).abs() < 1e-4);
     }
