@@ -17,6 +17,7 @@ use motion::features::{
 use motion::{Action, ActionWeights, JointPose, MANN_JOINTS, RootFrame};
 use terrain::Terrain;
 
+use crate::ground::{self, GroundState, Surface};
 use crate::input::ControlSignal;
 use crate::post::{self, JOINTS, PawLock, PostSettings, Rig};
 use crate::trajectory::{FUTURE_POINTS, POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
@@ -143,11 +144,14 @@ pub struct Character {
     /// `matrices` at the end of the last `reset`.
     standing: [Mat4; JOINTS],
     last_network_ms: f32,
+    last_postprocess_ms: f32,
     frame: u64,
     rejected_frames: u64,
     /// The ground the pose is adapted to after the network (`None`: the flat
     /// plane y = 0). Shared, so a crowd holds one copy.
     terrain: Option<Arc<Terrain>>,
+    /// The terrain adaptation's filtered ground samples.
+    ground: GroundState,
 }
 
 impl std::fmt::Debug for Character {
@@ -212,9 +216,11 @@ impl Character {
             matrices: [Mat4::IDENTITY; JOINTS],
             standing: [Mat4::IDENTITY; JOINTS],
             last_network_ms: 0.0,
+            last_postprocess_ms: 0.0,
             frame: 0,
             rejected_frames: 0,
             terrain: None,
+            ground: GroundState::default(),
         };
         c.parents = c.rig.parents;
         c.reset();
@@ -270,8 +276,16 @@ impl Character {
         let ground = paws.iter().map(|&p| self.net.positions[p].y).sum::<f32>() / paws.len() as f32;
         self.options.post.ground_m = if ground.is_finite() { ground.clamp(0.0, 0.08) } else { 0.0 };
         self.locks = [PawLock::default(); 4];
+        // The standing pose binds skinned characters: on flat ground, whatever the terrain.
+        let terrain = self.terrain.take();
         self.postprocess();
         self.standing = self.matrices;
+        self.terrain = terrain;
+        self.ground.reset();
+        if self.terrain.is_some() {
+            self.locks = [PawLock::default(); 4];
+            self.postprocess();
+        }
         self.frame = 0;
         self.rejected_frames = 0;
     }
@@ -600,6 +614,7 @@ impl Character {
     }
 
     fn postprocess(&mut self) {
+        let started = Instant::now();
         let n = &self.net;
         for j in 0..JOINTS {
             self.rotations[j] = post::rotation_from_axes(n.forwards[j], n.ups[j]);
@@ -610,24 +625,46 @@ impl Character {
             self.positions = n.positions;
         }
         post::aim_rotations(&self.rig, &self.positions, &mut self.rotations);
+        if let Some(t) = self.terrain.as_deref() {
+            let root = &self.points[ROOT_POINT];
+            ground::adapt(&mut self.ground, t, root.direction, root.velocity, &mut self.positions, &mut self.rotations);
+        }
         post::lock_paws(
             &self.options.post,
             &mut self.locks,
             &self.net.positions,
             &self.net_prev_positions,
             self.options.ik,
+            &Surface::new(self.terrain.as_deref()),
             &mut self.positions,
             &mut self.rotations,
         );
         for j in 0..JOINTS {
             self.matrices[j] = Mat4::from_rotation_translation(self.rotations[j], self.positions[j]);
         }
+        self.last_postprocess_ms = started.elapsed().as_secs_f32() * 1000.0;
     }
 
     /// Sets the ground the displayed pose stands on (`None`: flat ground at
-    /// y = 0). The network's own state never sees it.
+    /// y = 0), from the next step on. The network's own state never sees
+    /// it: the pose is adapted after the network (body height, pitch and
+    /// roll from the ground under the legs, paws placed on it by leg IK;
+    /// see docs/controller.md).
     pub fn set_terrain(&mut self, terrain: Option<Arc<Terrain>>) {
         self.terrain = terrain;
+        self.ground.reset();
+        // Held paws stay where they are, on the new ground.
+        let surface = Surface::new(self.terrain.as_deref());
+        let ground_m = self.options.post.ground_m;
+        for l in &mut self.locks {
+            l.anchor.y = ground_m + surface.height(l.anchor.x, l.anchor.z);
+        }
+    }
+    /// Height of the ground under the dog's body (m; the adapted pose's
+    /// filtered ground plane under its middle, 0 on flat ground): where a
+    /// camera following the dog looks.
+    pub fn ground_height_m(&self) -> f32 {
+        if self.terrain.is_some() { self.ground.centre_m } else { 0.0 }
     }
     /// The ground the displayed pose stands on, if not flat.
     pub fn terrain(&self) -> Option<&Arc<Terrain>> {
@@ -714,6 +751,11 @@ impl Character {
     /// Wall time of the last network evaluation (the original's "ms for NN").
     pub fn last_network_ms(&self) -> f32 {
         self.last_network_ms
+    }
+    /// Wall time of the last post-processing (rotations, bone lengths,
+    /// terrain adaptation, paw locking), milliseconds.
+    pub fn last_postprocess_ms(&self) -> f32 {
+        self.last_postprocess_ms
     }
     /// Frames stepped since the last reset.
     pub fn frame(&self) -> u64 {

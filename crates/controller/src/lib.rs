@@ -35,6 +35,7 @@ use std::path::{Path, PathBuf};
 
 mod character;
 mod gamepad;
+mod ground;
 mod input;
 mod post;
 mod script;

@@ -7,6 +7,7 @@ use motion::rig::{LEGS, Leg, LegIk};
 use motion::{ContactThresholds, MANN_JOINTS, Skeleton};
 
 use crate::FPS;
+use crate::ground::Surface;
 
 pub const JOINTS: usize = MANN_JOINTS.len();
 
@@ -170,7 +171,8 @@ pub fn solve_leg(leg: &Leg, goal: Vec3, pos: &mut [Vec3; JOINTS], rot: &mut [Qua
 
 /// Contact detection and paw locking for one frame. `raw` are the
 /// network's positions (this and the previous frame), `pos`/`rot` the
-/// display pose, changed in place when `ik` is on.
+/// display pose, changed in place when `ik` is on. Anchors and the floor
+/// lie on `surface` (heights `ground_m` and `floor_m` above it).
 #[allow(clippy::too_many_arguments)]
 pub fn lock_paws(
     s: &PostSettings,
@@ -178,6 +180,7 @@ pub fn lock_paws(
     raw: &[Vec3; JOINTS],
     raw_prev: &[Vec3; JOINTS],
     ik: bool,
+    surface: &Surface,
     pos: &mut [Vec3; JOINTS],
     rot: &mut [Quat; JOINTS],
 ) {
@@ -198,7 +201,7 @@ pub fn lock_paws(
             // A new contact anchors where the paw is shown now: the predicted
             // paw, or, while an old lock still fades out, its blended position.
             let at = shown.lerp(l.anchor, l.weight * l.weight * (3.0 - 2.0 * l.weight));
-            l.anchor = Vec3::new(at.x, s.ground_m, at.z);
+            l.anchor = Vec3::new(at.x, s.ground_m + surface.height(at.x, at.z), at.z);
         }
         l.weight = if l.contact {
             (l.weight + dt / s.lock_in_s.max(dt)).min(1.0)
@@ -206,8 +209,9 @@ pub fn lock_paws(
             (l.weight - dt / s.release_s.max(dt)).max(0.0)
         };
         if l.weight <= 0.0 {
-            if shown.y < s.floor_m {
-                solve_leg(leg, Vec3::new(shown.x, s.floor_m, shown.z), pos, rot);
+            let floor = s.floor_m + surface.height(shown.x, shown.z);
+            if shown.y < floor {
+                solve_leg(leg, Vec3::new(shown.x, floor, shown.z), pos, rot);
             }
             continue;
         }
@@ -215,11 +219,12 @@ pub fn lock_paws(
         let drift = flat.length();
         if drift > s.max_drift_m {
             l.anchor += flat * ((drift - s.max_drift_m) / drift);
+            l.anchor.y = s.ground_m + surface.height(l.anchor.x, l.anchor.z);
         }
         // Smoothstep: the paw eases into and out of its lock without a velocity jump.
         let w = l.weight * l.weight * (3.0 - 2.0 * l.weight);
         let mut goal = shown.lerp(l.anchor, w);
-        goal.y = goal.y.max(s.floor_m);
+        goal.y = goal.y.max(s.floor_m + surface.height(goal.x, goal.z));
         solve_leg(leg, goal, pos, rot);
     }
 }

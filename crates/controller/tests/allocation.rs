@@ -29,5 +29,17 @@ fn step_allocates_nothing() {
         let n = counted.count_total;
         assert_eq!(n, 0, "400 steps (ik {ik}) allocated {n} times");
     }
-    assert_eq!(c.frame(), 801);
+    // On terrain, the adaptation allocates nothing either.
+    c.set_terrain(Some(std::sync::Arc::new(controller::Terrain::built_in(terrain::BuiltIn::Hills))));
+    for ik in [true, false] {
+        c.options_mut().ik = ik;
+        let counted = allocation_counter::measure(|| {
+            for i in 0..400 {
+                c.step(&signals[(i / 100) % signals.len()]);
+            }
+        });
+        let n = counted.count_total;
+        assert_eq!(n, 0, "400 steps on terrain (ik {ik}) allocated {n} times");
+    }
+    assert_eq!(c.frame(), 1601);
 }
