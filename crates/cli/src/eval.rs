@@ -16,6 +16,7 @@ use motion::{ActionWeights, MANN_JOINTS, PawPenetration, PawSlip, RootFrame};
 use serde_json::{Value, json};
 
 use crate::stances::{self, GaitTable};
+use crate::terrain::TerrainArgs;
 
 #[derive(ClapArgs, Debug)]
 pub struct Args {
@@ -40,6 +41,14 @@ pub struct Args {
     /// Also write the results as JSON.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Measure on this ground instead (paws against the surface, hips
+    /// height and slip against flat ground, pitch on ramps): runs the
+    /// terrain scripts on it and on flat ground.
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    /// Folder of the terrain scripts [default: assets/scripts/eval/terrain of this workspace].
+    #[arg(long, requires = "terrain")]
+    pub terrain_scripts: Option<PathBuf>,
 }
 
 /// One frame of a rollout.
@@ -528,6 +537,9 @@ fn markdown(r: &Value) -> String {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    if a.terrain.terrain.is_some() {
+        return crate::terrain_eval::run(&a);
+    }
     let dir = a.scripts.clone().unwrap_or_else(|| {
         let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scripts/eval");
         if ws.exists() { ws } else { PathBuf::from("assets/scripts/eval") }

@@ -14,6 +14,7 @@ mod rollout;
 mod stances;
 mod synth;
 mod terrain;
+mod terrain_eval;
 mod train;
 
 #[derive(Parser)]
@@ -49,7 +50,7 @@ enum Command {
     MakeDog(make_dog::Args),
     /// Drive the dog headless with a control script; one CSV row per 60 Hz frame.
     Rollout(rollout::Args),
-    /// Measure a model in the character loop (slip, speed, poses, stability, expert use).
+    /// Measure a model in the character loop (slip, speed, poses, stability, expert use; on a terrain with --terrain).
     Eval(eval::Args),
     /// Write a built-in terrain (hills, steps) as a 16-bit PNG heightmap.
     Terrain(terrain::Args),

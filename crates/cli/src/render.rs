@@ -1,15 +1,19 @@
 //! `mann render`: draw a character offscreen and write a PNG, in its bind
 //! pose or, with `--script S.json --at-s T`, in the pose of a headless
-//! rollout at time T; `--bench N` also times N frames.
+//! rollout at time T (on a terrain with `--terrain`); `--bench N` also
+//! times N frames.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, anyhow, bail};
 use clap::Args as ClapArgs;
-use controller::{Character, CharacterOptions, FPS, Script};
+use controller::{Character, CharacterOptions, FPS, Script, Terrain};
 use renderer::glam::{Mat4, Vec3};
 use renderer::{DebugLines, Model, PoseBinding, Snapshot, View};
+
+use crate::terrain::TerrainArgs;
 
 #[derive(ClapArgs)]
 pub struct Args {
@@ -41,6 +45,9 @@ pub struct Args {
     /// Also render this many frames and report the mean frame time.
     #[arg(long)]
     pub bench: Option<usize>,
+    /// With `--script`, the dog is posed on this ground.
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
     /// Output PNG.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -58,9 +65,11 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let model = Model::load(&args.character)?;
+    // The ground of the scene; a bad heightmap fails before the GPU starts.
+    let terrain = args.terrain.load()?;
     // Roll out before starting the GPU, so a bad script or model fails fast.
     let rollout = match (&args.script, args.at_s) {
-        (Some(script), Some(t)) => Some(rollout_pose(&args, script, t)?),
+        (Some(script), Some(t)) => Some(rollout_pose(&args, script, t, terrain.clone())?),
         _ => None,
     };
     let (width, height) = args.size;
@@ -70,7 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(rollout) => {
             let world = bind_rollout(&snap.model, &rollout)?;
             // Frame and shadow the dog where it walked to.
-            let shift = Vec3::new(rollout.root.x, 0.0, rollout.root.z);
+            let shift = Vec3::new(rollout.root.x, rollout.ground_m, rollout.root.z);
             snap.bounds = (snap.bounds.0 + shift, snap.bounds.1 + shift);
             if args.skeleton {
                 let positions: Vec<Vec3> = rollout.world.iter().map(|m| m.w_axis.truncate()).collect();
@@ -120,18 +129,26 @@ struct Rollout {
     standing: Vec<Mat4>,
     parents: Vec<Option<usize>>,
     root: Vec3,
+    /// Height of the ground under the dog (0 on flat ground).
+    ground_m: f32,
     /// Trajectory, contacts and target direction at the shown frame.
     debug: DebugLines,
 }
 
-/// Runs `script` from a reset for the frames up to `t_s`, as `mann rollout` does.
-fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow::Result<Rollout> {
+/// Runs `script` from a reset for the frames up to `t_s` on `terrain`, as `mann rollout` does.
+fn rollout_pose(
+    args: &Args,
+    script_path: &std::path::Path,
+    t_s: f32,
+    terrain: Option<Arc<Terrain>>,
+) -> anyhow::Result<Rollout> {
     let script = Script::read(script_path)?;
     if !t_s.is_finite() || t_s < 0.0 || t_s > script.duration_s() {
         bail!("--at-s {t_s} is outside {} (0–{} s)", script_path.display(), script.duration_s());
     }
     let model = args.model.clone().unwrap_or_else(controller::default_model_path);
     let mut character = Character::load(&model, CharacterOptions::default())?;
+    character.set_terrain(terrain.clone());
     character.reset();
     let standing = character.standing_world_matrices().to_vec();
     // Frame f shows the state after the step at f / 60 s (as in `mann rollout`).
@@ -141,7 +158,12 @@ fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow:
     }
     tracing::info!(frames, model = %model.display(), root = ?character.root_position(), "rolled out");
     let t = character.trajectory();
-    let points: Vec<Vec3> = (0..t.len()).map(|i| t.position(i)).collect();
+    // The trajectory is the network's, on flat ground: drawn on the terrain's surface.
+    let on_ground = |p: Vec3| match &terrain {
+        Some(g) => Vec3::new(p.x, g.height(p.x, p.z), p.z),
+        None => p,
+    };
+    let points: Vec<Vec3> = (0..t.len()).map(|i| on_ground(t.position(i))).collect();
     let directions: Vec<Vec3> = (0..t.len()).map(|i| t.direction(i)).collect();
     let velocities: Vec<Vec3> = (0..t.len()).map(|i| t.velocity(i)).collect();
     let mut debug = DebugLines::default();
@@ -149,7 +171,12 @@ fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow:
     let joints = character.joint_positions();
     let paws = motion::skeleton::mann::PAWS.map(|j| joints[j]);
     debug.contacts(&paws, &character.contacts());
-    debug.arrow(character.root_position(), character.target_direction(), 0.5, renderer::lines::colors::TARGET);
+    debug.arrow(
+        on_ground(character.root_position()),
+        character.target_direction(),
+        0.5,
+        renderer::lines::colors::TARGET,
+    );
     Ok(Rollout {
         debug,
         names: character.joint_names(),
@@ -157,6 +184,7 @@ fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow:
         standing,
         parents: character.parents().to_vec(),
         root: character.root_position(),
+        ground_m: character.ground_height_m(),
     })
 }
 
@@ -194,6 +222,7 @@ mod tests {
             standing,
             parents: vec![],
             root: Vec3::Z * 2.0,
+            ground_m: 0.0,
             debug: DebugLines::default(),
         };
         let world = bind_rollout(&model, &rollout).unwrap();
@@ -216,6 +245,7 @@ mod tests {
             skeleton: false,
             debug: false,
             bench: None,
+            terrain: TerrainArgs::default(),
             output: std::env::temp_dir().join("mann-render-test.png"),
         }
     }
@@ -228,7 +258,7 @@ mod tests {
         }
         let a = args("assets/scripts/trot-sit.json", 3.0);
         let model = Model::load(&a.character).unwrap();
-        let rollout = rollout_pose(&a, a.script.as_deref().unwrap(), 3.0).unwrap();
+        let rollout = rollout_pose(&a, a.script.as_deref().unwrap(), 3.0, None).unwrap();
         assert!(rollout.root.z > 1.0, "after 2 s of trot the dog is at {}", rollout.root);
         let world = bind_rollout(&model, &rollout).unwrap();
         let mut palette = Vec::new();

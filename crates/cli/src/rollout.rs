@@ -1,5 +1,5 @@
 //! `mann rollout`: drives the character headless with a control script and
-//! writes one CSV row per 60 Hz frame.
+//! writes one CSV row per 60 Hz frame, on flat ground or a terrain.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
 use controller::{Character, CharacterOptions, FPS, Script};
+
+use crate::terrain::TerrainArgs;
 
 #[derive(ClapArgs, Debug)]
 pub struct Args {
@@ -25,18 +27,24 @@ pub struct Args {
     /// Show the network's bone lengths instead of the skeleton's.
     #[arg(long)]
     pub no_fixed_bones: bool,
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let script = Script::read(&a.script)?;
+    let terrain = a.terrain.load()?;
     let model = a.model.clone().unwrap_or_else(controller::default_model_path);
     let options = CharacterOptions { ik: !a.no_ik, fixed_bone_lengths: !a.no_fixed_bones, ..Default::default() };
     let mut character = Character::load(&model, options)?;
+    // The network walks as on flat ground; the shown pose (the CSV's joints) stands on the terrain.
+    character.set_terrain(terrain);
     let frames = rollout_to_csv(&mut character, &script, &a.output)?;
     tracing::info!(
-        "{frames} frames ({:.1} s) of {} with {} → {}",
+        "{frames} frames ({:.1} s) of {} on {} with {} → {}",
         frames as f32 / FPS,
         a.script.display(),
+        a.terrain.describe(),
         model.display(),
         a.output.display()
     );
