@@ -1,5 +1,7 @@
 //! Times `Character::step` (whole frame: control, encode, network, decode,
-//! post-processing) and the network evaluation inside it.
+//! post-processing) and the network evaluation inside it; then the
+//! post-processing alone on flat ground and on the built-in hills, two dogs
+//! stepped alternately so that both see the same machine load.
 //!
 //! `cargo run --release -p controller --example step_bench -- [MODEL] [FRAMES]`
 //! (MODEL defaults to the built-in `assets/models/dog.safetensors`).
@@ -7,7 +9,9 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use controller::{Character, CharacterOptions, ControlSignal, Gait};
+use std::sync::Arc;
+
+use controller::{Character, CharacterOptions, ControlSignal, Gait, Terrain};
 use glam::Vec2;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -47,5 +51,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             mean(&net_ms)
         );
     }
+    // Post-processing on flat ground against on the hills, alternately.
+    let mut hills = Character::load(&model, CharacterOptions::default())?;
+    hills.set_terrain(Some(Arc::new(Terrain::built_in(terrain::BuiltIn::Hills))));
+    c.options_mut().ik = true;
+    c.reset();
+    hills.reset();
+    let (mut flat_ms, mut hills_ms) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+    for f in 0..frames {
+        let s = &signals[(f / 300) % signals.len()];
+        c.step(s);
+        flat_ms.push(c.last_postprocess_ms() as f64);
+        hills.step(s);
+        hills_ms.push(hills.last_postprocess_ms() as f64);
+    }
+    flat_ms.sort_by(f64::total_cmp);
+    hills_ms.sort_by(f64::total_cmp);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let pct = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p) as usize];
+    println!(
+        "{{\"post_ms_flat_mean\": {:.4}, \"post_ms_flat_p99\": {:.4}, \"post_ms_hills_mean\": {:.4}, \"post_ms_hills_p50\": {:.4}, \"post_ms_hills_p99\": {:.4}}}",
+        mean(&flat_ms),
+        pct(&flat_ms, 0.99),
+        mean(&hills_ms),
+        pct(&hills_ms, 0.5),
+        pct(&hills_ms, 0.99)
+    );
     Ok(())
 }
