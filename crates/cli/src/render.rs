@@ -287,6 +287,35 @@ mod tests {
     }
 
     #[test]
+    fn on_the_hills_the_dog_is_posed_on_the_ground() {
+        if !controller::default_model_path().exists() {
+            eprintln!("skipped: no built-in model at {}", controller::default_model_path().display());
+            return;
+        }
+        let mut a = args("assets/scripts/trot-sit.json", 3.0);
+        a.terrain = TerrainArgs { terrain: Some("hills".into()), ..Default::default() };
+        let hills = a.terrain.load().unwrap().unwrap();
+        let model = Model::load(&a.character).unwrap();
+        let rollout = rollout_pose(&a, a.script.as_deref().unwrap(), 3.0, Some(hills.clone())).unwrap();
+        let ground = hills.height(rollout.root.x, rollout.root.z);
+        assert!(ground > 0.05, "the hills stand above y = 0 here, not at {ground} m");
+        assert!((rollout.ground_m - ground).abs() < 0.1, "ground under the body {} m", rollout.ground_m);
+        let world = bind_rollout(&model, &rollout).unwrap();
+        let mut palette = Vec::new();
+        model.palette_from_world(&world, Mat4::IDENTITY, &mut palette);
+        // The mesh's lowest point over the ground under it: the paws stand on the hills.
+        let clearance = model.primitives[0]
+            .vertices
+            .iter()
+            .map(|v| {
+                let p = renderer::skin_position(v, &palette);
+                p.y - hills.height(p.x, p.z)
+            })
+            .fold(f32::INFINITY, f32::min);
+        assert!(clearance.abs() < 0.06, "lowest vertex {clearance} m above the hills");
+    }
+
+    #[test]
     fn a_time_outside_the_script_is_an_error_naming_it() {
         let a = args("assets/scripts/trot-sit.json", 99.0);
         let e = run(a).unwrap_err().to_string();
