@@ -251,6 +251,9 @@ impl Character {
         self.trajectory_correction = 1.0;
         self.pid.reset();
         self.locks = [PawLock::default(); 4];
+        // Settle and take the standing pose on flat ground, whatever the
+        // terrain: the standing pose binds skinned characters.
+        let terrain = self.terrain.take();
         // The mean output pose is in the root frame of its frame: here the origin.
         let mean = self.model.output_mean();
         let root = start.root();
@@ -276,8 +279,6 @@ impl Character {
         let ground = paws.iter().map(|&p| self.net.positions[p].y).sum::<f32>() / paws.len() as f32;
         self.options.post.ground_m = if ground.is_finite() { ground.clamp(0.0, 0.08) } else { 0.0 };
         self.locks = [PawLock::default(); 4];
-        // The standing pose binds skinned characters: on flat ground, whatever the terrain.
-        let terrain = self.terrain.take();
         self.postprocess();
         self.standing = self.matrices;
         self.terrain = terrain;

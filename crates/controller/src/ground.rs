@@ -71,14 +71,12 @@ pub struct GroundState {
     primed: bool,
     /// Height of the fitted ground plane under the body's middle (m).
     pub centre_m: f32,
-    /// The body's rotation from flat ground to the terrain.
-    pub tilt: Quat,
 }
 
 impl GroundState {
     /// Forgets the filter: the next frame starts from the ground it samples.
     pub fn reset(&mut self) {
-        *self = GroundState { tilt: Quat::IDENTITY, ..GroundState::default() };
+        *self = GroundState::default();
     }
 }
 
@@ -144,7 +142,6 @@ pub fn adapt(
     }
     let tilt = Quat::from_rotation_arc(Vec3::Y, normal);
     state.centre_m = centre;
-    state.tilt = tilt;
 
     // The body turns about its middle at the height of its leg tops.
     let tops_y = 0.25 * l.iter().map(|leg| r[leg.top].y).sum::<f32>();

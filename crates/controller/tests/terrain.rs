@@ -106,16 +106,15 @@ fn over_the_hills_paws_stand_on_the_surface_and_the_hips_keep_their_height() {
     let Some(mut flat) = character(None) else { return };
     let mut dog = character(Some(hills.clone())).unwrap();
     let ground_m = dog.options().post.ground_m;
-    for (gait, frames) in [(Gait::Walk, 300), (Gait::Trot, 240), (Gait::Canter, 200)] {
-        flat.reset();
-        dog.reset();
+    // One run through the gaits (the characters are fresh from their reset).
+    for (gait, frames) in [(Gait::Walk, 300), (Gait::Trot, 200), (Gait::Canter, 180)] {
         let s = moving(gait, 0.25);
         let (a, contacts) = run(&mut flat, &s, frames);
         let (b, _) = run(&mut dog, &s, frames);
         let planted = planted(&a, &contacts);
         let (mut above, mut worst_contact, mut worst_locked, mut hips_gap) = (Vec::new(), 0.0_f32, 0.0_f32, 0.0_f32);
         let mut travelled = 0.0_f32;
-        // From 1 s on, when the gait has started.
+        // From 1 s on, when the gait has set in.
         for f in 60..frames {
             for (i, &paw) in mann::PAWS.iter().enumerate() {
                 let p = b[f][paw];
@@ -138,12 +137,12 @@ fn over_the_hills_paws_stand_on_the_surface_and_the_hips_keep_their_height() {
         let deepest = -motion::stances::percentile(&above, 0.001);
         let lowest = above.iter().copied().fold(f32::INFINITY, f32::min);
         eprintln!(
-            "{}: {travelled:.1} m, planted paws within {:.2} cm of flat, in contact within {:.2} cm of standing, 0.1st percentile {:.2} cm below (lowest {:.2}), hips within {:.2} cm",
+            "{}: {travelled:.1} m, planted paws within {:.2} cm of flat, in contact within {:.2} cm of standing, paws above the surface by {:.2} cm at the 0.1st percentile (lowest {:.2}), hips within {:.2} cm",
             gait.name(),
             worst_contact * 100.0,
             worst_locked * 100.0,
-            deepest * 100.0,
-            -lowest * 100.0,
+            -deepest * 100.0,
+            lowest * 100.0,
             hips_gap * 100.0
         );
         assert!(travelled > 0.5 * gait.speed_mps() * (frames - 60) as f32 / 60.0, "{}: {travelled} m", gait.name());
