@@ -31,7 +31,11 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let n = vec3<f32>(0.0, 1.0, 0.0);
     let dist = length(in.world - g.eye.xyz);
     let fade = 1.0 - smoothstep(g.params.x * 0.3, g.params.x, dist);
-    let lines = max(grid(in.world.xz, 1.0) * 0.5, grid(in.world.xz, 0.25) * 0.2) * fade;
+    var lines = grid(in.world.xz, 1.0) * 0.5;
+    if (FINE_GRID) {
+        lines = max(lines, grid(in.world.xz, 0.25) * 0.2);
+    }
+    lines *= fade;
     let albedo = g.ground_color.rgb * (1.0 - lines);
     let l = normalize(g.light_dir.xyz);
     let shadow = shadow_factor(in.world, n);

@@ -1,14 +1,21 @@
-// Directional light with a 3x3 PCF shadow map, hemispheric sky/ground ambient.
+// Directional light with a shadow map (3x3 PCF, or one tap: the PCF constant;
+// none without SHADOWS), hemispheric sky/ground ambient.
 @group(0) @binding(1) var shadow_map: texture_depth_2d;
 @group(0) @binding(2) var shadow_sampler: sampler_comparison;
 
 fn shadow_factor(world: vec3<f32>, normal: vec3<f32>) -> f32 {
+    if (!SHADOWS) {
+        return 1.0;
+    }
     // Normal offset hides acne on surfaces grazing the light.
     let p = g.light_view_proj * vec4<f32>(world + normal * 0.01, 1.0);
     let ndc = p.xyz / p.w;
     let uv = vec2<f32>(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
     if (any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0)) || ndc.z > 1.0) {
         return 1.0;
+    }
+    if (!PCF) {
+        return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, ndc.z - 0.0015);
     }
     var lit = 0.0;
     let texel = g.params.y;

@@ -7,6 +7,8 @@ struct VsIn {
     @location(3) color: vec4<f32>,
     @location(4) joints: vec4<u32>,
     @location(5) weights: vec4<f32>,
+    // xyz: tangent, w: bitangent sign.
+    @location(6) tangent: vec4<f32>,
 };
 
 @group(1) @binding(0) var<storage, read> palette: array<mat4x4<f32>>;

@@ -39,6 +39,7 @@ pub mod lines;
 pub mod model;
 pub mod pose;
 pub mod renderer;
+pub mod settings;
 pub mod snapshot;
 
 /// Re-exported so callers name the same versions.
@@ -49,9 +50,10 @@ pub use camera::{CameraMatrices, OrbitCamera};
 pub use error::{GltfError, RenderError};
 pub use gpu::{Acquired, Gpu, OFFSCREEN_FORMAT, OffscreenTarget, WindowSurface};
 pub use lines::DebugLines;
-pub use model::{MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Model, Vertex, skin_position};
+pub use model::{AlphaMode, MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Material, Model, Vertex, skin_position};
 pub use pose::{Pose, PoseBinding};
 pub use renderer::{FrameData, Lighting, ModelDraw, ModelId, Renderer};
+pub use settings::{GroundStyle, Quality, RenderSettings, ShadowFilter, SkyStyle, is_software_adapter};
 pub use snapshot::{Snapshot, View};
 
 /// Renders one frame into `target` and reads it back.

@@ -14,7 +14,7 @@ use gltf::mesh::Semantic;
 
 use crate::error::GltfError;
 
-/// One vertex as the GPU reads it (96 bytes).
+/// One vertex as the GPU reads it (112 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct Vertex {
@@ -26,6 +26,10 @@ pub struct Vertex {
     /// Palette slots; unused slots have weight 0.
     pub joints: [u32; 4],
     pub weights: [f32; 4],
+    /// Tangent (xyz) and bitangent sign (w) for normal maps: the glTF
+    /// `TANGENT` attribute, or MikkTSpace where a normal-mapped primitive
+    /// has none; `[1, 0, 0, 1]` where no normal map needs one.
+    pub tangent: [f32; 4],
 }
 
 /// A node of the glTF hierarchy.
@@ -46,12 +50,44 @@ pub struct Skin {
     pub palette_offset: usize,
 }
 
+/// How a material's alpha is used (glTF `alphaMode`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AlphaMode {
+    /// Alpha ignored.
+    Opaque,
+    /// Fragments with alpha below `cutoff` are discarded (in the shadow too).
+    Mask { cutoff: f32 },
+    /// Blended over what is behind, drawn after the opaque scene, back to front.
+    Blend,
+}
+
 /// The part of a material this renderer uses.
 #[derive(Clone, Debug)]
 pub struct Material {
     pub base_color: Vec4,
     /// Index into [`Model::textures`].
     pub base_color_texture: Option<usize>,
+    pub alpha_mode: AlphaMode,
+    /// Both faces drawn (else back faces are culled).
+    pub double_sided: bool,
+    /// Tangent-space normal map: index into [`Model::textures`].
+    pub normal_texture: Option<usize>,
+    /// glTF `normalTexture.scale`: scales the map's X and Y.
+    pub normal_scale: f32,
+}
+
+impl Default for Material {
+    /// The glTF default material: white, opaque, single-sided.
+    fn default() -> Self {
+        Material {
+            base_color: Vec4::ONE,
+            base_color_texture: None,
+            alpha_mode: AlphaMode::Opaque,
+            double_sided: false,
+            normal_texture: None,
+            normal_scale: 1.0,
+        }
+    }
 }
 
 /// An RGBA8 (sRGB-encoded) image.
@@ -194,9 +230,19 @@ impl Model {
             .materials()
             .map(|m| {
                 let pbr = m.pbr_metallic_roughness();
+                let alpha_mode = match m.alpha_mode() {
+                    gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+                    gltf::material::AlphaMode::Mask => AlphaMode::Mask { cutoff: m.alpha_cutoff().unwrap_or(0.5) },
+                    gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+                };
+                let normal = m.normal_texture();
                 Material {
                     base_color: Vec4::from_array(pbr.base_color_factor()),
                     base_color_texture: pbr.base_color_texture().map(|t| t.texture().source().index()),
+                    alpha_mode,
+                    double_sided: m.double_sided(),
+                    normal_scale: normal.as_ref().map_or(1.0, |t| t.scale()),
+                    normal_texture: normal.map(|t| t.texture().source().index()),
                 }
             })
             .collect();
@@ -276,7 +322,26 @@ impl Model {
                     Some(c) => c.into_rgba_f32().map(Vec4::from_array).collect(),
                     None => vec![Vec4::ONE; n],
                 };
-                for (attr, len) in [("NORMAL", normals.len()), ("TEXCOORD_0", uvs.len()), ("COLOR_0", colors.len())] {
+                let material = prim.material().index();
+                if let Some(m) = material
+                    && [materials[m].base_color_texture, materials[m].normal_texture]
+                        .iter()
+                        .any(|t| t.is_some_and(|t| t >= textures.len()))
+                {
+                    return Err(bad(format!("{what}: material {m} names a missing texture")));
+                }
+                let normal_mapped = material.is_some_and(|m| materials[m].normal_texture.is_some());
+                let tangents: Vec<Vec4> = match reader.read_tangents() {
+                    Some(t) => t.map(Vec4::from_array).collect(),
+                    None if normal_mapped => mikktspace_tangents(&positions, &normals, &uvs, &indices),
+                    None => vec![Vec4::new(1.0, 0.0, 0.0, 1.0); n],
+                };
+                for (attr, len) in [
+                    ("NORMAL", normals.len()),
+                    ("TEXCOORD_0", uvs.len()),
+                    ("COLOR_0", colors.len()),
+                    ("TANGENT", tangents.len()),
+                ] {
                     if len != n {
                         return Err(bad(format!("{what}: {attr} has {len} entries for {n} vertices")));
                     }
@@ -329,14 +394,10 @@ impl Model {
                         color: colors[i].to_array(),
                         joints: skinning[i].0,
                         weights: skinning[i].1,
+                        tangent: tangents[i].to_array(),
                     })
                     .collect();
-                if let Some(m) = prim.material().index()
-                    && materials[m].base_color_texture.is_some_and(|t| t >= textures.len())
-                {
-                    return Err(bad(format!("{what}: material {m} names a missing texture")));
-                }
-                primitives.push(Primitive { vertices, indices, material: prim.material().index(), node: node.index() });
+                primitives.push(Primitive { vertices, indices, material, node: node.index() });
             }
         }
         if primitives.is_empty() {
@@ -505,9 +566,10 @@ fn check_primitive(prim: &gltf::Primitive<'_>, buffers: &[gltf::buffer::Data]) -
         check_accessor(&a, buffers, &[(U8, Scalar), (U16, Scalar), (U32, Scalar)])
             .map_err(|p| format!("indices: {p}"))?;
     }
-    let kinds: [(Semantic, &[(DataType, Dimensions)]); 6] = [
+    let kinds: [(Semantic, &[(DataType, Dimensions)]); 7] = [
         (Semantic::Positions, &[(F32, Vec3)]),
         (Semantic::Normals, &[(F32, Vec3)]),
+        (Semantic::Tangents, &[(F32, Vec4)]),
         (Semantic::TexCoords(0), &[(F32, Vec2), (U8, Vec2), (U16, Vec2)]),
         (Semantic::Colors(0), &[(F32, Vec3), (U8, Vec3), (U16, Vec3), (F32, Vec4), (U8, Vec4), (U16, Vec4)]),
         (Semantic::Joints(0), &[(U8, Vec4), (U16, Vec4)]),
@@ -577,6 +639,52 @@ fn topological_order(nodes: &[Node]) -> Option<Vec<usize>> {
     let mut order: Vec<usize> = (0..nodes.len()).collect();
     order.sort_by_key(|&i| depth[i]);
     Some(order)
+}
+
+/// MikkTSpace tangents (what the glTF spec asks for when a normal-mapped
+/// primitive has no `TANGENT`), one per vertex: where the algorithm splits
+/// a vertex the last face's tangent wins, as in other glTF viewers.
+fn mikktspace_tangents(positions: &[Vec3], normals: &[Vec3], uvs: &[Vec2], indices: &[u32]) -> Vec<Vec4> {
+    struct Mesh<'a> {
+        positions: &'a [Vec3],
+        normals: &'a [Vec3],
+        uvs: &'a [Vec2],
+        indices: &'a [u32],
+        tangents: Vec<Vec4>,
+    }
+    impl Mesh<'_> {
+        fn vertex(&self, face: usize, vert: usize) -> usize {
+            self.indices[face * 3 + vert] as usize
+        }
+    }
+    impl bevy_mikktspace::Geometry for Mesh<'_> {
+        fn num_faces(&self) -> usize {
+            self.indices.len() / 3
+        }
+        fn num_vertices_of_face(&self, _face: usize) -> usize {
+            3
+        }
+        fn position(&self, face: usize, vert: usize) -> [f32; 3] {
+            self.positions[self.vertex(face, vert)].to_array()
+        }
+        fn normal(&self, face: usize, vert: usize) -> [f32; 3] {
+            self.normals[self.vertex(face, vert)].normalize_or(Vec3::Y).to_array()
+        }
+        fn tex_coord(&self, face: usize, vert: usize) -> [f32; 2] {
+            self.uvs[self.vertex(face, vert)].to_array()
+        }
+        fn set_tangent(&mut self, tangent: Option<bevy_mikktspace::TangentSpace>, face: usize, vert: usize) {
+            if let Some(t) = tangent {
+                let v = self.vertex(face, vert);
+                self.tangents[v] = Vec4::from_array(t.tangent_encoded());
+            }
+        }
+    }
+    let mut mesh =
+        Mesh { positions, normals, uvs, indices, tangents: vec![Vec4::new(1.0, 0.0, 0.0, 1.0); positions.len()] };
+    // The error type has no values: generation cannot fail.
+    let _ = bevy_mikktspace::generate_tangents(&mut mesh);
+    mesh.tangents
 }
 
 fn smooth_normals(positions: &[Vec3], indices: &[u32]) -> Vec<Vec3> {

@@ -1,18 +1,20 @@
-//! The scene renderer: pipelines and targets are built once; `render`
-//! records one frame (shadow pass, then sky, ground, characters and debug
-//! lines in one MSAA pass resolved into the caller's target view).
+//! The scene renderer: pipelines and targets are built once (and again
+//! when [`RenderSettings`] change); `render` records one frame (shadow
+//! pass, then characters, ground, sky, blended surfaces and debug lines in
+//! one pass, multisampled and resolved, optionally at a reduced size and
+//! scaled up into the caller's target view).
 
 use std::borrow::Cow;
 
-use glam::{Mat4, Vec3, Vec4};
+use glam::{Mat4, Vec3};
 use wgpu::util::DeviceExt;
 
 use crate::camera::CameraMatrices;
 use crate::lines::{DebugLines, LineVertex};
-use crate::model::{Model, Vertex};
+use crate::model::{AlphaMode, Material, Model, Vertex};
+use crate::settings::{GroundStyle, RenderSettings, ShadowFilter, SkyStyle};
 
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-const SHADOW_MAP_SIZE: u32 = 2048;
 
 /// The uniform block of `shaders/common.wgsl`.
 #[repr(C)]
@@ -85,11 +87,54 @@ pub struct FrameData<'a> {
     pub ground: bool,
 }
 
+/// Which mesh pipeline draws a primitive: its material's alpha mode and
+/// whether back faces are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct MeshKind {
+    alpha: Alpha,
+    double_sided: bool,
+}
+
+/// The shader's `ALPHA_MODE` (see `mesh.wgsl`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Alpha {
+    Opaque = 0,
+    Mask = 1,
+    Blend = 2,
+}
+
+impl MeshKind {
+    const COUNT: usize = 6;
+
+    fn of(material: &Material) -> MeshKind {
+        let alpha = match material.alpha_mode {
+            AlphaMode::Opaque => Alpha::Opaque,
+            AlphaMode::Mask { .. } => Alpha::Mask,
+            AlphaMode::Blend => Alpha::Blend,
+        };
+        MeshKind { alpha, double_sided: material.double_sided }
+    }
+
+    fn index(self) -> usize {
+        self.alpha as usize * 2 + self.double_sided as usize
+    }
+
+    fn from_index(i: usize) -> MeshKind {
+        let alpha = [Alpha::Opaque, Alpha::Mask, Alpha::Blend][i / 2];
+        MeshKind { alpha, double_sided: i % 2 == 1 }
+    }
+}
+
 struct GpuPrimitive {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     index_count: u32,
     material: usize,
+    kind: MeshKind,
+    /// Mean vertex position in bind space and the palette slot that carries
+    /// it: where a blended primitive is for sorting back to front.
+    centroid: Vec3,
+    anchor: usize,
 }
 
 struct GpuModel {
@@ -101,30 +146,46 @@ struct GpuModel {
 }
 
 struct Targets {
+    /// The caller's target.
     width: u32,
     height: u32,
+    /// The scene's (smaller with a render scale below 1).
+    scene_width: u32,
+    scene_height: u32,
     msaa_color: Option<wgpu::TextureView>,
+    /// With a render scale below 1: the scene's colour texture and the
+    /// bind group that samples it for the upscale into the target.
+    scaled: Option<(wgpu::TextureView, wgpu::BindGroup)>,
     depth: wgpu::TextureView,
 }
 
-/// Owns every pipeline and GPU resource; draws into any view of `color_format`.
 /// Owns every pipeline and GPU resource; draws into any view of `color_format`.
 pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     color_format: wgpu::TextureFormat,
-    sample_count: u32,
+    /// The most samples `color_format` allows (4 or 1).
+    max_samples: u32,
+    settings: RenderSettings,
     layouts: Layouts,
     globals: Globals,
     material_sampler: wgpu::Sampler,
+    upscale_sampler: wgpu::Sampler,
     white: wgpu::TextureView,
+    flat_normal: wgpu::TextureView,
     pipelines: Pipelines,
+    /// Mesh kinds some uploaded model uses (their pipelines exist).
+    kinds_used: [bool; MeshKind::COUNT],
     line_buffer: wgpu::Buffer,
     line_capacity: usize,
     models: Vec<GpuModel>,
     targets: Targets,
+    /// Scratch for sorting blended primitives (squared distance, draw, primitive);
+    /// its capacity covers every model's blended primitives, so frames do not allocate.
+    blend_order: Vec<(f32, u32, u32)>,
 }
 
+/// A shader module from WGSL parts (the settings' constants first).
 fn shader(device: &wgpu::Device, label: &str, parts: &[&str]) -> wgpu::ShaderModule {
     device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(label),
@@ -132,17 +193,31 @@ fn shader(device: &wgpu::Device, label: &str, parts: &[&str]) -> wgpu::ShaderMod
     })
 }
 
+/// The compile-time switches the shaders read (plain constants, so a
+/// disabled feature costs nothing in the compiled shader).
+fn prelude(settings: &RenderSettings, alpha: Alpha) -> String {
+    format!(
+        "const SHADOWS: bool = {};\nconst PCF: bool = {};\nconst FINE_GRID: bool = {};\nconst ALPHA_MODE: u32 = {}u;\n",
+        settings.shadows(),
+        settings.shadow_filter == ShadowFilter::Pcf3x3,
+        settings.ground == GroundStyle::FineGrid,
+        alpha as u32,
+    )
+}
+
 const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
 const LIGHTING_WGSL: &str = include_str!("../../../shaders/lighting.wgsl");
 const SKINNING_WGSL: &str = include_str!("../../../shaders/skinning.wgsl");
+const MATERIAL_WGSL: &str = include_str!("../../../shaders/material.wgsl");
 const MESH_WGSL: &str = include_str!("../../../shaders/mesh.wgsl");
 const SHADOW_WGSL: &str = include_str!("../../../shaders/shadow.wgsl");
 const GROUND_WGSL: &str = include_str!("../../../shaders/ground.wgsl");
 const SKY_WGSL: &str = include_str!("../../../shaders/sky.wgsl");
 const LINES_WGSL: &str = include_str!("../../../shaders/lines.wgsl");
+const UPSCALE_WGSL: &str = include_str!("../../../shaders/upscale.wgsl");
 
-const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 6] = wgpu::vertex_attr_array![
-    0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x4, 4 => Uint32x4, 5 => Float32x4
+const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 7] = wgpu::vertex_attr_array![
+    0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x4, 4 => Uint32x4, 5 => Float32x4, 6 => Float32x4
 ];
 const LINE_ATTRIBUTES: [wgpu::VertexAttribute; 2] = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4];
 
@@ -198,12 +273,14 @@ fn sampler_entry(binding: u32, ty: wgpu::SamplerBindingType) -> wgpu::BindGroupL
 }
 
 /// The bind group layouts, by group: 0 is `globals` (or `lit_globals`,
-/// which adds the shadow map), 1 a model's matrix `palette`, 2 a `material`.
+/// which adds the shadow map), 1 a model's matrix `palette`, 2 a `material`;
+/// `upscale` is the scaled scene for the upscale pass.
 struct Layouts {
     globals: wgpu::BindGroupLayout,
     lit_globals: wgpu::BindGroupLayout,
     palette: wgpu::BindGroupLayout,
     material: wgpu::BindGroupLayout,
+    upscale: wgpu::BindGroupLayout,
 }
 
 impl Layouts {
@@ -211,6 +288,7 @@ impl Layouts {
         let layout = |label: &str, entries: &[wgpu::BindGroupLayoutEntry]| {
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
         };
+        let color = wgpu::TextureSampleType::Float { filterable: true };
         Layouts {
             globals: layout("globals", &[uniform_entry(0)]),
             lit_globals: layout(
@@ -238,9 +316,14 @@ impl Layouts {
                 "material",
                 &[
                     uniform_entry(0),
-                    texture_entry(1, wgpu::TextureSampleType::Float { filterable: true }),
+                    texture_entry(1, color),
                     sampler_entry(2, wgpu::SamplerBindingType::Filtering),
+                    texture_entry(3, color),
                 ],
+            ),
+            upscale: layout(
+                "upscale",
+                &[texture_entry(0, color), sampler_entry(1, wgpu::SamplerBindingType::Filtering)],
             ),
         }
     }
@@ -263,10 +346,14 @@ struct Globals {
     /// With the shadow map and its comparison sampler.
     lit_bind_group: wgpu::BindGroup,
     shadow_view: wgpu::TextureView,
+    shadow_size: u32,
 }
 
 impl Globals {
-    fn new(device: &wgpu::Device, layouts: &Layouts) -> Globals {
+    /// With a `shadow_size`² shadow map (1 texel when shadows are off, so
+    /// the bind groups stay the same).
+    fn new(device: &wgpu::Device, layouts: &Layouts, shadow_size: u32) -> Globals {
+        let shadow_size = shadow_size.max(1);
         let buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("globals"),
             size: size_of::<GlobalsUniform>() as u64,
@@ -275,7 +362,7 @@ impl Globals {
         });
         let shadow_texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("shadow map"),
-            size: wgpu::Extent3d { width: SHADOW_MAP_SIZE, height: SHADOW_MAP_SIZE, depth_or_array_layers: 1 },
+            size: wgpu::Extent3d { width: shadow_size, height: shadow_size, depth_or_array_layers: 1 },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -305,27 +392,35 @@ impl Globals {
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&shadow_sampler) },
             ],
         });
-        Globals { buffer, bind_group, lit_bind_group, shadow_view }
+        Globals { buffer, bind_group, lit_bind_group, shadow_view, shadow_size }
     }
 }
 
-/// What every pipeline of the scene pass shares: its colour target
-/// (alpha-blended), multisampling and depth format. Each pipeline is one
-/// shader module with `vs_main` and `fs_main`.
+/// What every pipeline of the scene pass shares: its colour target,
+/// multisampling, depth format and the settings' shader constants. Each
+/// pipeline is one shader module with `vs_main` and `fs_main`.
 struct ScenePass {
-    color_targets: [Option<wgpu::ColorTargetState>; 1],
+    settings: RenderSettings,
+    /// Opaque surfaces replace the target (no blending: on a CPU
+    /// rasteriser blending costs a read of every covered pixel).
+    opaque: [Option<wgpu::ColorTargetState>; 1],
+    blended: [Option<wgpu::ColorTargetState>; 1],
     multisample: wgpu::MultisampleState,
 }
 
 impl ScenePass {
-    fn new(color_format: wgpu::TextureFormat, sample_count: u32) -> ScenePass {
+    fn new(color_format: wgpu::TextureFormat, settings: RenderSettings) -> ScenePass {
+        let target =
+            |blend| [Some(wgpu::ColorTargetState { format: color_format, blend, write_mask: wgpu::ColorWrites::ALL })];
         ScenePass {
-            color_targets: [Some(wgpu::ColorTargetState {
-                format: color_format,
-                blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-                write_mask: wgpu::ColorWrites::ALL,
-            })],
-            multisample: wgpu::MultisampleState { count: sample_count, mask: !0, alpha_to_coverage_enabled: false },
+            settings,
+            opaque: target(None),
+            blended: target(Some(wgpu::BlendState::ALPHA_BLENDING)),
+            multisample: wgpu::MultisampleState {
+                count: settings.msaa_samples,
+                mask: !0,
+                alpha_to_coverage_enabled: false,
+            },
         }
     }
 
@@ -347,8 +442,9 @@ impl ScenePass {
         layout: &wgpu::PipelineLayout,
         module: &wgpu::ShaderModule,
         buffers: &[Option<wgpu::VertexBufferLayout>],
-        topology: wgpu::PrimitiveTopology,
+        primitive: wgpu::PrimitiveState,
         depth_stencil: Option<wgpu::DepthStencilState>,
+        blended: bool,
     ) -> wgpu::RenderPipeline {
         device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some(label),
@@ -359,52 +455,69 @@ impl ScenePass {
                 compilation_options: Default::default(),
                 buffers,
             },
-            primitive: wgpu::PrimitiveState { topology, ..Default::default() },
+            primitive,
             depth_stencil,
             multisample: self.multisample,
             fragment: Some(wgpu::FragmentState {
                 module,
                 entry_point: Some("fs_main"),
                 compilation_options: Default::default(),
-                targets: &self.color_targets,
+                targets: if blended { &self.blended } else { &self.opaque },
             }),
             multiview_mask: None,
             cache: None,
         })
     }
 
-    /// Skinned, lit, shadowed meshes (`mesh.wgsl`): groups lit globals,
-    /// palette, material.
-    fn mesh(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
+    fn triangles() -> wgpu::PrimitiveState {
+        wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() }
+    }
+
+    /// Skinned, lit, shadowed meshes (`mesh.wgsl`) of one kind: groups lit
+    /// globals, palette, material. Single-sided materials cull back faces
+    /// (glTF's counter-clockwise front); blended ones do not write depth.
+    fn mesh(&self, device: &wgpu::Device, layouts: &Layouts, kind: MeshKind) -> wgpu::RenderPipeline {
         let layout =
             Layouts::pipeline_layout(device, "mesh", &[&layouts.lit_globals, &layouts.palette, &layouts.material]);
-        let module = shader(device, "mesh.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, SKINNING_WGSL, MESH_WGSL]);
-        let depth = Self::depth(true, wgpu::CompareFunction::Less);
-        self.pipeline(
+        let module = shader(
             device,
-            "mesh",
-            &layout,
-            &module,
-            &[Some(vertex_layout())],
-            wgpu::PrimitiveTopology::TriangleList,
-            depth,
-        )
+            "mesh.wgsl",
+            &[
+                &prelude(&self.settings, kind.alpha),
+                COMMON_WGSL,
+                LIGHTING_WGSL,
+                SKINNING_WGSL,
+                MATERIAL_WGSL,
+                MESH_WGSL,
+            ],
+        );
+        let blended = kind.alpha == Alpha::Blend;
+        let depth = Self::depth(!blended, wgpu::CompareFunction::Less);
+        let primitive = wgpu::PrimitiveState {
+            cull_mode: (!kind.double_sided).then_some(wgpu::Face::Back),
+            front_face: wgpu::FrontFace::Ccw,
+            ..Self::triangles()
+        };
+        let label = format!("mesh {kind:?}");
+        self.pipeline(device, &label, &layout, &module, &[Some(vertex_layout())], primitive, depth, blended)
     }
 
     /// The grid on y = 0, receiving the shadow (`ground.wgsl`).
     fn ground(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
         let layout = Layouts::pipeline_layout(device, "ground", &[&layouts.lit_globals]);
-        let module = shader(device, "ground.wgsl", &[COMMON_WGSL, LIGHTING_WGSL, GROUND_WGSL]);
+        let prelude = prelude(&self.settings, Alpha::Opaque);
+        let module = shader(device, "ground.wgsl", &[&prelude, COMMON_WGSL, LIGHTING_WGSL, GROUND_WGSL]);
         let depth = Self::depth(true, wgpu::CompareFunction::Less);
-        self.pipeline(device, "ground", &layout, &module, &[], wgpu::PrimitiveTopology::TriangleList, depth)
+        self.pipeline(device, "ground", &layout, &module, &[], Self::triangles(), depth, false)
     }
 
-    /// The sky gradient behind everything (`sky.wgsl`), no depth write.
+    /// The sky gradient (`sky.wgsl`) on the far plane, drawn after the
+    /// opaque scene where nothing else was (depth test, no write).
     fn sky(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
         let layout = Layouts::pipeline_layout(device, "sky", &[&layouts.globals]);
         let module = shader(device, "sky.wgsl", &[COMMON_WGSL, SKY_WGSL]);
-        let depth = Self::depth(false, wgpu::CompareFunction::Always);
-        self.pipeline(device, "sky", &layout, &module, &[], wgpu::PrimitiveTopology::TriangleList, depth)
+        let depth = Self::depth(false, wgpu::CompareFunction::LessEqual);
+        self.pipeline(device, "sky", &layout, &module, &[], Self::triangles(), depth, false)
     }
 
     /// Debug lines (`lines.wgsl`): depth-tested, and an overlay drawn on top.
@@ -412,31 +525,38 @@ impl ScenePass {
         let layout = Layouts::pipeline_layout(device, "lines", &[&layouts.globals]);
         let module = shader(device, "lines.wgsl", &[COMMON_WGSL, LINES_WGSL]);
         let buffers = [Some(line_vertex_layout())];
-        let lines = wgpu::PrimitiveTopology::LineList;
+        let lines = wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::LineList, ..Default::default() };
         let tested = Self::depth(false, wgpu::CompareFunction::LessEqual);
         let overlay = Self::depth(false, wgpu::CompareFunction::Always);
         (
-            self.pipeline(device, "lines", &layout, &module, &buffers, lines, tested),
-            self.pipeline(device, "overlay lines", &layout, &module, &buffers, lines, overlay),
+            self.pipeline(device, "lines", &layout, &module, &buffers, lines, tested, true),
+            self.pipeline(device, "overlay lines", &layout, &module, &buffers, lines, overlay, true),
         )
     }
 }
 
 /// The shadow map's depth-only pipeline (`shadow.wgsl`, the mesh shader's
-/// skinning): groups globals, palette.
-fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
-    let layout = Layouts::pipeline_layout(device, "shadow", &[&layouts.globals, &layouts.palette]);
-    let module = shader(device, "shadow.wgsl", &[COMMON_WGSL, SKINNING_WGSL, SHADOW_WGSL]);
+/// skinning): groups globals, palette. `masked` adds the material (group 2)
+/// and a fragment stage that discards texels below the alpha cutoff, for
+/// masked and blended materials.
+fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts, masked: bool) -> wgpu::RenderPipeline {
+    let (label, groups): (&str, &[&wgpu::BindGroupLayout]) = if masked {
+        ("shadow (alpha cutout)", &[&layouts.globals, &layouts.palette, &layouts.material])
+    } else {
+        ("shadow", &[&layouts.globals, &layouts.palette])
+    };
+    let layout = Layouts::pipeline_layout(device, label, groups);
+    let module = shader(device, "shadow.wgsl", &[COMMON_WGSL, SKINNING_WGSL, MATERIAL_WGSL, SHADOW_WGSL]);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("shadow"),
+        label: Some(label),
         layout: Some(&layout),
         vertex: wgpu::VertexState {
             module: &module,
-            entry_point: Some("vs_main"),
+            entry_point: Some(if masked { "vs_masked" } else { "vs_main" }),
             compilation_options: Default::default(),
             buffers: &[Some(vertex_layout())],
         },
-        primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() },
+        primitive: ScenePass::triangles(),
         depth_stencil: Some(wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
             depth_write_enabled: Some(true),
@@ -446,20 +566,65 @@ fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipe
             bias: wgpu::DepthBiasState { constant: 2, slope_scale: 2.0, clamp: 0.0 },
         }),
         multisample: wgpu::MultisampleState::default(),
-        fragment: None,
+        fragment: masked.then(|| wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_masked"),
+            compilation_options: Default::default(),
+            targets: &[],
+        }),
         multiview_mask: None,
         cache: None,
     })
 }
 
-/// Every pipeline, in the order a frame uses them.
+/// The scaled scene onto the whole target, bilinear (`upscale.wgsl`).
+fn upscale_pipeline(
+    device: &wgpu::Device,
+    layouts: &Layouts,
+    color_format: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
+    let layout = Layouts::pipeline_layout(device, "upscale", &[&layouts.upscale]);
+    let module = shader(device, "upscale.wgsl", &[UPSCALE_WGSL]);
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("upscale"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: ScenePass::triangles(),
+        depth_stencil: None,
+        multisample: wgpu::MultisampleState::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_main"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: color_format,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// Every pipeline, in the order a frame uses them. Mesh pipelines exist
+/// for the kinds the uploaded models use (built in `add_model`).
 struct Pipelines {
     shadow: wgpu::RenderPipeline,
-    sky: wgpu::RenderPipeline,
+    shadow_masked: Option<wgpu::RenderPipeline>,
+    /// `None` with a flat sky (the pass clears to the horizon colour).
+    sky: Option<wgpu::RenderPipeline>,
     ground: wgpu::RenderPipeline,
-    mesh: wgpu::RenderPipeline,
+    mesh: [Option<wgpu::RenderPipeline>; MeshKind::COUNT],
     lines: wgpu::RenderPipeline,
     overlay: wgpu::RenderPipeline,
+    upscale: wgpu::RenderPipeline,
+    scene: ScenePass,
 }
 
 impl Pipelines {
@@ -467,23 +632,41 @@ impl Pipelines {
         device: &wgpu::Device,
         layouts: &Layouts,
         color_format: wgpu::TextureFormat,
-        sample_count: u32,
+        settings: RenderSettings,
+        kinds: &[bool; MeshKind::COUNT],
     ) -> Pipelines {
-        let scene = ScenePass::new(color_format, sample_count);
+        let scene = ScenePass::new(color_format, settings);
         let (lines, overlay) = scene.lines(device, layouts);
-        Pipelines {
-            shadow: shadow_pipeline(device, layouts),
-            sky: scene.sky(device, layouts),
+        let mut pipelines = Pipelines {
+            shadow: shadow_pipeline(device, layouts, false),
+            shadow_masked: None,
+            sky: (settings.sky == SkyStyle::Gradient).then(|| scene.sky(device, layouts)),
             ground: scene.ground(device, layouts),
-            mesh: scene.mesh(device, layouts),
+            mesh: Default::default(),
             lines,
             overlay,
+            upscale: upscale_pipeline(device, layouts, color_format),
+            scene,
+        };
+        for (i, _) in kinds.iter().enumerate().filter(|(_, used)| **used) {
+            pipelines.ensure(device, layouts, MeshKind::from_index(i));
+        }
+        pipelines
+    }
+
+    /// Builds the pipelines `kind` needs if they do not exist yet.
+    fn ensure(&mut self, device: &wgpu::Device, layouts: &Layouts, kind: MeshKind) {
+        if self.mesh[kind.index()].is_none() {
+            self.mesh[kind.index()] = Some(self.scene.mesh(device, layouts, kind));
+        }
+        if kind.alpha != Alpha::Opaque && self.shadow_masked.is_none() {
+            self.shadow_masked = Some(shadow_pipeline(device, layouts, true));
         }
     }
 }
 
 /// 4× MSAA where the format can be multisampled and resolved, else 1×.
-fn sample_count(adapter: &wgpu::Adapter, color_format: wgpu::TextureFormat) -> u32 {
+fn max_sample_count(adapter: &wgpu::Adapter, color_format: wgpu::TextureFormat) -> u32 {
     let flags = adapter.get_texture_format_features(color_format).flags;
     if flags.sample_count_supported(4) && flags.contains(wgpu::TextureFormatFeatureFlags::MULTISAMPLE_RESOLVE) {
         4
@@ -492,9 +675,18 @@ fn sample_count(adapter: &wgpu::Adapter, color_format: wgpu::TextureFormat) -> u
     }
 }
 
+/// The opaque mesh kinds in drawing order (blended ones are sorted).
+const OPAQUE_KINDS: [MeshKind; 4] = [
+    MeshKind { alpha: Alpha::Opaque, double_sided: false },
+    MeshKind { alpha: Alpha::Opaque, double_sided: true },
+    MeshKind { alpha: Alpha::Mask, double_sided: false },
+    MeshKind { alpha: Alpha::Mask, double_sided: true },
+];
+
 impl Renderer {
     /// Builds pipelines for targets of `color_format` and size `width`×`height`
-    /// with 4× MSAA (1× if the format cannot be multisampled).
+    /// with the full-quality [`RenderSettings::HIGH`] (4× MSAA, or 1× if the
+    /// format cannot be multisampled).
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -503,10 +695,25 @@ impl Renderer {
         width: u32,
         height: u32,
     ) -> Renderer {
-        let sample_count = sample_count(adapter, color_format);
+        Renderer::with_settings(device, queue, adapter, color_format, width, height, RenderSettings::default())
+    }
+
+    /// As [`new`](Self::new), with `settings` (see [`RenderSettings::for_adapter`]).
+    pub fn with_settings(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        adapter: &wgpu::Adapter,
+        color_format: wgpu::TextureFormat,
+        width: u32,
+        height: u32,
+        settings: RenderSettings,
+    ) -> Renderer {
+        let max_samples = max_sample_count(adapter, color_format);
+        let settings = effective(settings, max_samples);
         let layouts = Layouts::new(device);
-        let globals = Globals::new(device, &layouts);
-        let pipelines = Pipelines::new(device, &layouts, color_format, sample_count);
+        let globals = Globals::new(device, &layouts, settings.shadow_map_size);
+        let kinds_used = [false; MeshKind::COUNT];
+        let pipelines = Pipelines::new(device, &layouts, color_format, settings, &kinds_used);
         let material_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("material"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -515,25 +722,40 @@ impl Renderer {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let white = upload_texture(device, queue, 1, 1, &[255, 255, 255, 255], "white");
+        let upscale_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("upscale"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let white =
+            upload_texture(device, queue, 1, 1, &[255, 255, 255, 255], wgpu::TextureFormat::Rgba8UnormSrgb, "white");
+        // (0, 0, 1) in tangent space: the normal a missing normal map leaves.
+        let flat_normal =
+            upload_texture(device, queue, 1, 1, &[128, 128, 255, 255], wgpu::TextureFormat::Rgba8Unorm, "flat normal");
         let line_capacity = 4096;
         let line_buffer = line_buffer(device, line_capacity);
-        let targets = create_targets(device, color_format, sample_count, width, height);
-        tracing::debug!(?color_format, sample_count, width, height, "renderer ready");
+        let targets = create_targets(device, &layouts, &upscale_sampler, color_format, &settings, width, height);
+        tracing::debug!(?color_format, ?settings, width, height, "renderer ready");
         Renderer {
             device: device.clone(),
             queue: queue.clone(),
             color_format,
-            sample_count,
+            max_samples,
+            settings,
             layouts,
             globals,
             material_sampler,
+            upscale_sampler,
             white,
+            flat_normal,
             pipelines,
+            kinds_used,
             line_buffer,
             line_capacity,
             models: Vec::new(),
             targets,
+            blend_order: Vec::new(),
         }
     }
 
@@ -541,36 +763,122 @@ impl Renderer {
         self.color_format
     }
 
+    /// Samples per pixel of the scene (1 or 4).
     pub fn sample_count(&self) -> u32 {
-        self.sample_count
+        self.settings.msaa_samples
     }
 
+    /// The settings in force: those asked for, brought into range and to
+    /// what the target format supports (4× MSAA may be 1×).
+    pub fn settings(&self) -> RenderSettings {
+        self.settings
+    }
+
+    /// The most MSAA samples the target format allows (4 or 1).
+    pub fn max_samples(&self) -> u32 {
+        self.max_samples
+    }
+
+    /// Applies new settings, rebuilding only what they change (the shadow
+    /// map, targets, pipelines); nothing happens if they equal the current
+    /// ones. Not for every frame: rebuilding pipelines compiles shaders.
+    pub fn set_settings(&mut self, settings: RenderSettings) {
+        let new = effective(settings, self.max_samples);
+        let old = self.settings;
+        if new == old {
+            return;
+        }
+        self.settings = new;
+        if new.shadow_map_size.max(1) != self.globals.shadow_size {
+            self.globals = Globals::new(&self.device, &self.layouts, new.shadow_map_size);
+        }
+        let shaders_differ = (new.msaa_samples, new.shadows(), new.shadow_filter, new.sky, new.ground)
+            != (old.msaa_samples, old.shadows(), old.shadow_filter, old.sky, old.ground);
+        if shaders_differ {
+            self.pipelines = Pipelines::new(&self.device, &self.layouts, self.color_format, new, &self.kinds_used);
+        }
+        if (new.msaa_samples, new.render_scale) != (old.msaa_samples, old.render_scale) {
+            self.rebuild_targets(self.targets.width, self.targets.height);
+        }
+        tracing::info!(settings = ?new, "render settings");
+    }
+
+    /// The target's size (the scene may be drawn smaller, see
+    /// [`RenderSettings::render_scale`]).
     pub fn size(&self) -> (u32, u32) {
         (self.targets.width, self.targets.height)
+    }
+
+    /// The size the scene is drawn at.
+    pub fn scene_size(&self) -> (u32, u32) {
+        (self.targets.scene_width, self.targets.scene_height)
     }
 
     /// Recreates the depth and MSAA targets for a new target size.
     pub fn resize(&mut self, width: u32, height: u32) {
         let (width, height) = (width.max(1), height.max(1));
         if (width, height) != self.size() {
-            self.targets = create_targets(&self.device, self.color_format, self.sample_count, width, height);
+            self.rebuild_targets(width, height);
         }
+    }
+
+    fn rebuild_targets(&mut self, width: u32, height: u32) {
+        self.targets = create_targets(
+            &self.device,
+            &self.layouts,
+            &self.upscale_sampler,
+            self.color_format,
+            &self.settings,
+            width,
+            height,
+        );
     }
 
     /// Uploads a model's meshes, materials and textures.
     pub fn add_model(&mut self, model: &Model) -> ModelId {
         let device = &self.device;
-        let textures: Vec<wgpu::TextureView> = model
-            .textures
-            .iter()
-            .enumerate()
-            .map(|(i, t)| upload_texture(device, &self.queue, t.width, t.height, &t.rgba, &format!("texture {i}")))
-            .collect();
+        // Base colour textures are sRGB-encoded, normal maps linear: each
+        // image is uploaded in the encodings its materials read it with.
+        let mut srgb: Vec<Option<wgpu::TextureView>> = vec![None; model.textures.len()];
+        let mut linear: Vec<Option<wgpu::TextureView>> = vec![None; model.textures.len()];
+        let mut view = |i: usize, is_srgb: bool| {
+            let (views, format) = if is_srgb {
+                (&mut srgb, wgpu::TextureFormat::Rgba8UnormSrgb)
+            } else {
+                (&mut linear, wgpu::TextureFormat::Rgba8Unorm)
+            };
+            views[i]
+                .get_or_insert_with(|| {
+                    let t = &model.textures[i];
+                    upload_texture(device, &self.queue, t.width, t.height, &t.rgba, format, &format!("texture {i}"))
+                })
+                .clone()
+        };
+        let default_material = Material::default();
         let mut materials: Vec<wgpu::BindGroup> = Vec::new();
-        let mut material_bind_group = |base_color: Vec4, texture: &wgpu::TextureView| {
+        for m in model.materials.iter().chain([&default_material]) {
+            let base = m.base_color_texture.map_or_else(|| self.white.clone(), |t| view(t, true));
+            let normal = m.normal_texture.map_or_else(|| self.flat_normal.clone(), |t| view(t, false));
+            let cutoff = match m.alpha_mode {
+                AlphaMode::Mask { cutoff } => cutoff,
+                // Blended surfaces cast the shadow of their half-opaque texels.
+                AlphaMode::Blend => 0.5,
+                AlphaMode::Opaque => 0.0,
+            };
+            let has_normal = if m.normal_texture.is_some() { 1.0 } else { 0.0 };
+            let uniform: [f32; 8] = [
+                m.base_color.x,
+                m.base_color.y,
+                m.base_color.z,
+                m.base_color.w,
+                cutoff,
+                m.normal_scale,
+                has_normal,
+                0.0,
+            ];
             let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("material"),
-                contents: bytemuck::cast_slice(&base_color.to_array()),
+                contents: bytemuck::cast_slice(&uniform),
                 usage: wgpu::BufferUsages::UNIFORM,
             });
             materials.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -578,48 +886,70 @@ impl Renderer {
                 layout: &self.layouts.material,
                 entries: &[
                     wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(texture) },
+                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&base) },
                     wgpu::BindGroupEntry {
                         binding: 2,
                         resource: wgpu::BindingResource::Sampler(&self.material_sampler),
                     },
+                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&normal) },
                 ],
             }));
-        };
-        for m in &model.materials {
-            let tex = m.base_color_texture.map_or(&self.white, |t| &textures[t]);
-            material_bind_group(m.base_color, tex);
         }
-        // The glTF default material: white, untextured.
-        let default_material = model.materials.len();
-        material_bind_group(Vec4::ONE, &self.white);
 
-        let primitives = model
+        let primitives: Vec<GpuPrimitive> = model
             .primitives
             .iter()
-            .map(|p| GpuPrimitive {
-                vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("vertices"),
-                    contents: bytemuck::cast_slice(&p.vertices),
-                    usage: wgpu::BufferUsages::VERTEX,
-                }),
-                indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("indices"),
-                    contents: bytemuck::cast_slice(&p.indices),
-                    usage: wgpu::BufferUsages::INDEX,
-                }),
-                index_count: p.indices.len() as u32,
-                material: p.material.unwrap_or(default_material),
+            .map(|p| {
+                let material = p.material.unwrap_or(model.materials.len());
+                let kind = MeshKind::of(model.materials.get(material).unwrap_or(&default_material));
+                let centroid = p.vertices.iter().map(|v| Vec3::from_array(v.position)).sum::<Vec3>()
+                    / p.vertices.len().max(1) as f32;
+                // The slot with the most weight on the vertex nearest the centroid.
+                let anchor = p
+                    .vertices
+                    .iter()
+                    .min_by(|a, b| {
+                        let d = |v: &Vertex| (Vec3::from_array(v.position) - centroid).length_squared();
+                        d(a).total_cmp(&d(b))
+                    })
+                    .map_or(0, |v| {
+                        let k = (0..4).max_by(|&a, &b| v.weights[a].total_cmp(&v.weights[b])).unwrap_or(0);
+                        v.joints[k] as usize
+                    });
+                GpuPrimitive {
+                    vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("vertices"),
+                        contents: bytemuck::cast_slice(&p.vertices),
+                        usage: wgpu::BufferUsages::VERTEX,
+                    }),
+                    indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("indices"),
+                        contents: bytemuck::cast_slice(&p.indices),
+                        usage: wgpu::BufferUsages::INDEX,
+                    }),
+                    index_count: p.indices.len() as u32,
+                    material,
+                    kind,
+                    centroid,
+                    anchor,
+                }
             })
             .collect();
+        for p in &primitives {
+            self.kinds_used[p.kind.index()] = true;
+            self.pipelines.ensure(&self.device, &self.layouts, p.kind);
+        }
+        let blended = primitives.iter().filter(|p| p.kind.alpha == Alpha::Blend).count();
+        let total_blended = self.blend_order.capacity() + blended;
+        self.blend_order.reserve_exact(total_blended);
         let palette_len = model.palette.len().max(1);
-        let palette = device.create_buffer(&wgpu::BufferDescriptor {
+        let palette = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("palette"),
             size: (palette_len * size_of::<Mat4>()) as u64,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let palette_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let palette_bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("palette"),
             layout: &self.layouts.palette,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: palette.as_entire_binding() }],
@@ -631,7 +961,6 @@ impl Renderer {
     /// Records one frame into `encoder`, drawing into `target` (a view of a
     /// texture of this renderer's colour format and size).
     pub fn render(&mut self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView, frame: &FrameData) {
-        let (width, height) = self.size();
         let view_proj = frame.camera.proj * frame.camera.view;
         let (center, radius) = frame.shadow_focus;
         let l = frame.lighting.to_light.normalize_or(Vec3::Y);
@@ -650,7 +979,7 @@ impl Renderer {
             sky_color: lit.sky_color.extend(1.0).to_array(),
             horizon_color: lit.horizon_color.extend(1.0).to_array(),
             ground_color: lit.ground_color.extend(1.0).to_array(),
-            params: [lit.grid_fade_m, 1.0 / SHADOW_MAP_SIZE as f32, lit.ambient, lit.fog_m],
+            params: [lit.grid_fade_m, 1.0 / self.globals.shadow_size as f32, lit.ambient, lit.fog_m],
         };
         self.queue.write_buffer(&self.globals.buffer, 0, bytemuck::bytes_of(&globals));
         for draw in frame.models {
@@ -672,36 +1001,98 @@ impl Renderer {
             let offset = (tested.len() * size_of::<LineVertex>()) as u64;
             self.queue.write_buffer(&self.line_buffer, offset, bytemuck::cast_slice(overlay));
         }
+        // Blended primitives back to front by the distance of their centroids.
+        self.blend_order.clear();
+        for (d, draw) in frame.models.iter().enumerate() {
+            let m = &self.models[draw.model.0];
+            for (i, p) in m.primitives.iter().enumerate().filter(|(_, p)| p.kind.alpha == Alpha::Blend) {
+                let c = draw.palette.get(p.anchor).map_or(p.centroid, |slot| slot.transform_point3(p.centroid));
+                self.blend_order.push(((c - frame.camera.eye).length_squared(), d as u32, i as u32));
+            }
+        }
+        self.blend_order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
 
-        {
+        if self.settings.shadows() {
+            self.shadow_pass(encoder, frame);
+        }
+        let scene_target = self.targets.scaled.as_ref().map_or(target, |(view, _)| view);
+        self.scene_pass(encoder, scene_target, frame, line_count as u32);
+        if let Some((_, upscale)) = &self.targets.scaled {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("shadow"),
-                color_attachments: &[],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.globals.shadow_view,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
-                    stencil_ops: None,
-                }),
+                label: Some("upscale"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
                 timestamp_writes: None,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.pipelines.shadow);
+            pass.set_pipeline(&self.pipelines.upscale);
+            pass.set_bind_group(0, upscale, &[]);
+            pass.draw(0..3, 0..1);
+        }
+    }
+
+    fn shadow_pass(&self, encoder: &mut wgpu::CommandEncoder, frame: &FrameData) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("shadow"),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.globals.shadow_view,
+                depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        // Opaque casters first, then those with an alpha cutout.
+        for masked in [false, true] {
+            let pipeline = if masked { self.pipelines.shadow_masked.as_ref() } else { Some(&self.pipelines.shadow) };
+            let Some(pipeline) = pipeline else { continue };
+            pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.globals.bind_group, &[]);
             for draw in frame.models {
                 let m = &self.models[draw.model.0];
                 pass.set_bind_group(1, &m.palette_bind_group, &[]);
-                for p in &m.primitives {
+                for p in m.primitives.iter().filter(|p| (p.kind.alpha != Alpha::Opaque) == masked) {
+                    if masked {
+                        pass.set_bind_group(2, &m.materials[p.material], &[]);
+                    }
                     pass.set_vertex_buffer(0, p.vertices.slice(..));
                     pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
                     pass.draw_indexed(0..p.index_count, 0, 0..1);
                 }
             }
         }
+    }
 
+    fn scene_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        frame: &FrameData,
+        line_count: u32,
+    ) {
+        let (width, height) = self.scene_size();
         let (view, resolve_target) = match &self.targets.msaa_color {
             Some(msaa) => (msaa, Some(target)),
             None => (target, None),
+        };
+        // A flat sky is the clear colour itself.
+        let clear = match self.settings.sky {
+            SkyStyle::Flat => {
+                let c = frame.lighting.horizon_color;
+                wgpu::Color { r: c.x as f64, g: c.y as f64, b: c.z as f64, a: 1.0 }
+            }
+            SkyStyle::Gradient => wgpu::Color::BLACK,
         };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("scene"),
@@ -710,7 +1101,7 @@ impl Renderer {
                 depth_slice: None,
                 resolve_target,
                 ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    load: wgpu::LoadOp::Clear(clear),
                     // The multisampled image is only needed until it is resolved.
                     store: if resolve_target.is_some() { wgpu::StoreOp::Discard } else { wgpu::StoreOp::Store },
                 },
@@ -725,25 +1116,49 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_viewport(0.0, 0.0, width as f32, height as f32, 0.0, 1.0);
-        pass.set_pipeline(&self.pipelines.sky);
-        pass.set_bind_group(0, &self.globals.bind_group, &[]);
-        pass.draw(0..3, 0..1);
+        // Near to far: the characters, the ground, then the sky only where
+        // nothing else is (the depth test spares hidden pixels their shading).
+        for kind in OPAQUE_KINDS {
+            let Some(pipeline) = &self.pipelines.mesh[kind.index()] else { continue };
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
+            for draw in frame.models {
+                let m = &self.models[draw.model.0];
+                pass.set_bind_group(1, &m.palette_bind_group, &[]);
+                for p in m.primitives.iter().filter(|p| p.kind == kind) {
+                    pass.set_bind_group(2, &m.materials[p.material], &[]);
+                    pass.set_vertex_buffer(0, p.vertices.slice(..));
+                    pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(0..p.index_count, 0, 0..1);
+                }
+            }
+        }
         if frame.ground {
             pass.set_pipeline(&self.pipelines.ground);
             pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
             pass.draw(0..6, 0..1);
         }
-        pass.set_pipeline(&self.pipelines.mesh);
-        pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
-        for draw in frame.models {
+        if let Some(sky) = &self.pipelines.sky {
+            pass.set_pipeline(sky);
+            pass.set_bind_group(0, &self.globals.bind_group, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        let mut current: Option<usize> = None;
+        for &(_, d, i) in &self.blend_order {
+            let draw = &frame.models[d as usize];
             let m = &self.models[draw.model.0];
-            pass.set_bind_group(1, &m.palette_bind_group, &[]);
-            for p in &m.primitives {
-                pass.set_bind_group(2, &m.materials[p.material], &[]);
-                pass.set_vertex_buffer(0, p.vertices.slice(..));
-                pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..p.index_count, 0, 0..1);
+            let p = &m.primitives[i as usize];
+            let Some(pipeline) = &self.pipelines.mesh[p.kind.index()] else { continue };
+            if current != Some(p.kind.index()) {
+                pass.set_pipeline(pipeline);
+                pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
+                current = Some(p.kind.index());
             }
+            pass.set_bind_group(1, &m.palette_bind_group, &[]);
+            pass.set_bind_group(2, &m.materials[p.material], &[]);
+            pass.set_vertex_buffer(0, p.vertices.slice(..));
+            pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..p.index_count, 0, 0..1);
         }
         if line_count > 0 {
             let split = frame.lines.depth_tested.len() as u32;
@@ -753,12 +1168,18 @@ impl Renderer {
                 pass.set_pipeline(&self.pipelines.lines);
                 pass.draw(0..split, 0..1);
             }
-            if line_count as u32 > split {
+            if line_count > split {
                 pass.set_pipeline(&self.pipelines.overlay);
-                pass.draw(split..line_count as u32, 0..1);
+                pass.draw(split..line_count, 0..1);
             }
         }
     }
+}
+
+/// `settings` in range and within what the target format allows.
+fn effective(settings: RenderSettings, max_samples: u32) -> RenderSettings {
+    let s = settings.sanitized();
+    RenderSettings { msaa_samples: s.msaa_samples.min(max_samples), ..s }
 }
 
 fn line_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
@@ -770,15 +1191,20 @@ fn line_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
     })
 }
 
+/// The depth and MSAA targets at the scene's size and, with a render scale
+/// below 1, the scene's own colour texture to scale up from.
 fn create_targets(
     device: &wgpu::Device,
+    layouts: &Layouts,
+    upscale_sampler: &wgpu::Sampler,
     format: wgpu::TextureFormat,
-    samples: u32,
+    settings: &RenderSettings,
     width: u32,
     height: u32,
 ) -> Targets {
-    let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
-    let make = |label: &str, format: wgpu::TextureFormat| {
+    let (scene_width, scene_height) = settings.scene_size(width, height);
+    let size = wgpu::Extent3d { width: scene_width, height: scene_height, depth_or_array_layers: 1 };
+    let make = |label: &str, format: wgpu::TextureFormat, samples: u32, usage: wgpu::TextureUsages| {
         device
             .create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
@@ -787,16 +1213,33 @@ fn create_targets(
                 sample_count: samples,
                 dimension: wgpu::TextureDimension::D2,
                 format,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                usage,
                 view_formats: &[],
             })
             .create_view(&wgpu::TextureViewDescriptor::default())
     };
+    let samples = settings.msaa_samples;
+    let attachment = wgpu::TextureUsages::RENDER_ATTACHMENT;
+    let scaled = ((scene_width, scene_height) != (width, height)).then(|| {
+        let view = make("scaled scene", format, 1, attachment | wgpu::TextureUsages::TEXTURE_BINDING);
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("upscale"),
+            layout: &layouts.upscale,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&view) },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::Sampler(upscale_sampler) },
+            ],
+        });
+        (view, bind_group)
+    });
     Targets {
         width,
         height,
-        msaa_color: (samples > 1).then(|| make("msaa colour", format)),
-        depth: make("depth", DEPTH_FORMAT),
+        scene_width,
+        scene_height,
+        msaa_color: (samples > 1).then(|| make("msaa colour", format, samples, attachment)),
+        scaled,
+        depth: make("depth", DEPTH_FORMAT, samples, attachment),
     }
 }
 
@@ -806,6 +1249,7 @@ fn upload_texture(
     width: u32,
     height: u32,
     rgba: &[u8],
+    format: wgpu::TextureFormat,
     label: &str,
 ) -> wgpu::TextureView {
     let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
@@ -815,8 +1259,7 @@ fn upload_texture(
         mip_level_count: 1,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
-        // glTF base colour textures are sRGB-encoded.
-        format: wgpu::TextureFormat::Rgba8UnormSrgb,
+        format,
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
