@@ -1,25 +1,88 @@
 //! Renders a glTF character offscreen and times frames, in the scene that
-//! `mann render` draws (three-quarter view, ground, shadow, MSAA):
-//! `cargo run -p renderer --example offscreen -- [DOG.glb] [OUT.png] [FRAMES] [WIDTHxHEIGHT]`
+//! `mann render` draws (three-quarter view, ground, shadow):
+//! `cargo run -p renderer --example offscreen -- [DOG.glb] [OUT.png] [FRAMES] [WIDTHxHEIGHT] [--ab]`
 //! (defaults: assets/dog.glb, no PNG, 200 frames, 1280x720).
 //!
 //! Two figures per run, each the median over FRAMES after 10 warm-up frames:
 //! *render* (record, submit, wait for the GPU) is what a window frame costs;
 //! *render + readback* adds copying the image to the CPU (a screenshot).
+//!
+//! `--ab` instead compares render settings on one machine in one run: the
+//! full settings, each cheap setting alone, and the cheap preset, taking
+//! turns in rounds of 5 frames (so a machine shared with other work slows
+//! them all alike); it prints each one's median render time and its ratio to
+//! the full settings.
 
 use std::time::Instant;
 
 use glam::Mat4;
-use renderer::{DebugLines, Model, Snapshot, View};
+use renderer::{DebugLines, GroundStyle, Model, RenderSettings, ShadowFilter, SkyStyle, Snapshot, View};
 
 fn median_ms(mut samples: Vec<f64>) -> f64 {
     samples.sort_by(f64::total_cmp);
     samples[samples.len() / 2]
 }
 
+/// The variants `--ab` compares.
+fn variants() -> Vec<(&'static str, RenderSettings)> {
+    let high = RenderSettings::HIGH;
+    vec![
+        ("high (4x MSAA, 2048² 3x3 PCF, gradient sky, fine grid, scale 1)", high),
+        ("msaa 1", RenderSettings { msaa_samples: 1, ..high }),
+        ("shadow 1024", RenderSettings { shadow_map_size: 1024, ..high }),
+        ("shadow single tap", RenderSettings { shadow_filter: ShadowFilter::Single, ..high }),
+        ("no shadow", RenderSettings { shadow_map_size: 0, ..high }),
+        ("flat sky", RenderSettings { sky: SkyStyle::Flat, ..high }),
+        ("coarse grid", RenderSettings { ground: GroundStyle::CoarseGrid, ..high }),
+        ("render scale 0.75", RenderSettings { render_scale: 0.75, ..high }),
+        ("render scale 0.5", RenderSettings { render_scale: 0.5, ..high }),
+        ("low preset (1x, 512² single tap, flat sky, fine grid, scale 1)", RenderSettings::LOW),
+        ("low preset, scale 0.75", RenderSettings { render_scale: 0.75, ..RenderSettings::LOW }),
+        ("low preset, no shadow", RenderSettings { shadow_map_size: 0, ..RenderSettings::LOW }),
+        ("low preset, shadow 1024", RenderSettings { shadow_map_size: 1024, ..RenderSettings::LOW }),
+        ("low preset, scale 0.5", RenderSettings { render_scale: 0.5, ..RenderSettings::LOW }),
+    ]
+}
+
+/// CPU time of all this process's threads so far (ns; Linux), which a
+/// software rasteriser's worker threads are part of: on a machine shared
+/// with other work it measures the frame's cost better than the wall clock.
+fn cpu_ns() -> Option<u64> {
+    let mut total = 0;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let stat = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
+        total += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total)
+}
+
+/// Records, submits and waits for one frame (no readback).
+fn render_once(snap: &mut Snapshot, world: &[Mat4], camera: &renderer::OrbitCamera, palette: &mut Vec<Mat4>) {
+    let ground = std::env::var_os("AB_NO_GROUND").is_none();
+    let lines = DebugLines::default();
+    let (width, height) = snap.renderer.size();
+    snap.model.palette_from_world(world, Mat4::IDENTITY, palette);
+    let draws = [renderer::ModelDraw { model: snap.model_id, palette }];
+    let (lo, hi) = snap.bounds;
+    let frame = renderer::FrameData {
+        camera: camera.matrices(width as f32 / height as f32),
+        lighting: snap.lighting,
+        models: &draws,
+        lines: &lines,
+        shadow_focus: ((lo + hi) * 0.5, (hi - lo).length() * 0.5 + 0.3),
+        ground,
+    };
+    let mut encoder = snap.gpu.device.create_command_encoder(&Default::default());
+    snap.renderer.render(&mut encoder, &snap.target.view, &frame);
+    snap.gpu.queue.submit([encoder.finish()]);
+    snap.gpu.device.poll(wgpu::PollType::wait_indefinitely()).expect("GPU wait");
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<String> = std::env::args().collect();
-    let input = args.get(1).map_or("assets/dog.glb", String::as_str);
+    let all: Vec<String> = std::env::args().collect();
+    let ab = all.iter().any(|a| a == "--ab");
+    let args: Vec<&String> = all.iter().filter(|a| *a != "--ab").collect();
+    let input = args.get(1).map_or("assets/dog.glb", |s| s.as_str());
     let output = args.get(2).filter(|s| s.as_str() != "-");
     let frames: usize = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(200).max(1);
     let (width, height) = match args.get(4) {
@@ -35,32 +98,56 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let world = snap.model.rest_world();
     let camera = snap.camera(View::ThreeQuarter);
     let lines = DebugLines::default();
+    let mut palette = Vec::new();
+
+    if ab {
+        let mut variants = variants();
+        // AB_ONLY=k keeps the k-th variant alone (for a profiler).
+        if let Some(k) = std::env::var("AB_ONLY").ok().and_then(|k| k.parse::<usize>().ok()) {
+            variants = vec![variants[k.min(variants.len() - 1)]];
+        }
+        let mut samples: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+        let mut cpu: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+        let rounds = frames.div_ceil(5);
+        for round in 0..rounds + 1 {
+            for (k, (_, settings)) in variants.iter().enumerate() {
+                snap.renderer.set_settings(*settings);
+                // The first frame after a change pays for shader compilation.
+                render_once(&mut snap, &world, &camera, &mut palette);
+                for _ in 0..5 {
+                    let (t, c) = (Instant::now(), cpu_ns());
+                    render_once(&mut snap, &world, &camera, &mut palette);
+                    if round > 0 {
+                        samples[k].push(t.elapsed().as_secs_f64() * 1e3);
+                        if let (Some(a), Some(b)) = (c, cpu_ns()) {
+                            cpu[k].push((b - a) as f64 * 1e-6);
+                        }
+                    }
+                }
+            }
+        }
+        println!("{}: {width}x{height}, {triangles} triangles, {} frames each", snap.gpu.adapter_summary(), rounds * 5);
+        println!("    wall         cpu (all threads)");
+        let base = median_ms(samples[0].clone());
+        let cpu_base = if cpu[0].is_empty() { f64::NAN } else { median_ms(cpu[0].clone()) };
+        for (((name, _), s), c) in variants.iter().zip(samples).zip(cpu) {
+            let m = median_ms(s);
+            let c = if c.is_empty() { f64::NAN } else { median_ms(c) };
+            println!("{m:8.2} ms {:5.2}x {c:8.2} ms {:5.2}x  {name}", m / base, c / cpu_base);
+        }
+        return Ok(());
+    }
+
     let image = snap.render(&world, &camera, &lines)?;
     if let Some(path) = output {
         image.save(path)?;
     }
-
-    let mut palette = Vec::new();
     let mut render_only = Vec::with_capacity(frames);
     let mut with_readback = Vec::with_capacity(frames);
     for i in 0..frames + 10 {
         // Render only: the palette upload, the passes, and waiting for them.
         let t = Instant::now();
-        snap.model.palette_from_world(&world, Mat4::IDENTITY, &mut palette);
-        let draws = [renderer::ModelDraw { model: snap.model_id, palette: &palette }];
-        let (lo, hi) = snap.bounds;
-        let frame = renderer::FrameData {
-            camera: camera.matrices(width as f32 / height as f32),
-            lighting: snap.lighting,
-            models: &draws,
-            lines: &lines,
-            shadow_focus: ((lo + hi) * 0.5, (hi - lo).length() * 0.5 + 0.3),
-            ground: true,
-        };
-        let mut encoder = snap.gpu.device.create_command_encoder(&Default::default());
-        snap.renderer.render(&mut encoder, &snap.target.view, &frame);
-        snap.gpu.queue.submit([encoder.finish()]);
-        snap.gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+        render_once(&mut snap, &world, &camera, &mut palette);
         let a = t.elapsed().as_secs_f64() * 1e3;
         let t = Instant::now();
         snap.render(&world, &camera, &lines)?;

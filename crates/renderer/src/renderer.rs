@@ -180,6 +180,8 @@ pub struct Renderer {
     line_capacity: usize,
     models: Vec<GpuModel>,
     targets: Targets,
+    /// The part of the target that is seen (x0, y0, x1, y1 in target pixels).
+    visible: Option<[u32; 4]>,
     /// Scratch for sorting blended primitives (squared distance, draw, primitive);
     /// its capacity covers every model's blended primitives, so frames do not allocate.
     blend_order: Vec<(f32, u32, u32)>,
@@ -536,9 +538,11 @@ impl ScenePass {
 }
 
 /// The shadow map's depth-only pipeline (`shadow.wgsl`, the mesh shader's
-/// skinning): groups globals, palette. `masked` adds the material (group 2)
-/// and a fragment stage that discards texels below the alpha cutoff, for
-/// masked and blended materials.
+/// skinning): groups globals, palette; back faces culled (half the
+/// triangles to rasterise), for opaque single-sided materials. `masked`
+/// adds the material (group 2) and a fragment stage that discards texels
+/// below the alpha cutoff, culls nothing, and draws every other material
+/// (an opaque material's cutoff is 0).
 fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts, masked: bool) -> wgpu::RenderPipeline {
     let (label, groups): (&str, &[&wgpu::BindGroupLayout]) = if masked {
         ("shadow (alpha cutout)", &[&layouts.globals, &layouts.palette, &layouts.material])
@@ -556,7 +560,7 @@ fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts, masked: bool) -> wg
             compilation_options: Default::default(),
             buffers: &[Some(vertex_layout())],
         },
-        primitive: ScenePass::triangles(),
+        primitive: wgpu::PrimitiveState { cull_mode: (!masked).then_some(wgpu::Face::Back), ..ScenePass::triangles() },
         depth_stencil: Some(wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
             depth_write_enabled: Some(true),
@@ -584,7 +588,8 @@ fn upscale_pipeline(
     color_format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
     let layout = Layouts::pipeline_layout(device, "upscale", &[&layouts.upscale]);
-    let module = shader(device, "upscale.wgsl", &[UPSCALE_WGSL]);
+    let decode = format!("const DECODE_SRGB: bool = {};\n", color_format.is_srgb());
+    let module = shader(device, "upscale.wgsl", &[&decode, UPSCALE_WGSL]);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("upscale"),
         layout: Some(&layout),
@@ -659,10 +664,15 @@ impl Pipelines {
         if self.mesh[kind.index()].is_none() {
             self.mesh[kind.index()] = Some(self.scene.mesh(device, layouts, kind));
         }
-        if kind.alpha != Alpha::Opaque && self.shadow_masked.is_none() {
+        if casts_masked(kind) && self.shadow_masked.is_none() {
             self.shadow_masked = Some(shadow_pipeline(device, layouts, true));
         }
     }
+}
+
+/// Whether a primitive casts its shadow with the masked (unculled) shadow pipeline.
+fn casts_masked(kind: MeshKind) -> bool {
+    kind.alpha != Alpha::Opaque || kind.double_sided
 }
 
 /// 4× MSAA where the format can be multisampled and resolved, else 1×.
@@ -755,6 +765,7 @@ impl Renderer {
             line_capacity,
             models: Vec::new(),
             targets,
+            visible: None,
             blend_order: Vec::new(),
         }
     }
@@ -801,6 +812,26 @@ impl Renderer {
             self.rebuild_targets(self.targets.width, self.targets.height);
         }
         tracing::info!(settings = ?new, "render settings");
+    }
+
+    /// Only the rectangle `[x0, y0, x1, y1]` of the target (in its pixels) is
+    /// seen, the rest is covered (an application's panels): the scene is
+    /// drawn there alone, the rest keeps the clear colour. `None`: all of it.
+    /// Cheap; may change every frame.
+    pub fn set_visible_rect(&mut self, rect: Option<[u32; 4]>) {
+        self.visible = rect;
+    }
+
+    /// The visible rectangle as a scissor (x, y, width, height) on a
+    /// `width`×`height` attachment of the scene (scaled from the target).
+    fn scissor(&self, width: u32, height: u32) -> Option<[u32; 4]> {
+        let [x0, y0, x1, y1] = self.visible?;
+        let (sx, sy) = (width as f32 / self.targets.width as f32, height as f32 / self.targets.height as f32);
+        let x0 = ((x0 as f32 * sx).floor() as u32).min(width - 1);
+        let y0 = ((y0 as f32 * sy).floor() as u32).min(height - 1);
+        let x1 = ((x1 as f32 * sx).ceil() as u32).clamp(x0 + 1, width);
+        let y1 = ((y1 as f32 * sy).ceil() as u32).clamp(y0 + 1, height);
+        Some([x0, y0, x1 - x0, y1 - y0])
     }
 
     /// The target's size (the scene may be drawn smaller, see
@@ -1034,6 +1065,9 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
+            if let Some([x, y, w, h]) = self.scissor(self.targets.width, self.targets.height) {
+                pass.set_scissor_rect(x, y, w, h);
+            }
             pass.set_pipeline(&self.pipelines.upscale);
             pass.set_bind_group(0, upscale, &[]);
             pass.draw(0..3, 0..1);
@@ -1062,7 +1096,7 @@ impl Renderer {
             for draw in frame.models {
                 let m = &self.models[draw.model.0];
                 pass.set_bind_group(1, &m.palette_bind_group, &[]);
-                for p in m.primitives.iter().filter(|p| (p.kind.alpha != Alpha::Opaque) == masked) {
+                for p in m.primitives.iter().filter(|p| casts_masked(p.kind) == masked) {
                     if masked {
                         pass.set_bind_group(2, &m.materials[p.material], &[]);
                     }
@@ -1116,6 +1150,9 @@ impl Renderer {
             multiview_mask: None,
         });
         pass.set_viewport(0.0, 0.0, width as f32, height as f32, 0.0, 1.0);
+        if let Some([x, y, w, h]) = self.scissor(width, height) {
+            pass.set_scissor_rect(x, y, w, h);
+        }
         // Near to far: the characters, the ground, then the sky only where
         // nothing else is (the depth test spares hidden pixels their shading).
         for kind in OPAQUE_KINDS {
@@ -1204,29 +1241,36 @@ fn create_targets(
 ) -> Targets {
     let (scene_width, scene_height) = settings.scene_size(width, height);
     let size = wgpu::Extent3d { width: scene_width, height: scene_height, depth_or_array_layers: 1 };
+    let raw = format.remove_srgb_suffix();
+    let raw_formats = [raw];
+    let texture = |label: &str, format: wgpu::TextureFormat, samples: u32, usage: wgpu::TextureUsages| {
+        device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size,
+            mip_level_count: 1,
+            sample_count: samples,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: if raw != format && format.remove_srgb_suffix() == raw { &raw_formats } else { &[] },
+        })
+    };
     let make = |label: &str, format: wgpu::TextureFormat, samples: u32, usage: wgpu::TextureUsages| {
-        device
-            .create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size,
-                mip_level_count: 1,
-                sample_count: samples,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-            .create_view(&wgpu::TextureViewDescriptor::default())
+        texture(label, format, samples, usage).create_view(&wgpu::TextureViewDescriptor::default())
     };
     let samples = settings.msaa_samples;
     let attachment = wgpu::TextureUsages::RENDER_ATTACHMENT;
     let scaled = ((scene_width, scene_height) != (width, height)).then(|| {
-        let view = make("scaled scene", format, 1, attachment | wgpu::TextureUsages::TEXTURE_BINDING);
+        let scaled = texture("scaled scene", format, 1, attachment | wgpu::TextureUsages::TEXTURE_BINDING);
+        let view = scaled.create_view(&wgpu::TextureViewDescriptor::default());
+        // Sampled as raw bytes, decoded in the shader: a software sampler
+        // filters 8-bit unorm texels far faster than sRGB ones.
+        let raw_view = scaled.create_view(&wgpu::TextureViewDescriptor { format: Some(raw), ..Default::default() });
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("upscale"),
             layout: &layouts.upscale,
             entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&view) },
+                wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&raw_view) },
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::Sampler(upscale_sampler) },
             ],
         });

@@ -110,15 +110,19 @@ impl RenderSettings {
         render_scale: 1.0,
     };
 
-    /// For software rasterisers: no MSAA, a 1024² single-tap shadow, flat
-    /// sky, coarse grid, the scene at 3/4 of the window's size.
+    /// For software rasterisers, from measurements on Mesa lavapipe (see
+    /// docs/performance.md): no MSAA (it halves the frame time), a 512²
+    /// single-tap shadow (rasterising and sampling the 2048² map with 3×3
+    /// PCF cost a third of a frame), a flat sky. The fine grid and the full
+    /// resolution stay: the grid costs nothing measurable, and scaling the
+    /// scene up again costs about what drawing fewer pixels saves.
     pub const LOW: RenderSettings = RenderSettings {
         msaa_samples: 1,
-        shadow_map_size: 1024,
+        shadow_map_size: 512,
         shadow_filter: ShadowFilter::Single,
         sky: SkyStyle::Flat,
-        ground: GroundStyle::CoarseGrid,
-        render_scale: 0.75,
+        ground: GroundStyle::FineGrid,
+        render_scale: 1.0,
     };
 
     pub fn preset(quality: Quality, adapter: &wgpu::AdapterInfo) -> RenderSettings {
@@ -212,7 +216,8 @@ mod tests {
         assert_eq!((s.shadow_map_size, s.render_scale), (MIN_SHADOW_MAP, MIN_RENDER_SCALE));
         assert_eq!(RenderSettings::HIGH.sanitized(), RenderSettings::HIGH);
         assert_eq!(RenderSettings::LOW.sanitized(), RenderSettings::LOW);
-        assert_eq!(RenderSettings::LOW.scene_size(1280, 720), (960, 540));
+        let three_quarters = RenderSettings { render_scale: 0.75, ..RenderSettings::LOW };
+        assert_eq!(three_quarters.scene_size(1280, 720), (960, 540));
         assert_eq!(RenderSettings::HIGH.scene_size(1280, 720), (1280, 720));
         assert_eq!("low".parse::<Quality>(), Ok(Quality::Low));
         assert!("ultra".parse::<Quality>().is_err());
