@@ -73,6 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "dropped_s": app.sim.dropped_s,
             "network_ms_per_step": s.network_ms_sum / s.steps.max(1) as f64,
             "adapter": app.panels.network.adapter,
+            "render_settings": format!("{:?}", app.panels.view.render),
         });
         println!("{summary}");
     }
@@ -175,8 +176,12 @@ impl App {
             character,
             c.joint_names(),
             c.standing_world_matrices(),
+            self.args.quality,
         )?;
         self.panels.network.adapter = gfx.gpu.adapter_summary();
+        let view = &mut self.panels.view;
+        (view.render, view.render_note, view.max_samples) =
+            (gfx.render_settings(), gfx.render_note.clone(), gfx.max_samples());
         let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
         let egui = egui_winit::State::new(
             self.egui_ctx.clone(),
@@ -229,6 +234,7 @@ impl App {
         let mut requests = Requests::default();
         let output = ctx.run_ui(input, |ui| requests = self.panels.ui(ui, &mut self.sim, &mut self.camera));
         let w = self.window.as_mut().expect("window exists");
+        w.gfx.set_render_settings(self.panels.view.render);
         w.egui.handle_platform_output(&w.gfx.window, output.platform_output);
         let pixels_per_point = output.pixels_per_point;
         let jobs = ctx.tessellate(output.shapes, pixels_per_point);

@@ -10,7 +10,7 @@ use glam::{Mat4, Vec3};
 use renderer::{
     Acquired, DebugLines, FrameData, Gpu, Lighting, Model, ModelDraw, ModelId, OffscreenTarget, OrbitCamera,
 };
-use renderer::{PoseBinding, Renderer, WindowSurface};
+use renderer::{PoseBinding, Quality, RenderSettings, Renderer, WindowSurface};
 use winit::window::Window;
 
 /// A glTF character bound to the network's joints (see
@@ -62,18 +62,23 @@ pub struct Gfx {
     lighting: Lighting,
     /// The surface can be copied from (needed for screenshots).
     can_read_back: bool,
+    /// What the View panel says about the settings chosen for the adapter.
+    pub render_note: String,
 }
 
 impl Gfx {
     /// Opens the GPU for `window` and binds `character` to the network's
     /// joints through their `standing` pose
     /// ([`Character::standing_world_matrices`](controller::Character::standing_world_matrices)).
+    /// `quality` picks the render settings ([`Quality::Auto`]: cheap ones on
+    /// a software rasteriser, full ones on a GPU).
     pub fn new(
         window: Arc<Window>,
         display: winit::event_loop::OwnedDisplayHandle,
         character: Model,
         joint_names: &[&str],
         standing: &[Mat4],
+        quality: Quality,
     ) -> anyhow::Result<Gfx> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(display)));
@@ -91,7 +96,16 @@ impl Gfx {
         let format = surface.format();
         tracing::info!(adapter = %gpu.adapter_summary(), ?format, "window surface");
         let (w, h) = (surface.config.width, surface.config.height);
-        let mut renderer = Renderer::new(&gpu.device, &gpu.queue, &gpu.adapter, format, w, h);
+        let info = gpu.adapter.get_info();
+        let settings = RenderSettings::preset(quality, &info);
+        let software = renderer::is_software_adapter(&info);
+        let render_note = match (software, quality) {
+            (true, Quality::Auto) => format!("software renderer ({}): cheap settings", short_name(&info.name)),
+            (false, Quality::Auto) => "GPU: full settings".to_string(),
+            (_, q) => format!("--quality {q}"),
+        };
+        tracing::info!(?settings, note = %render_note, "render settings");
+        let mut renderer = Renderer::with_settings(&gpu.device, &gpu.queue, &gpu.adapter, format, w, h, settings);
         let egui_renderer = egui_wgpu::Renderer::new(&gpu.device, format, egui_wgpu::RendererOptions::default());
         let character = bind_character(&mut renderer, character, joint_names, standing)?;
         Ok(Gfx {
@@ -107,7 +121,23 @@ impl Gfx {
             palette: Vec::new(),
             lighting: Lighting::default(),
             can_read_back,
+            render_note,
         })
+    }
+
+    /// The render settings in force (see [`Renderer::settings`]).
+    pub fn render_settings(&self) -> RenderSettings {
+        self.renderer.settings()
+    }
+
+    /// The most MSAA samples the surface format allows.
+    pub fn max_samples(&self) -> u32 {
+        self.renderer.max_samples()
+    }
+
+    /// Applies render settings; nothing happens when they are the current ones.
+    pub fn set_render_settings(&mut self, settings: RenderSettings) {
+        self.renderer.set_settings(settings);
     }
 
     /// Loads another glTF character; on error the current one stays.
@@ -176,6 +206,10 @@ impl Gfx {
             shadow_focus: (scene.focus, 1.2),
             ground: true,
         };
+        // The panels cover the rest of the window: the scene is drawn where it is seen.
+        let [x0, y0, x1, y1] = scene.viewport_px;
+        let visible = [x0.max(0.0).floor() as u32, y0.max(0.0).floor() as u32, x1.ceil() as u32, y1.ceil() as u32];
+        self.renderer.set_visible_rect(Some(visible));
         let device = &self.gpu.device;
         let queue = &self.gpu.queue;
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
@@ -258,6 +292,11 @@ fn bind_character(
     let id = renderer.add_model(&model);
     tracing::info!(file = %model.source.display(), driven = binding.driven_nodes(), "character");
     Ok(CharacterModel { model, id, binding })
+}
+
+/// "llvmpipe" from "llvmpipe (LLVM 15.0.6, 256 bits)".
+fn short_name(name: &str) -> &str {
+    name.split(" (").next().unwrap_or(name)
 }
 
 /// Textures egui sent this frame must be applied even when nothing is drawn.

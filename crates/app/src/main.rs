@@ -34,6 +34,10 @@ pub struct Args {
     /// Exit after this many simulated seconds (taking the screenshot first, if asked).
     #[arg(long)]
     pub exit_after_s: Option<f32>,
+    /// Render settings: auto (cheap ones on a software rasteriser such as
+    /// lavapipe, full ones on a GPU), low or high. The View panel changes them live.
+    #[arg(long, default_value = "auto")]
+    pub quality: renderer::Quality,
     /// Window size, WIDTHxHEIGHT (logical pixels).
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use egui::{Color32, RichText, Ui};
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoint, PlotPoints};
 use motion::Action;
-use renderer::OrbitCamera;
+use renderer::{GroundStyle, OrbitCamera, RenderSettings, ShadowFilter, SkyStyle};
 
 use crate::sim::{HISTORY_S, InputSource, Sim};
 use controller::Gait;
@@ -156,15 +156,22 @@ impl Default for ViewOptions {
     }
 }
 
-/// View: what is drawn, the camera, the clock.
+/// View: what is drawn, the camera, the clock, the render settings.
 #[derive(Debug, Default)]
 pub struct ViewPanel {
     pub options: ViewOptions,
+    /// The render settings the user wants; the app applies them after the
+    /// UI pass (the renderer rebuilds only when they change).
+    pub render: RenderSettings,
+    /// Why these settings (e.g. "software renderer (llvmpipe): cheap settings").
+    pub render_note: String,
+    /// The most MSAA samples the window's format allows.
+    pub max_samples: u32,
 }
 
 impl ViewPanel {
     pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, requests: &mut Requests) {
-        let Self { options } = self;
+        let Self { options, render, render_note, max_samples } = self;
         ui.horizontal_wrapped(|ui| {
             ui.checkbox(&mut options.mesh, "mesh");
             ui.checkbox(&mut options.skeleton, "skeleton");
@@ -191,7 +198,60 @@ impl ViewPanel {
             }
             ui.label(format!("t = {:.1} s", sim.time_s));
         });
+        egui::CollapsingHeader::new("Rendering").id_salt("view rendering").default_open(false).show(ui, |ui| {
+            render_settings_ui(ui, render, render_note, *max_samples);
+        });
     }
+}
+
+/// The render settings, each changed live.
+fn render_settings_ui(ui: &mut Ui, render: &mut RenderSettings, note: &str, max_samples: u32) {
+    if !note.is_empty() {
+        ui.label(RichText::new(note).weak());
+    }
+    ui.horizontal(|ui| {
+        ui.label("preset");
+        if ui.button("low").on_hover_text("for software rasterisers").clicked() {
+            *render = RenderSettings::LOW;
+        }
+        if ui.button("high").clicked() {
+            *render = RenderSettings::HIGH;
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.label("MSAA");
+        ui.radio_value(&mut render.msaa_samples, 1, "1×");
+        ui.add_enabled_ui(max_samples >= 4, |ui| ui.radio_value(&mut render.msaa_samples, 4, "4×"));
+    });
+    ui.horizontal(|ui| {
+        ui.label("shadow");
+        let text = |s: u32| if s == 0 { "off".to_string() } else { format!("{s}²") };
+        egui::ComboBox::from_id_salt("shadow map size").selected_text(text(render.shadow_map_size)).show_ui(ui, |ui| {
+            for size in [0, 512, 1024, 2048, 4096] {
+                ui.selectable_value(&mut render.shadow_map_size, size, text(size));
+            }
+        });
+        let mut soft = render.shadow_filter == ShadowFilter::Pcf3x3;
+        if ui.checkbox(&mut soft, "soft").on_hover_text("3×3 filter taps instead of one").changed() {
+            render.shadow_filter = if soft { ShadowFilter::Pcf3x3 } else { ShadowFilter::Single };
+        }
+    });
+    ui.horizontal(|ui| {
+        let mut gradient = render.sky == SkyStyle::Gradient;
+        if ui.checkbox(&mut gradient, "sky gradient").changed() {
+            render.sky = if gradient { SkyStyle::Gradient } else { SkyStyle::Flat };
+        }
+        let mut fine = render.ground == GroundStyle::FineGrid;
+        if ui.checkbox(&mut fine, "fine grid").on_hover_text("25 cm lines as well as 1 m").changed() {
+            render.ground = if fine { GroundStyle::FineGrid } else { GroundStyle::CoarseGrid };
+        }
+    });
+    ui.add(
+        egui::Slider::new(&mut render.render_scale, renderer::settings::MIN_RENDER_SCALE..=1.0)
+            .step_by(0.05)
+            .text("scene scale"),
+    )
+    .on_hover_text("draw the scene at this fraction of the window and scale it up; the panels stay sharp");
 }
 
 /// Measured timings shown in the Network panel.
