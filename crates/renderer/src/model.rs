@@ -676,7 +676,11 @@ fn mikktspace_tangents(positions: &[Vec3], normals: &[Vec3], uvs: &[Vec2], indic
         fn set_tangent(&mut self, tangent: Option<bevy_mikktspace::TangentSpace>, face: usize, vert: usize) {
             if let Some(t) = tangent {
                 let v = self.vertex(face, vert);
-                self.tangents[v] = Vec4::from_array(t.tangent_encoded());
+                // MikkTSpace's bitangent follows increasing v; glTF's follows
+                // the image's up (decreasing v, its UV origin is top left), so
+                // the sign flips (as in other glTF viewers).
+                let [x, y, z, w] = t.tangent_encoded();
+                self.tangents[v] = Vec4::new(x, y, z, -w);
             }
         }
     }
