@@ -198,17 +198,17 @@ impl ViewPanel {
             }
             ui.label(format!("t = {:.1} s", sim.time_s));
         });
+        if !render_note.is_empty() {
+            ui.label(RichText::new(render_note.as_str()).weak());
+        }
         egui::CollapsingHeader::new("Rendering").id_salt("view rendering").default_open(false).show(ui, |ui| {
-            render_settings_ui(ui, render, render_note, *max_samples);
+            render_settings_ui(ui, render, *max_samples);
         });
     }
 }
 
 /// The render settings, each changed live.
-fn render_settings_ui(ui: &mut Ui, render: &mut RenderSettings, note: &str, max_samples: u32) {
-    if !note.is_empty() {
-        ui.label(RichText::new(note).weak());
-    }
+fn render_settings_ui(ui: &mut Ui, render: &mut RenderSettings, max_samples: u32) {
     ui.horizontal(|ui| {
         ui.label("preset");
         if ui.button("low").on_hover_text("for software rasterisers").clicked() {
