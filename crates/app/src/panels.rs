@@ -249,6 +249,7 @@ fn render_settings_ui(ui: &mut Ui, render: &mut RenderSettings, max_samples: u32
     ui.add(
         egui::Slider::new(&mut render.render_scale, renderer::settings::MIN_RENDER_SCALE..=1.0)
             .step_by(0.05)
+            .fixed_decimals(2)
             .text("scene scale"),
     )
     .on_hover_text("draw the scene at this fraction of the window and scale it up; the panels stay sharp");
