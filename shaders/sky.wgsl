@@ -1,4 +1,5 @@
-// Full-screen sky gradient from the horizon to the zenith, drawn first.
+// Full-screen sky gradient from the horizon to the zenith (FLAT_SKY: the
+// horizon colour), drawn where nothing else was.
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) ndc: vec2<f32>,
@@ -15,6 +16,9 @@ fn vs_main(@builtin(vertex_index) i: u32) -> VsOut {
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    if (FLAT_SKY) {
+        return vec4<f32>(g.horizon_color.rgb, 1.0);
+    }
     let far = g.inv_view_proj * vec4<f32>(in.ndc, 1.0, 1.0);
     let dir = normalize(far.xyz / far.w - g.eye.xyz);
     let t = pow(clamp(dir.y, 0.0, 1.0), 0.6);

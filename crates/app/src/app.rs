@@ -182,6 +182,8 @@ impl App {
         let view = &mut self.panels.view;
         (view.render, view.render_note, view.max_samples) =
             (gfx.render_settings(), gfx.render_note.clone(), gfx.max_samples());
+        let mut gfx = gfx;
+        gfx.take_panel_fill(&self.egui_ctx);
         let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
         let egui = egui_winit::State::new(
             self.egui_ctx.clone(),

@@ -64,6 +64,9 @@ pub struct Gfx {
     can_read_back: bool,
     /// What the View panel says about the settings chosen for the adapter.
     pub render_note: String,
+    /// The panels' background (linear RGB), painted by the renderer around
+    /// the viewport (see [`Gfx::take_panel_fill`]).
+    panel_fill: Vec3,
 }
 
 impl Gfx {
@@ -122,7 +125,18 @@ impl Gfx {
             lighting: Lighting::default(),
             can_read_back,
             render_note,
+            panel_fill: Vec3::ZERO,
         })
+    }
+
+    /// The renderer clears the window around the scene's viewport to the
+    /// panels' fill colour and egui's panels are made transparent: on a
+    /// software rasteriser egui's blended fill of two large panels costs a
+    /// good part of a frame, a clear almost nothing.
+    pub fn take_panel_fill(&mut self, ctx: &egui::Context) {
+        let fill = egui::Rgba::from(ctx.global_style().visuals.panel_fill);
+        self.panel_fill = Vec3::new(fill.r(), fill.g(), fill.b());
+        ctx.all_styles_mut(|s| s.visuals.panel_fill = egui::Color32::TRANSPARENT);
     }
 
     /// The render settings in force (see [`Renderer::settings`]).
@@ -209,7 +223,7 @@ impl Gfx {
         // The panels cover the rest of the window: the scene is drawn where it is seen.
         let [x0, y0, x1, y1] = scene.viewport_px;
         let visible = [x0.max(0.0).floor() as u32, y0.max(0.0).floor() as u32, x1.ceil() as u32, y1.ceil() as u32];
-        self.renderer.set_visible_rect(Some(visible));
+        self.renderer.set_visible_rect(Some(visible), self.panel_fill);
         let device = &self.gpu.device;
         let queue = &self.gpu.queue;
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });

@@ -180,8 +180,9 @@ pub struct Renderer {
     line_capacity: usize,
     models: Vec<GpuModel>,
     targets: Targets,
-    /// The part of the target that is seen (x0, y0, x1, y1 in target pixels).
-    visible: Option<[u32; 4]>,
+    /// The part of the target that is seen (x0, y0, x1, y1 in target
+    /// pixels) and the colour the rest is cleared to.
+    visible: Option<([u32; 4], wgpu::Color)>,
     /// Scratch for sorting blended primitives (squared distance, draw, primitive);
     /// its capacity covers every model's blended primitives, so frames do not allocate.
     blend_order: Vec<(f32, u32, u32)>,
@@ -513,11 +514,13 @@ impl ScenePass {
         self.pipeline(device, "ground", &layout, &module, &[], Self::triangles(), depth, false)
     }
 
-    /// The sky gradient (`sky.wgsl`) on the far plane, drawn after the
-    /// opaque scene where nothing else was (depth test, no write).
-    fn sky(&self, device: &wgpu::Device, layouts: &Layouts) -> wgpu::RenderPipeline {
+    /// The sky gradient (`sky.wgsl`; `flat`: the horizon colour) on the far
+    /// plane, drawn after the opaque scene where nothing else was (depth
+    /// test, no write).
+    fn sky(&self, device: &wgpu::Device, layouts: &Layouts, flat: bool) -> wgpu::RenderPipeline {
         let layout = Layouts::pipeline_layout(device, "sky", &[&layouts.globals]);
-        let module = shader(device, "sky.wgsl", &[COMMON_WGSL, SKY_WGSL]);
+        let flat = format!("const FLAT_SKY: bool = {flat};\n");
+        let module = shader(device, "sky.wgsl", &[&flat, COMMON_WGSL, SKY_WGSL]);
         let depth = Self::depth(false, wgpu::CompareFunction::LessEqual);
         self.pipeline(device, "sky", &layout, &module, &[], Self::triangles(), depth, false)
     }
@@ -624,6 +627,8 @@ struct Pipelines {
     shadow_masked: Option<wgpu::RenderPipeline>,
     /// `None` with a flat sky (the pass clears to the horizon colour).
     sky: Option<wgpu::RenderPipeline>,
+    /// The flat sky as a pass, for when the clear colour is another.
+    flat_sky: Option<wgpu::RenderPipeline>,
     ground: wgpu::RenderPipeline,
     mesh: [Option<wgpu::RenderPipeline>; MeshKind::COUNT],
     lines: wgpu::RenderPipeline,
@@ -645,7 +650,8 @@ impl Pipelines {
         let mut pipelines = Pipelines {
             shadow: shadow_pipeline(device, layouts, false),
             shadow_masked: None,
-            sky: (settings.sky == SkyStyle::Gradient).then(|| scene.sky(device, layouts)),
+            sky: (settings.sky == SkyStyle::Gradient).then(|| scene.sky(device, layouts, false)),
+            flat_sky: (settings.sky == SkyStyle::Flat).then(|| scene.sky(device, layouts, true)),
             ground: scene.ground(device, layouts),
             mesh: Default::default(),
             lines,
@@ -816,16 +822,19 @@ impl Renderer {
 
     /// Only the rectangle `[x0, y0, x1, y1]` of the target (in its pixels) is
     /// seen, the rest is covered (an application's panels): the scene is
-    /// drawn there alone, the rest keeps the clear colour. `None`: all of it.
-    /// Cheap; may change every frame.
-    pub fn set_visible_rect(&mut self, rect: Option<[u32; 4]>) {
-        self.visible = rect;
+    /// drawn there alone and the rest is cleared to `outside` (linear RGB),
+    /// so panels drawn on top may leave their background transparent (a
+    /// clear costs a software rasteriser next to nothing, a blended fill a
+    /// lot). `None`: all of it. Cheap; may change every frame.
+    pub fn set_visible_rect(&mut self, rect: Option<[u32; 4]>, outside: Vec3) {
+        let outside = wgpu::Color { r: outside.x as f64, g: outside.y as f64, b: outside.z as f64, a: 1.0 };
+        self.visible = rect.map(|r| (r, outside));
     }
 
     /// The visible rectangle as a scissor (x, y, width, height) on a
     /// `width`×`height` attachment of the scene (scaled from the target).
     fn scissor(&self, width: u32, height: u32) -> Option<[u32; 4]> {
-        let [x0, y0, x1, y1] = self.visible?;
+        let ([x0, y0, x1, y1], _) = self.visible?;
         let (sx, sy) = (width as f32 / self.targets.width as f32, height as f32 / self.targets.height as f32);
         let x0 = ((x0 as f32 * sx).floor() as u32).min(width - 1);
         let y0 = ((y0 as f32 * sy).floor() as u32).min(height - 1);
@@ -1056,7 +1065,7 @@ impl Renderer {
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        load: wgpu::LoadOp::Clear(self.visible.map_or(wgpu::Color::BLACK, |(_, c)| c)),
                         store: wgpu::StoreOp::Store,
                     },
                 })],
@@ -1120,13 +1129,15 @@ impl Renderer {
             Some(msaa) => (msaa, Some(target)),
             None => (target, None),
         };
-        // A flat sky is the clear colour itself.
-        let clear = match self.settings.sky {
-            SkyStyle::Flat => {
+        // A flat sky is the clear colour itself, unless the clear colour is
+        // the one outside the visible rectangle.
+        let clear = match (self.visible, self.settings.sky) {
+            (Some((_, outside)), _) => outside,
+            (None, SkyStyle::Flat) => {
                 let c = frame.lighting.horizon_color;
                 wgpu::Color { r: c.x as f64, g: c.y as f64, b: c.z as f64, a: 1.0 }
             }
-            SkyStyle::Gradient => wgpu::Color::BLACK,
+            (None, SkyStyle::Gradient) => wgpu::Color::BLACK,
         };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("scene"),
@@ -1175,7 +1186,8 @@ impl Renderer {
             pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
             pass.draw(0..6, 0..1);
         }
-        if let Some(sky) = &self.pipelines.sky {
+        let flat_sky = if self.visible.is_some() { self.pipelines.flat_sky.as_ref() } else { None };
+        if let Some(sky) = self.pipelines.sky.as_ref().or(flat_sky) {
             pass.set_pipeline(sky);
             pass.set_bind_group(0, &self.globals.bind_group, &[]);
             pass.draw(0..3, 0..1);
