@@ -276,3 +276,65 @@ fn a_normal_map_changes_the_shading() {
     let unscaled = shade(Quad { normal_map: Some((along_tangent, 0.0)), ..Quad::default() });
     assert!((unscaled - flat).abs() < 0.01, "scale 0 {unscaled:.3}, flat {flat:.3}");
 }
+
+/// Blended upright quads: the near one (red, z = 0.5) first in the file,
+/// the far one (blue, z = -0.5) second; only those asked for have their mesh.
+fn blended_quads(near: bool, far: bool) -> Model {
+    let positions = [[-0.5f32, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, 1.0, 0.0], [-0.5, 1.0, 0.0]];
+    let views = vec![
+        f32_bytes(positions.as_flattened()),
+        f32_bytes([[0.0f32, 0.0, 1.0]; 4].as_flattened()),
+        [0u16, 1, 2, 0, 2, 3].iter().flat_map(|i| i.to_le_bytes()).collect(),
+    ];
+    let (bin, buffers) = common::pack_views(&views);
+    let material = |[r, g, b]: [f32; 3]| {
+        format!(r#"{{"pbrMetallicRoughness":{{"baseColorFactor":[{r},{g},{b},0.5]}},"alphaMode":"BLEND"}}"#)
+    };
+    let mesh = |m: usize| {
+        format!(r#"{{"primitives":[{{"attributes":{{"POSITION":0,"NORMAL":1}},"indices":2,"material":{m}}}]}}"#)
+    };
+    let node = |on: bool, m: usize, z: f32| {
+        if on { format!(r#"{{"mesh":{m},"translation":[0,0,{z}]}}"#) } else { "{}".to_string() }
+    };
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0,1]}}],
+        "nodes":[{},{}],
+        "meshes":[{},{}],"materials":[{},{}],
+        "accessors":[
+          {{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[-0.5,0,0],"max":[0.5,1,0]}},
+          {{"bufferView":1,"componentType":5126,"count":4,"type":"VEC3"}},
+          {{"bufferView":2,"componentType":5123,"count":6,"type":"SCALAR"}}],{buffers}}}"#,
+        node(near, 0, 0.5),
+        node(far, 1, -0.5),
+        mesh(0),
+        mesh(1),
+        material([0.9, 0.05, 0.05]),
+        material([0.05, 0.05, 0.9])
+    );
+    Model::from_slice(&common::glb(&json, &bin), "blended.glb").expect("valid")
+}
+
+#[test]
+fn blended_surfaces_are_drawn_back_to_front_without_writing_depth() {
+    let camera = OrbitCamera { distance_m: 3.0, ..facing(false) };
+    let centre = Vec3::new(0.0, 0.5, 0.5);
+    // Without shadows the two quads do not darken each other, so the blends add up.
+    let shade = |near, far| {
+        // (The background: both quads loaded, neither drawn.)
+        let mut snap = common::snapshot(if near || far { blended_quads(near, far) } else { blended_quads(true, true) });
+        snap.ground = false;
+        snap.renderer.set_settings(renderer::RenderSettings { shadow_map_size: 0, ..Default::default() });
+        snap.show_model = near || far;
+        let image = snap.render(&snap.model.rest_world(), &camera, &DebugLines::default()).expect("render");
+        common::dump("blended", &format!("{near}-{far}"), &image);
+        linear(pixel(&image, &camera, centre))
+    };
+    let (both, near, far, background) =
+        (shade(true, true), shade(true, false), shade(false, true), shade(false, false));
+    // Far over the background, then near over that; drawn in file order the
+    // blue quad would end on top, and with depth written it would not show.
+    let expected = near + (far - background) * 0.5;
+    let wrong_order = far + (near - background) * 0.5;
+    assert!((both - expected).abs().max_element() < 0.03, "{both:?}, expected {expected:?}");
+    assert!((expected - wrong_order).abs().max_element() > 0.1 && (expected - near).abs().max_element() > 0.1);
+}
