@@ -709,7 +709,7 @@ impl Character {
     }
     /// Paw contacts: LeftHandSite, RightHandSite, LeftFootSite, RightFootSite.
     pub fn contacts(&self) -> [bool; 4] {
-        [self.locks[0].contact, self.locks[1].contact, self.locks[2].contact, self.locks[3].contact]
+        self.locks.map(|l| l.contact())
     }
     /// Wall time of the last network evaluation (the original's "ms for NN").
     pub fn last_network_ms(&self) -> f32 {

@@ -34,6 +34,7 @@
 use std::path::{Path, PathBuf};
 
 mod character;
+mod contact;
 mod gamepad;
 mod input;
 mod post;
@@ -41,6 +42,7 @@ mod script;
 mod trajectory;
 
 pub use character::{Character, CharacterOptions, constants};
+pub use contact::{ContactRules, PawContact, PawLock};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
 pub use input::{ControlSignal, Gait, Key, Keyboard};
 pub use motion::{Action, ContactThresholds};

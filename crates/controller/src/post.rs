@@ -1,12 +1,14 @@
 //! Post-processing of the network pose for display: joint rotations from
-//! the predicted axes, fixed bone lengths, paw contact detection and paw
-//! locking with two-bone leg IK. Nothing here feeds back into the network.
+//! the predicted axes, fixed bone lengths, and paws placed by leg IK where
+//! the contact detector and paw lock (`contact`) put them. Nothing here
+//! feeds back into the network.
 
-use glam::{Mat3, Quat, Vec3};
+use glam::{Mat3, Quat, Vec2, Vec3};
 use motion::rig::{LEGS, Leg, LegIk};
 use motion::{ContactThresholds, MANN_JOINTS, Skeleton};
 
 use crate::FPS;
+pub use crate::contact::{ContactRules, PawLock};
 
 pub const JOINTS: usize = MANN_JOINTS.len();
 
@@ -52,31 +54,24 @@ impl Rig {
     }
 }
 
-/// Contact state and lock of one paw.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct PawLock {
-    pub contact: bool,
-    /// Where the paw is held while locked (world, on the ground).
-    pub anchor: Vec3,
-    /// 0..1: how much the IK goal follows the anchor (ramps in and out).
-    pub weight: f32,
-}
-
 /// Post-processing settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PostSettings {
+    /// The training labels' contact thresholds: the network's contact flag,
+    /// a hint to the detector (a paw it flags may touch down).
     pub thresholds: ContactThresholds,
+    /// The contact detector on the network's paw height and speed.
+    pub detector: ContactRules,
     /// Height of a paw site standing on the ground (m); set from the
     /// settled idle pose on reset.
     pub ground_m: f32,
-    /// A lock fades in over this long (the anchor is on the ground, the
-    /// predicted paw up to a few cm above it).
-    pub lock_in_s: f32,
-    /// A released lock fades out over this long, so the paw does not pop.
+    /// A released paw is handed back to the network's over this long, so it does not pop.
     pub release_s: f32,
     /// The anchor follows the predicted paw when they drift further apart
     /// than this (keeps the leg from over-stretching when the network slides).
     pub max_drift_m: f32,
+    /// A paw's displayed height eases to a new stance level over about this long.
+    pub level_ease_s: f32,
     /// With IK on, no paw site goes below this height (the floor).
     pub floor_m: f32,
 }
@@ -86,23 +81,21 @@ impl Default for PostSettings {
         PostSettings {
             // The training labels' contact thresholds (motion::ContactThresholds).
             thresholds: ContactThresholds::default(),
+            detector: ContactRules::default(),
             ground_m: 0.0,
-            lock_in_s: 0.08,
             release_s: 0.15,
             max_drift_m: 0.15,
+            level_ease_s: 0.1,
             floor_m: 0.0,
         }
     }
 }
 
-/// Contact with hysteresis on the network's paw height and speed, like the
-/// training labels (`motion::FootContacts`).
-pub fn update_contact(was: bool, height_m: f32, speed_mps: f32, t: &ContactThresholds) -> bool {
-    if was {
-        height_m <= t.height_off_m && speed_mps <= t.speed_off_mps
-    } else {
-        height_m < t.height_on_m && speed_mps < t.speed_on_mps
-    }
+/// Height of a displayed paw site standing on the ground at `xz` (world x,
+/// z): the one place the display's ground is decided (flat ground, y = 0,
+/// plus the paw site's standing height).
+pub fn paw_ground_height(s: &PostSettings, _xz: Vec2) -> f32 {
+    s.ground_m
 }
 
 /// Positions with the skeleton's bone lengths: each bone keeps the network's
@@ -170,7 +163,9 @@ pub fn solve_leg(leg: &Leg, goal: Vec3, pos: &mut [Vec3; JOINTS], rot: &mut [Qua
 
 /// Contact detection and paw locking for one frame. `raw` are the
 /// network's positions (this and the previous frame), `pos`/`rot` the
-/// display pose, changed in place when `ik` is on.
+/// display pose, changed in place when `ik` is on: every paw goes where its
+/// [`PawLock`] puts it (held from touchdown to lift-off, handed back after),
+/// by leg IK.
 #[allow(clippy::too_many_arguments)]
 pub fn lock_paws(
     s: &PostSettings,
@@ -181,46 +176,15 @@ pub fn lock_paws(
     pos: &mut [Vec3; JOINTS],
     rot: &mut [Quat; JOINTS],
 ) {
-    let dt = 1.0 / FPS;
-    for (i, leg) in LEGS.iter().enumerate() {
+    let body = raw[0] - raw_prev[0];
+    let body_speed = Vec2::new(body.x, body.z).length() * FPS;
+    for (lock, leg) in locks.iter_mut().zip(LEGS.iter()) {
         let paw = leg.site;
-        let l = &mut locks[i];
-        let height = raw[paw].y - s.ground_m;
-        let speed = (raw[paw] - raw_prev[paw]).length() * FPS;
-        let was = l.contact;
-        l.contact = update_contact(was, height, speed, &s.thresholds);
-        if !ik {
-            l.weight = 0.0;
-            continue;
+        let mut goal = lock.step(s, raw[paw], raw_prev[paw], body_speed, pos[paw], |xz| paw_ground_height(s, xz));
+        if ik {
+            goal.y = goal.y.max(s.floor_m);
+            solve_leg(leg, goal, pos, rot);
         }
-        let shown = pos[paw];
-        if l.contact && !was {
-            // A new contact anchors where the paw is shown now: the predicted
-            // paw, or, while an old lock still fades out, its blended position.
-            let at = shown.lerp(l.anchor, l.weight * l.weight * (3.0 - 2.0 * l.weight));
-            l.anchor = Vec3::new(at.x, s.ground_m, at.z);
-        }
-        l.weight = if l.contact {
-            (l.weight + dt / s.lock_in_s.max(dt)).min(1.0)
-        } else {
-            (l.weight - dt / s.release_s.max(dt)).max(0.0)
-        };
-        if l.weight <= 0.0 {
-            if shown.y < s.floor_m {
-                solve_leg(leg, Vec3::new(shown.x, s.floor_m, shown.z), pos, rot);
-            }
-            continue;
-        }
-        let flat = Vec3::new(shown.x - l.anchor.x, 0.0, shown.z - l.anchor.z);
-        let drift = flat.length();
-        if drift > s.max_drift_m {
-            l.anchor += flat * ((drift - s.max_drift_m) / drift);
-        }
-        // Smoothstep: the paw eases into and out of its lock without a velocity jump.
-        let w = l.weight * l.weight * (3.0 - 2.0 * l.weight);
-        let mut goal = shown.lerp(l.anchor, w);
-        goal.y = goal.y.max(s.floor_m);
-        solve_leg(leg, goal, pos, rot);
     }
 }
 
@@ -256,15 +220,6 @@ mod tests {
         // The knee stays in front (+z) of the hip→hock line, as it was.
         assert!(pos[17].z > 0.04, "knee flipped: {}", pos[17]);
         let _ = rig;
-    }
-
-    #[test]
-    fn contact_hysteresis() {
-        let t = ContactThresholds::default();
-        assert!(update_contact(false, 0.02, 0.1, &t));
-        assert!(!update_contact(false, 0.04, 0.1, &t));
-        assert!(update_contact(true, 0.04, 0.4, &t));
-        assert!(!update_contact(true, 0.06, 0.1, &t));
     }
 
     #[test]

@@ -30,6 +30,20 @@ impl Default for ContactThresholds {
     }
 }
 
+impl ContactThresholds {
+    /// The contact state one frame later, for a paw that `was` in contact
+    /// and is now `height_m` above its ground level moving at `speed_mps`:
+    /// it enters below both `on` thresholds and stays until either `off`
+    /// threshold is exceeded.
+    pub fn next(&self, was: bool, height_m: f32, speed_mps: f32) -> bool {
+        if was {
+            height_m <= self.height_off_m && speed_mps <= self.speed_off_mps
+        } else {
+            height_m < self.height_on_m && speed_mps < self.speed_on_mps
+        }
+    }
+}
+
 /// Contact state of the four paws per frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FootContacts {
@@ -59,11 +73,7 @@ impl FootContacts {
                 } else {
                     0.0
                 };
-                on = if on {
-                    h <= thresholds.height_off_m && speed <= thresholds.speed_off_mps
-                } else {
-                    h < thresholds.height_on_m && speed < thresholds.speed_on_mps
-                };
+                on = thresholds.next(on, h, speed);
                 state[i] = on;
             }
         }
@@ -92,4 +102,20 @@ pub fn paw_ground_level(kin: &Kinematics, paw: usize) -> f32 {
     }
     h.sort_by(|a, b| a.total_cmp(b));
     h[h.len() / 20].clamp(0.0, 0.08)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hysteresis() {
+        let t = ContactThresholds::default();
+        assert!(t.next(false, 0.02, 0.1));
+        assert!(!t.next(false, 0.04, 0.1));
+        assert!(!t.next(false, 0.02, 0.4));
+        assert!(t.next(true, 0.04, 0.4));
+        assert!(!t.next(true, 0.06, 0.1));
+        assert!(!t.next(true, 0.02, 0.6));
+    }
 }
