@@ -521,9 +521,14 @@ fn markdown(r: &Value) -> String {
     }
     s += "\nFoot contact from joint positions alone, on straight segments after 2 s of settling (`motion::stances`: \
           a paw is low within 5 mm of its 15th-percentile height, a stance is ≥ 4 low frames, slide is its horizontal \
-          travel from its second to its second-to-last frame); *net* is the network alone, *post* after paw locking \
+          travel from its second to its second-to-last frame; touchdown and lift-off travel the horizontal path within \
+          the band before and after that); *net* is the network alone, *post* after paw locking \
           and bone lengths, *corpus* the generator's takes at the same gait:\n\n";
-    s += &stances::markdown(&g("/stances/network"), &g("/stances/post"), &g("/stances/corpus"));
+    s += &stances::markdown(&[
+        ("net", &g("/stances/network")),
+        ("post", &g("/stances/post")),
+        ("corpus", &g("/stances/corpus")),
+    ]);
     s
 }
 
@@ -560,7 +565,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let models = if a.model.is_empty() { vec![controller::default_model_path()] } else { a.model.clone() };
     tracing::info!("measuring the stances of {} min of generated takes (seed {})", a.corpus_minutes, a.corpus_seed);
-    let corpus = stances::corpus_table(a.corpus_minutes, a.corpus_seed).to_json();
+    let corpus = stances::default_corpus_table(a.corpus_minutes, a.corpus_seed).to_json();
     let mut results = Vec::new();
     for m in &models {
         tracing::info!(

@@ -25,6 +25,10 @@ pub struct PawTotals {
     pub stances: usize,
     slide_sum_m: f64,
     pub slide_max_m: f32,
+    touchdown_sum_m: f64,
+    touchdowns: usize,
+    liftoff_sum_m: f64,
+    liftoffs: usize,
     clearance_frames_m: f64,
     low_frames: f64,
     pub frames: usize,
@@ -35,6 +39,10 @@ impl PawTotals {
         self.stances += m.stances;
         self.slide_sum_m += m.slide_mean_m as f64 * m.stances as f64;
         self.slide_max_m = self.slide_max_m.max(m.slide_max_m);
+        self.touchdown_sum_m += m.touchdown_travel_m as f64 * m.touchdowns as f64;
+        self.touchdowns += m.touchdowns;
+        self.liftoff_sum_m += m.liftoff_travel_m as f64 * m.liftoffs as f64;
+        self.liftoffs += m.liftoffs;
         self.clearance_frames_m += m.clearance_m as f64 * m.frames as f64;
         self.low_frames += m.duty as f64 * m.frames as f64;
         self.frames += m.frames;
@@ -42,6 +50,29 @@ impl PawTotals {
 
     pub fn slide_mean_m(&self) -> f64 {
         if self.stances == 0 { f64::NAN } else { self.slide_sum_m / self.stances as f64 }
+    }
+
+    /// Mean horizontal travel while coming within the low band before a stance, metres.
+    pub fn touchdown_travel_m(&self) -> f64 {
+        if self.touchdowns == 0 { f64::NAN } else { self.touchdown_sum_m / self.touchdowns as f64 }
+    }
+
+    /// Mean horizontal travel while still within the low band after a stance, metres.
+    pub fn liftoff_travel_m(&self) -> f64 {
+        if self.liftoffs == 0 { f64::NAN } else { self.liftoff_sum_m / self.liftoffs as f64 }
+    }
+
+    pub fn merge(&mut self, o: &PawTotals) {
+        self.stances += o.stances;
+        self.slide_sum_m += o.slide_sum_m;
+        self.slide_max_m = self.slide_max_m.max(o.slide_max_m);
+        self.touchdown_sum_m += o.touchdown_sum_m;
+        self.touchdowns += o.touchdowns;
+        self.liftoff_sum_m += o.liftoff_sum_m;
+        self.liftoffs += o.liftoffs;
+        self.clearance_frames_m += o.clearance_frames_m;
+        self.low_frames += o.low_frames;
+        self.frames += o.frames;
     }
 
     pub fn clearance_m(&self) -> f64 {
@@ -61,6 +92,8 @@ impl PawTotals {
             "stances": self.stances,
             "slide_cm_mean": self.slide_mean_m() * 100.0,
             "slide_cm_max": self.slide_max_m as f64 * 100.0,
+            "touchdown_travel_cm": self.touchdown_travel_m() * 100.0,
+            "liftoff_travel_cm": self.liftoff_travel_m() * 100.0,
             "clearance_cm": self.clearance_m() * 100.0,
             "duty": self.duty(),
             "stances_per_s": self.stances_per_s(),
@@ -87,6 +120,13 @@ impl GaitTable {
             let heights: Vec<f32> = joints.iter().map(|j| j[leg.site].y).collect();
             let horizontal: Vec<Vec2> = joints.iter().map(|j| Vec2::new(j[leg.site].x, j[leg.site].z)).collect();
             total.add(&measure_paw(&heights, &horizontal, MANN_FPS, &rules));
+        }
+    }
+
+    pub fn merge(&mut self, o: &GaitTable) {
+        for (gait, paws) in &o.0 {
+            let mine = self.0.entry(gait).or_default();
+            mine.iter_mut().zip(paws).for_each(|(a, b)| a.merge(b));
         }
     }
 
@@ -126,27 +166,52 @@ pub fn add_take(table: &mut GaitTable, take: &Take) {
     }
 }
 
-/// The same measures on the first `minutes` of the corpus `mann synth
-/// --seed SEED` writes (the same takes: its clip seeds and clip length).
-pub fn corpus_table(minutes: f32, seed: u64) -> GaitTable {
+/// The same measures on the takes `mann synth` writes for `config` (its
+/// minutes, seed, clip length and mode mix; the clip seeds of
+/// `write_corpus`), generated again on `config.threads` threads.
+pub fn corpus_table(config: &CorpusConfig) -> GaitTable {
+    let total_s = (config.minutes * 60.0).max(1.0);
+    let takes = (total_s / config.clip_seconds.max(1.0)).ceil() as usize;
+    let threads = config.threads.clamp(1, takes.max(1));
+    let tables: Vec<GaitTable> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|w| {
+                scope.spawn(move || {
+                    let mut table = GaitTable::default();
+                    for i in (w..takes).step_by(threads) {
+                        let seconds = (total_s - i as f32 * config.clip_seconds).min(config.clip_seconds);
+                        let take = Take::generate(clip_seed(config.seed, i), &TakeConfig { seconds, mix: config.mix });
+                        add_take(&mut table, &take);
+                    }
+                    table
+                })
+            })
+            .collect();
+        workers.into_iter().map(|w| w.join().expect("a corpus measuring thread panicked")).collect()
+    });
     let mut table = GaitTable::default();
-    let config = CorpusConfig::default();
-    let total_s = (minutes * 60.0).max(1.0);
-    let takes = (total_s / config.clip_seconds).ceil() as usize;
-    for i in 0..takes {
-        let seconds = (total_s - i as f32 * config.clip_seconds).min(config.clip_seconds);
-        let take = Take::generate(clip_seed(seed, i), &TakeConfig { seconds, mix: config.mix });
-        add_take(&mut table, &take);
-    }
+    tables.iter().for_each(|t| table.merge(t));
     table
 }
 
-/// Markdown: one row per gait and paw, the network alone, after
-/// post-processing and the corpus side by side.
-pub fn markdown(network: &Value, post: &Value, corpus: &Value) -> String {
-    let mut s = String::from(
-        "| gait | paw | slide/stance cm (net · post · corpus) | clearance cm (net · post · corpus) | duty (net · post · corpus) | stances/s (net · post · corpus) |\n| --- | --- | --- | --- | --- | --- |\n",
-    );
+/// The corpus of the built-in model's seed, `minutes` long, at the generator's defaults.
+pub fn default_corpus_table(minutes: f32, seed: u64) -> GaitTable {
+    corpus_table(&CorpusConfig { minutes, seed, ..CorpusConfig::default() })
+}
+
+/// Markdown: one row per gait and paw, the given tables (named columns,
+/// e.g. the network alone, after post-processing and the corpus) side by
+/// side in each cell.
+pub fn markdown(columns: &[(&str, &Value)]) -> String {
+    let names = columns.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(" · ");
+    let heads = ["slide/stance cm", "touchdown + lift-off travel cm", "clearance cm", "duty", "stances/s"];
+    let mut s = String::from("| gait | paw |");
+    for h in heads {
+        s += &format!(" {h} ({names}) |");
+    }
+    s += "\n| --- | --- |";
+    s += &" --- |".repeat(heads.len());
+    s += "\n";
     let num = |v: &Value, gait: &str, paw: &str, key: &str, digits: usize| -> String {
         let x = &v[gait][paw];
         if x["never_plants"].as_bool() == Some(true) && key != "clearance_cm" {
@@ -158,20 +223,31 @@ pub fn markdown(network: &Value, post: &Value, corpus: &Value) -> String {
         }
     };
     for gait in Gait::ALL.map(Gait::name) {
-        if network.get(gait).is_none() && post.get(gait).is_none() && corpus.get(gait).is_none() {
+        if columns.iter().all(|(_, v)| v.get(gait).is_none()) {
             continue;
         }
         for leg in LEGS {
-            let three = |key: &str, digits: usize| {
-                [network, post, corpus].map(|v| num(v, gait, leg.name, key, digits)).join(" · ")
+            let all = |key: &str, digits: usize| {
+                columns.iter().map(|(_, v)| num(v, gait, leg.name, key, digits)).collect::<Vec<_>>().join(" · ")
             };
+            let travel = columns
+                .iter()
+                .map(|(_, v)| {
+                    format!(
+                        "{} + {}",
+                        num(v, gait, leg.name, "touchdown_travel_cm", 1),
+                        num(v, gait, leg.name, "liftoff_travel_cm", 1)
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join(" · ");
             s += &format!(
-                "| {gait} | {} | {} | {} | {} | {} |\n",
+                "| {gait} | {} | {} | {travel} | {} | {} | {} |\n",
                 leg.name,
-                three("slide_cm_mean", 1),
-                three("clearance_cm", 1),
-                three("duty", 2),
-                three("stances_per_s", 2)
+                all("slide_cm_mean", 1),
+                all("clearance_cm", 1),
+                all("duty", 2),
+                all("stances_per_s", 2)
             );
         }
     }
@@ -217,14 +293,15 @@ mod tests {
         }
         assert!(walk[0].slide_mean_m() > 0.02, "the sliding paw: {:?}", walk[0]);
         assert!(walk[1].slide_mean_m() < 0.001, "a planted paw: {:?}", walk[1]);
-        let md = markdown(&t.to_json(), &t.to_json(), &json!({}));
+        let md = markdown(&[("net", &t.to_json()), ("post", &t.to_json()), ("corpus", &json!({}))]);
+        assert!(md.contains("slide/stance cm (net · post · corpus)"), "{md}");
         assert!(md.contains("| walk | left fore |") && md.contains("| walk | right hind |"), "{md}");
         assert!(!md.contains("| trot |"), "{md}");
     }
 
     #[test]
     fn the_corpus_plants_every_paw_at_a_walk_or_trot() {
-        let t = corpus_table(2.0, 11);
+        let t = default_corpus_table(2.0, 11);
         let walked: Vec<_> = t.0.keys().collect();
         assert!(!walked.is_empty(), "two minutes of takes hold no steady gait");
         for (gait, paws) in &t.0 {

@@ -10,6 +10,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use quadruped_synth::{CorpusConfig, write_corpus};
 
+use crate::stances;
+
 #[derive(Args, Debug)]
 pub struct SynthArgs {
     /// Minutes of motion to generate.
@@ -28,7 +30,8 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = 120.0)]
     pub clip_seconds: f32,
     /// Also measure quality: paw slip and penetration, bone lengths, footfall
-    /// phases per gait, agreement with `motion`'s automatic labeller.
+    /// phases per gait, agreement with `motion`'s automatic labeller, and
+    /// foot contact from positions alone per gait and paw (as `mann eval`).
     #[arg(long)]
     pub report: bool,
 }
@@ -74,6 +77,7 @@ pub fn run(a: SynthArgs) -> anyhow::Result<()> {
     }
     if a.report {
         print_quality(&report, elapsed);
+        print_stances(&config);
     }
     Ok(())
 }
@@ -123,4 +127,21 @@ fn print_quality(report: &quadruped_synth::CorpusReport, elapsed_s: f32) {
             w(&|s| s.speed_mps)
         );
     }
+}
+
+/// Foot contact from joint positions alone (`motion::stances`), per gait and
+/// paw: the corpus' column of `mann eval`'s table. The takes are generated
+/// again (the same seeds), which costs about as long as writing them.
+fn print_stances(config: &CorpusConfig) {
+    let started = Instant::now();
+    let table = stances::corpus_table(config).to_json();
+    println!(
+        "  foot contact from positions alone (steady gait segments after {} s of settling; a paw is low within 5 mm of \
+         its 15th-percentile height, a stance is >= 4 low frames; touchdown/lift-off travel: horizontal path within that \
+         band before/after the stance; {:.1} s):",
+        stances::SETTLE_S,
+        started.elapsed().as_secs_f32()
+    );
+    println!();
+    print!("{}", stances::markdown(&[("corpus", &table)]));
 }

@@ -12,7 +12,12 @@
 //! horizontal path the paw travels from the stance's second frame to its
 //! second-to-last (touchdown and lift-off frames excluded, where even a
 //! real paw rolls); *clearance* is the 98th minus the 5th percentile of
-//! height; *duty* the share of low frames.
+//! height; *duty* the share of low frames. The excluded ends are measured
+//! on their own: a stance's *touchdown travel* is the horizontal path from
+//! where the paw comes within the low band (interpolated between frames)
+//! to the stance's second frame, its *lift-off travel* the path from the
+//! second-to-last frame to where it leaves the band. Small values mean the
+//! paw reaches and leaves the ground steeply.
 
 use glam::Vec2;
 
@@ -42,6 +47,14 @@ pub struct PawStances {
     pub slide_mean_m: f32,
     /// Largest slide of one stance, metres.
     pub slide_max_m: f32,
+    /// Mean touchdown travel, metres, over the stances whose start is inside the segment.
+    pub touchdown_travel_m: f32,
+    /// Stances with a measured touchdown travel.
+    pub touchdowns: usize,
+    /// Mean lift-off travel, metres, over the stances whose end is inside the segment.
+    pub liftoff_travel_m: f32,
+    /// Stances with a measured lift-off travel.
+    pub liftoffs: usize,
     /// 98th minus 5th percentile of height, metres.
     pub clearance_m: f32,
     /// Share of the segment's frames in which the paw is low.
@@ -74,7 +87,14 @@ pub fn measure_paw(heights_m: &[f32], horizontal_m: &[Vec2], fps: f32, rules: &S
     let clearance_m = percentile(&heights_m[..n], 0.98) - percentile(&heights_m[..n], 0.05);
     let low = |k: usize| heights_m[k] <= stance_height + rules.low_band_m;
 
+    let band = stance_height + rules.low_band_m;
     let (mut stances, mut slide_sum, mut slide_max, mut low_frames) = (0usize, 0.0_f32, 0.0_f32, 0usize);
+    let (mut touchdowns, mut touchdown_sum, mut liftoffs, mut liftoff_sum) = (0usize, 0.0_f32, 0usize, 0.0_f32);
+    // Where the paw crosses the band's top between frames `a` (one side) and `b` (the other).
+    let crossing = |a: usize, b: usize| {
+        let t = ((heights_m[a] - band) / (heights_m[a] - heights_m[b])).clamp(0.0, 1.0);
+        horizontal_m[a].lerp(horizontal_m[b], t)
+    };
     let mut k = 0;
     while k < n {
         if !low(k) {
@@ -93,6 +113,16 @@ pub fn measure_paw(heights_m: &[f32], horizontal_m: &[Vec2], fps: f32, rules: &S
             stances += 1;
             slide_sum += slide;
             slide_max = slide_max.max(slide);
+            if start > 0 {
+                touchdowns += 1;
+                touchdown_sum += crossing(start - 1, start).distance(horizontal_m[start])
+                    + horizontal_m[start].distance(horizontal_m[start + 1]);
+            }
+            if k < n {
+                liftoffs += 1;
+                liftoff_sum += horizontal_m[k - 2].distance(horizontal_m[k - 1])
+                    + horizontal_m[k - 1].distance(crossing(k, k - 1));
+            }
         }
     }
     let seconds = n as f32 / fps;
@@ -100,6 +130,10 @@ pub fn measure_paw(heights_m: &[f32], horizontal_m: &[Vec2], fps: f32, rules: &S
         stances,
         slide_mean_m: if stances > 0 { slide_sum / stances as f32 } else { 0.0 },
         slide_max_m: slide_max,
+        touchdown_travel_m: if touchdowns > 0 { touchdown_sum / touchdowns as f32 } else { 0.0 },
+        touchdowns,
+        liftoff_travel_m: if liftoffs > 0 { liftoff_sum / liftoffs as f32 } else { 0.0 },
+        liftoffs,
         clearance_m,
         duty: low_frames as f32 / n as f32,
         stances_per_s: stances as f32 / seconds,
@@ -172,6 +206,37 @@ mod tests {
         let (h, p) = gait(10.0, 1.0, 0.5, 0.05, 0.0);
         let still = measure_paw(&h, &p, FPS, &StanceRules::default());
         assert!(still.slide_mean_m < m.slide_mean_m - 0.03, "{still:?} vs {m:?}");
+    }
+
+    #[test]
+    fn touchdown_and_lift_off_travel_are_the_stance_ends() {
+        // Five steps: down from 3 cm in 3-mm frames while moving 2 cm a frame,
+        // 20 planted frames, up again the same way.
+        let (mut h, mut p, mut x) = (Vec::new(), Vec::new(), 0.0);
+        for _ in 0..5 {
+            for k in 0..10 {
+                x += 0.02;
+                h.push(0.03 - 0.003 * k as f32);
+                p.push(Vec2::new(x, 0.0));
+            }
+            for _ in 0..20 {
+                h.push(0.0);
+                p.push(Vec2::new(x, 0.0));
+            }
+            for k in 1..=10 {
+                x += 0.02;
+                h.push(0.003 * k as f32);
+                p.push(Vec2::new(x, 0.0));
+            }
+        }
+        let m = measure_paw(&h, &p, FPS, &StanceRules::default());
+        assert_eq!((m.stances, m.touchdowns, m.liftoffs), (5, 5, 5), "{m:?}");
+        assert!(m.slide_max_m < 1e-6, "{m:?}");
+        // The band's top (5 mm) is a third of the way from the 6-mm to the 3-mm frame:
+        // 1.33 cm before the stance's first frame (3 mm), which does not move to the next.
+        assert!((m.touchdown_travel_m - 0.0133).abs() < 0.0005, "{m:?}");
+        // The last planted frame to the 3-mm frame, 2 cm, and on to the crossing, 1.33 cm.
+        assert!((m.liftoff_travel_m - 0.0333).abs() < 0.0005, "{m:?}");
     }
 
     #[test]
