@@ -101,6 +101,7 @@ impl PawContact {
     /// (`dt` seconds) before, the body moving at `body_speed_mps`;
     /// `ground_m` is the height of a paw standing on the network's ground
     /// (for the labels' thresholds). Returns the contact state.
+    #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
         rules: &ContactRules,
