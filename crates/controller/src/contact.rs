@@ -144,6 +144,15 @@ impl PawContact {
         }
         self.contact
     }
+
+    /// Ends the stance now (the leg cannot hold the paw), as a lift-off.
+    pub fn lift_off(&mut self) {
+        if self.contact {
+            self.contact = false;
+            self.armed = false;
+            self.swing_s = 0.0;
+        }
+    }
 }
 
 /// Contact and display lock of one paw: where the displayed paw goes.
@@ -190,6 +199,16 @@ impl PawLock {
     /// The detector.
     pub fn detector(&self) -> &PawContact {
         &self.detector
+    }
+
+    /// Lets go of a held paw that the leg could only bring to `reached`
+    /// (world; the anchor is out of reach, e.g. as the body takes off): it
+    /// is handed back to the network's paw from there, as after a lift-off.
+    pub fn release_at(&mut self, reached: Vec3) {
+        if self.detector.contact() {
+            self.detector.lift_off();
+            self.offset = Vec2::new(reached.x, reached.z) - self.last_free;
+        }
     }
 
     /// One 60 Hz frame. `paw` and `previous` are the network's paw now and

@@ -72,6 +72,8 @@ pub struct PostSettings {
     pub max_drift_m: f32,
     /// A paw's displayed height eases to a new stance level over about this long.
     pub level_ease_s: f32,
+    /// A held paw the leg misses by more than this (the anchor out of reach) is let go, metres.
+    pub max_reach_miss_m: f32,
     /// With IK on, no paw site goes below this height (the floor).
     pub floor_m: f32,
 }
@@ -86,6 +88,7 @@ impl Default for PostSettings {
             release_s: 0.15,
             max_drift_m: 0.15,
             level_ease_s: 0.1,
+            max_reach_miss_m: 0.02,
             floor_m: 0.0,
         }
     }
@@ -184,6 +187,10 @@ pub fn lock_paws(
         if ik {
             goal.y = goal.y.max(s.floor_m);
             solve_leg(leg, goal, pos, rot);
+            if lock.contact() && (pos[paw] - goal).length() > s.max_reach_miss_m {
+                // The leg cannot hold the anchor (the body is leaving it): let go rather than drag the paw.
+                lock.release_at(pos[paw]);
+            }
         }
     }
 }
