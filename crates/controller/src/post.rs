@@ -184,13 +184,19 @@ pub fn lock_paws(
     for (lock, leg) in locks.iter_mut().zip(LEGS.iter()) {
         let paw = leg.site;
         let mut goal = lock.step(s, raw[paw], raw_prev[paw], body_speed, pos[paw], |xz| paw_ground_height(s, xz));
+        goal.y = goal.y.max(s.floor_m);
+        // Where the leg (hip/shoulder fixed, the lowest segment rigid) can bring the paw toward the goal.
+        let (top, foot) = (pos[leg.top], pos[paw] - pos[leg.low]);
+        let reach = (pos[leg.mid] - top).length() + (pos[leg.low] - pos[leg.mid]).length();
+        let to_low = goal - foot - top;
+        if lock.contact() && to_low.length() - reach > s.max_reach_miss_m {
+            // The anchor is out of reach (the body is leaving it): let go from where the leg
+            // gets to rather than drag the paw. Decided with IK off too, so both show the same contacts.
+            goal = top + to_low.normalize_or_zero() * reach + foot;
+            lock.release_at(goal);
+        }
         if ik {
-            goal.y = goal.y.max(s.floor_m);
             solve_leg(leg, goal, pos, rot);
-            if lock.contact() && (pos[paw] - goal).length() > s.max_reach_miss_m {
-                // The leg cannot hold the anchor (the body is leaving it): let go rather than drag the paw.
-                lock.release_at(pos[paw]);
-            }
         }
     }
 }
