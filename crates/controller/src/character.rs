@@ -653,13 +653,8 @@ impl Character {
     /// see docs/controller.md).
     pub fn set_terrain(&mut self, terrain: Option<Arc<Terrain>>) {
         self.terrain = terrain;
+        // Held paws keep their place (x, z); their height comes from the new ground next step.
         self.ground.reset();
-        // Held paws stay where they are, on the new ground.
-        let surface = Surface::new(self.terrain.as_deref());
-        let ground_m = self.options.post.ground_m;
-        for l in &mut self.locks {
-            l.anchor.y = ground_m + surface.height(l.anchor.x, l.anchor.z);
-        }
     }
     /// Height of the ground under the dog's body (m; the adapted pose's
     /// filtered ground plane under its middle, 0 on flat ground): where a
@@ -747,7 +742,7 @@ impl Character {
     }
     /// Paw contacts: LeftHandSite, RightHandSite, LeftFootSite, RightFootSite.
     pub fn contacts(&self) -> [bool; 4] {
-        [self.locks[0].contact, self.locks[1].contact, self.locks[2].contact, self.locks[3].contact]
+        self.locks.map(|l| l.contact())
     }
     /// Wall time of the last network evaluation (the original's "ms for NN").
     pub fn last_network_ms(&self) -> f32 {
