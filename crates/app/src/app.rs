@@ -26,9 +26,10 @@ use controller::Key;
 pub fn run(args: Args) -> anyhow::Result<()> {
     // Everything the command line names is loaded before a window opens,
     // so a bad path is a plain error message.
-    let model = sim::load_model(&args.model)?;
-    let character =
-        Model::load(&args.character).with_context(|| format!("loading character {}", args.character.display()))?;
+    let (model_source, character_source) = (args.model_source(), args.character_source());
+    let model = sim::load_model_from(&model_source)?;
+    let character = mann_builtin::load_character(&character_source)
+        .with_context(|| format!("loading character {character_source}"))?;
     let script = match &args.script {
         Some(p) => Some((p.clone(), sim::read_script(p)?)),
         None => None,
@@ -36,7 +37,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let sim = Sim::new(model, script)?;
     let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
     event_loop.set_control_flow(ControlFlow::Poll);
-    let panels = Panels::new(args.model.display().to_string(), args.character.display().to_string());
+    // The Files panel shows where each came from (a path, or "built-in model (…)").
+    let panels = Panels::new(model_source.to_string(), character_source.to_string());
     let mut app = App {
         args,
         sim,
@@ -300,20 +302,23 @@ impl App {
             self.sim.reset();
         }
         if let Some(path) = requests.load_model {
-            self.panels.files.status = Some(match sim::load_model(&path).and_then(|m| self.sim.replace_model(m)) {
-                Ok(()) => {
-                    if let Some(w) = &mut self.window {
-                        w.gfx.align_to_standing(self.sim.character.standing_world_matrices());
+            let source = mann_builtin::Source::from_text(mann_builtin::Asset::Model, &path.to_string_lossy());
+            self.panels.files.status =
+                Some(match sim::load_model_from(&source).and_then(|m| self.sim.replace_model(m)) {
+                    Ok(()) => {
+                        if let Some(w) = &mut self.window {
+                            w.gfx.align_to_standing(self.sim.character.standing_world_matrices());
+                        }
+                        StatusLine::ok(format!("loaded model {}", path.display()))
                     }
-                    StatusLine::ok(format!("loaded model {}", path.display()))
-                }
-                Err(e) => StatusLine::error(format!("{e:#} (the current model is kept)")),
-            });
+                    Err(e) => StatusLine::error(format!("{e:#} (the current model is kept)")),
+                });
         }
         if let Some(path) = requests.load_character
             && let Some(w) = &mut self.window
         {
-            self.panels.files.status = Some(match w.gfx.load_character(&path) {
+            let source = mann_builtin::Source::from_text(mann_builtin::Asset::Character, &path.to_string_lossy());
+            self.panels.files.status = Some(match w.gfx.load_character(&source) {
                 Ok(()) => StatusLine::ok(format!("loaded character {}", path.display())),
                 Err(e) => StatusLine::error(format!("{e:#} (the current character is kept)")),
             });

@@ -111,8 +111,8 @@ impl Gfx {
     }
 
     /// Loads another glTF character; on error the current one stays.
-    pub fn load_character(&mut self, path: &Path) -> anyhow::Result<()> {
-        let model = Model::load(path)?;
+    pub fn load_character(&mut self, source: &mann_builtin::Source) -> anyhow::Result<()> {
+        let model = mann_builtin::load_character(source)?;
         self.character = bind_character(&mut self.renderer, model, &self.joint_names, &self.standing)?;
         Ok(())
     }

@@ -11,7 +11,7 @@ mod panels;
 mod record;
 mod sim;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Parser;
 
@@ -19,12 +19,14 @@ use clap::Parser;
 #[derive(Parser, Debug, Clone)]
 #[command(name = "mann-demo", version)]
 pub struct Args {
-    /// Model: a project `.safetensors` file or an original AI4Animation parameter folder.
-    #[arg(long, default_value_os_t = asset_path("assets/models/dog.safetensors"))]
-    pub model: PathBuf,
-    /// The glTF character to draw (its joints are matched to the network's by name).
-    #[arg(long, default_value_os_t = asset_path("assets/dog.glb"))]
-    pub character: PathBuf,
+    /// Model: a project `.safetensors` file or an original AI4Animation parameter folder
+    /// [default: $MANN_MODEL, else the built-in dog model].
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// The glTF character to draw (its joints are matched to the network's by name)
+    /// [default: $MANN_CHARACTER, else the built-in dog].
+    #[arg(long)]
+    pub character: Option<PathBuf>,
     /// Drive the dog with a control script (JSON, as written by Record) instead of the keyboard.
     #[arg(long)]
     pub script: Option<PathBuf>,
@@ -39,11 +41,16 @@ pub struct Args {
     pub size: (u32, u32),
 }
 
-/// A file of the workspace: beside the sources when run from a checkout
-/// (`cargo run`), else relative to the current directory.
-fn asset_path(relative: &str) -> PathBuf {
-    let in_workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(relative);
-    if in_workspace.exists() { in_workspace } else { PathBuf::from(relative) }
+impl Args {
+    /// Where the model comes from: `--model`, else `MANN_MODEL`, else built in.
+    pub fn model_source(&self) -> mann_builtin::Source {
+        mann_builtin::Source::resolve(mann_builtin::Asset::Model, self.model.as_deref())
+    }
+
+    /// Where the character comes from: `--character`, else `MANN_CHARACTER`, else built in.
+    pub fn character_source(&self) -> mann_builtin::Source {
+        mann_builtin::Source::resolve(mann_builtin::Asset::Character, self.character.as_deref())
+    }
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {

@@ -36,6 +36,21 @@ pub struct LoadedModel {
     pub file_bytes: u64,
 }
 
+/// Loads the model from where the command line, the environment or the
+/// built-in copy says (see `mann_builtin`).
+pub fn load_model_from(source: &mann_builtin::Source) -> anyhow::Result<LoadedModel> {
+    let Some(path) = source.path() else {
+        let params = mann_builtin::load_model(source)?;
+        let mann = mann_core::Mann::new(&params, mann_core::Precision::F32)
+            .with_context(|| format!("building the network of the {source}"))?;
+        let name = source.asset().builtin_name().to_string();
+        return Ok(LoadedModel { mann, path: source.name(), name, file_bytes: source.bytes_len() });
+    };
+    // A missing path says whether the flag or the environment named it.
+    source.check_exists()?;
+    load_model(path)
+}
+
 /// Loads a project safetensors file or an AI4Animation parameter folder.
 pub fn load_model(path: &Path) -> anyhow::Result<LoadedModel> {
     if !path.exists() {

@@ -19,7 +19,7 @@ use crate::stances::{self, GaitTable};
 
 #[derive(ClapArgs, Debug)]
 pub struct Args {
-    /// Models to evaluate (files or AI4Animation folders; repeatable) [default: the built-in dog model].
+    /// Models to evaluate (files or AI4Animation folders; repeatable) [default: $MANN_MODEL, else the built-in dog model].
     #[arg(long)]
     pub model: Vec<PathBuf>,
     /// Folder of evaluation scripts [default: assets/scripts/eval of this workspace].
@@ -233,17 +233,17 @@ fn mode_of(f: &Frame) -> Option<&'static str> {
 }
 
 fn evaluate_model(
-    model: &Path,
+    model: &mann_builtin::Source,
     scripts: &[(String, Script)],
     references: Option<&BTreeMap<String, Pose>>,
     long_run_s: f32,
     corpus: &Value,
 ) -> anyhow::Result<Value> {
-    let mut ik = Character::load(model, CharacterOptions::default())?;
-    let mut raw = Character::load(model, CharacterOptions { ik: false, ..Default::default() })?;
+    let load = crate::assets::character;
+    let mut ik = load(model, CharacterOptions::default())?;
+    let mut raw = load(model, CharacterOptions { ik: false, ..Default::default() })?;
     // The network alone: no paw locking, no bone-length fixing.
-    let mut net =
-        Character::load(model, CharacterOptions { ik: false, fixed_bone_lengths: false, ..Default::default() })?;
+    let mut net = load(model, CharacterOptions { ik: false, fixed_bone_lengths: false, ..Default::default() })?;
     let (mut stances_net, mut stances_post) = (GaitTable::default(), GaitTable::default());
     let k = ik.gating_weights().len();
     let (mut slip_ik, mut slip_raw) = (PawSlip::default(), PawSlip::default());
@@ -390,7 +390,7 @@ fn evaluate_model(
     }
     let mean = |x: (f64, usize)| if x.1 == 0 { f64::NAN } else { x.0 / x.1 as f64 };
     Ok(json!({
-        "model": model.display().to_string(),
+        "model": model.to_string(),
         "experts": k,
         "hidden": ik.model().config().hidden,
         "slip_cm_per_s": {
@@ -558,17 +558,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             None
         }
     };
-    let models = if a.model.is_empty() { vec![controller::default_model_path()] } else { a.model.clone() };
+    let models: Vec<_> = if a.model.is_empty() {
+        vec![crate::assets::model_source(None)]
+    } else {
+        a.model.iter().map(|m| crate::assets::model_source(Some(m))).collect()
+    };
     tracing::info!("measuring the stances of {} min of generated takes (seed {})", a.corpus_minutes, a.corpus_seed);
     let corpus = stances::corpus_table(a.corpus_minutes, a.corpus_seed).to_json();
     let mut results = Vec::new();
     for m in &models {
-        tracing::info!(
-            "evaluating {} on {} scripts and {} s of random input",
-            m.display(),
-            scripts.len(),
-            a.long_run_s
-        );
+        tracing::info!("evaluating {} on {} scripts and {} s of random input", m, scripts.len(), a.long_run_s);
         let r = evaluate_model(m, &scripts, references.as_ref(), a.long_run_s, &corpus)?;
         print!("{}", markdown(&r));
         results.push(r);

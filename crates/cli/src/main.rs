@@ -3,12 +3,15 @@
 
 use clap::{Parser, Subcommand};
 
+mod animation;
+mod assets;
 mod bench;
 mod dataset;
 mod eval;
 mod labels;
 mod make_dog;
 mod model;
+mod output;
 mod render;
 mod rollout;
 mod stances;
@@ -42,7 +45,7 @@ enum Command {
     Labels(labels::Args),
     /// Build MANN training rows (schema mann-2018) from clips.
     Dataset(dataset::Args),
-    /// Render a character offscreen (bind pose) to a PNG.
+    /// Render a character offscreen to a PNG (bind pose or a rollout's pose) or an animated GIF of a rollout.
     Render(render::Args),
     /// Generate the project's skinned dog model (glTF 2.0).
     #[command(name = "make-dog")]

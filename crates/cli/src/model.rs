@@ -22,8 +22,8 @@ pub fn load(path: &Path, gating: &GatingIndexArgs) -> anyhow::Result<MannParamet
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// Model file (.safetensors) or AI4Animation parameter folder.
-    pub model: PathBuf,
+    /// Model file (.safetensors) or AI4Animation parameter folder [default: $MANN_MODEL, else the built-in dog model].
+    pub model: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -32,12 +32,15 @@ pub struct InfoArgs {
 }
 
 pub fn info(a: InfoArgs) -> anyhow::Result<()> {
-    let p = load(&a.model, &a.gating)?;
+    let source = crate::assets::model_source(a.model.as_deref());
+    let options = io::LoadOptions { gating_indices: a.gating.gating_indices.clone() };
+    let p = mann_builtin::load_model_with(&source, &options)?;
     let c = &p.config;
     let floats = c.expert_parameter_count();
     if a.json {
         let v = serde_json::json!({
-            "path": a.model.display().to_string(),
+            "path": source.path().map(|p| p.display().to_string()),
+            "source": source.to_string(),
             "experts": c.experts,
             "hidden": c.hidden,
             "inputs": c.inputs,
@@ -51,7 +54,7 @@ pub fn info(a: InfoArgs) -> anyhow::Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("model:          {}", a.model.display());
+        println!("model:          {source}");
         println!("network:        {} → {} → {} → {} ({} experts)", c.inputs, c.hidden, c.hidden, c.outputs, c.experts);
         println!(
             "gating:         {} → {} → {} → {} over inputs {:?}",

@@ -1,50 +1,69 @@
 //! `mann render`: draw a character offscreen and write a PNG, in its bind
 //! pose or, with `--script S.json --at-s T`, in the pose of a headless
-//! rollout at time T; `--bench N` also times N frames.
+//! rollout at time T; `--bench N` also times N frames. With `--from-s A
+//! --to-s B -o OUT.gif` it writes an animated GIF of the rollout instead
+//! (`crate::animation`).
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, anyhow, bail};
 use clap::Args as ClapArgs;
-use controller::{Character, CharacterOptions, FPS, Script};
+use controller::{CharacterOptions, FPS, Script};
 use renderer::glam::{Mat4, Vec3};
 use renderer::{DebugLines, Model, PoseBinding, Snapshot, View};
 
+use crate::animation;
+use crate::assets;
+use crate::output::OutputFile;
+
 #[derive(ClapArgs)]
 pub struct Args {
-    /// The glTF character to draw.
-    #[arg(long, default_value = "assets/dog.glb")]
-    pub character: PathBuf,
-    /// Model for `--script` (.safetensors or AI4Animation folder) [default: the built-in dog model].
+    /// The glTF character to draw [default: $MANN_CHARACTER, else the built-in dog].
+    #[arg(long)]
+    pub character: Option<PathBuf>,
+    /// Model for `--script` (.safetensors or AI4Animation folder) [default: $MANN_MODEL, else the built-in dog model].
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Control script (JSON, as for `mann rollout`): pose the dog from a headless rollout.
-    #[arg(long, requires = "at_s")]
+    /// Control script (JSON, as for `mann rollout`): pose the dog from a headless
+    /// rollout, at `--at-s` (PNG) or from `--from-s` to `--to-s` (GIF).
+    #[arg(long)]
     pub script: Option<PathBuf>,
     /// Time (s) of the rollout to show.
-    #[arg(long, requires = "script")]
+    #[arg(long, requires = "script", conflicts_with_all = ["from_s", "to_s"], allow_hyphen_values = true)]
     pub at_s: Option<f32>,
-    /// Image size, WIDTHxHEIGHT.
-    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
-    pub size: (u32, u32),
+    /// Animated GIF: first time (s) of the rollout shown.
+    #[arg(long, requires_all = ["script", "to_s"], allow_hyphen_values = true)]
+    pub from_s: Option<f32>,
+    /// Animated GIF: end time (s) of the rollout shown.
+    #[arg(long, requires_all = ["script", "from_s"], allow_hyphen_values = true)]
+    pub to_s: Option<f32>,
+    /// Animated GIF: frames per second, 1 to 50 [default: 15].
+    #[arg(long, requires = "from_s")]
+    pub fps: Option<u32>,
+    /// Image size, WIDTHxHEIGHT [default: 1280x720 for a PNG, 480x270 for a GIF].
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
     /// Camera: front, side, top or three-quarter.
     #[arg(long, default_value = "three-quarter")]
     pub view: View,
-    /// Draw the skeleton on top.
+    /// Draw the skeleton on top (PNG).
     #[arg(long)]
     pub skeleton: bool,
-    /// With `--script`: also draw the root trajectory (past blue, future
+    /// With `--script --at-s`: also draw the root trajectory (past blue, future
     /// green, directions and velocities), paw contacts and the target direction.
-    #[arg(long, requires = "script")]
+    #[arg(long, requires = "at_s")]
     pub debug: bool,
-    /// Also render this many frames and report the mean frame time.
+    /// Also render this many frames and report the mean frame time (PNG).
     #[arg(long)]
     pub bench: Option<usize>,
-    /// Output PNG.
+    /// Output: a PNG, or a GIF with `--from-s` and `--to-s`.
     #[arg(short, long)]
     pub output: PathBuf,
 }
+
+/// Size of a PNG when `--size` is not given.
+const DEFAULT_PNG_SIZE: (u32, u32) = (1280, 720);
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s.split_once('x').ok_or_else(|| format!("size '{s}' is not WIDTHxHEIGHT"))?;
@@ -57,13 +76,67 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let model = Model::load(&args.character)?;
+    let is_gif = args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"));
+    match (args.from_s, args.to_s) {
+        (Some(from_s), Some(to_s)) if is_gif => run_gif(&args, from_s, to_s),
+        (Some(_), _) | (_, Some(_)) => {
+            bail!("--from-s/--to-s write an animated GIF: the output {} must end in .gif", args.output.display())
+        }
+        _ if is_gif => bail!(
+            "{}: a GIF is an animation; give --script with --from-s and --to-s (or write a .png)",
+            args.output.display()
+        ),
+        _ => run_png(&args),
+    }
+}
+
+/// `mann render … --from-s A --to-s B -o OUT.gif`: every argument is
+/// checked, then the output, model and character are opened, and only then
+/// does rendering start.
+fn run_gif(args: &Args, from_s: f32, to_s: f32) -> anyhow::Result<()> {
+    let fps = args.fps.unwrap_or(animation::DEFAULT_FPS);
+    let size = args.size.unwrap_or(animation::DEFAULT_SIZE);
+    animation::Plan::check_numbers(from_s, to_s, fps, size)?;
+    for (used, flag) in [(args.skeleton, "--skeleton"), (args.bench.is_some(), "--bench")] {
+        if used {
+            bail!("{flag} is for a PNG; a GIF export shows the dog only");
+        }
+    }
+    let script_path = args.script.clone().context("a GIF export needs --script")?;
+    let script = Script::read(&script_path)?;
+    let plan =
+        animation::Plan { script_path, script, from_s, to_s, fps, size, view: args.view, output: args.output.clone() };
+    plan.check_script()?;
+    let output = OutputFile::create(&plan.output)?;
+    let dog = assets::dog(&assets::character_source(args.character.as_deref()))?;
+    let model = assets::model_source(args.model.as_deref());
+    let mut character = assets::character(&model, CharacterOptions::default())?;
+    tracing::info!(
+        frames = plan.frames(),
+        model = %model,
+        "exporting {} s to {} s of {}",
+        from_s,
+        to_s,
+        plan.script_path.display()
+    );
+    animation::export(&plan, &mut character, dog, output)
+}
+
+fn run_png(args: &Args) -> anyhow::Result<()> {
+    if args.fps.is_some() {
+        bail!("--fps is for an animated GIF (--from-s, --to-s)");
+    }
+    if args.script.is_some() && args.at_s.is_none() {
+        bail!("--script needs --at-s (a PNG) or --from-s and --to-s (a GIF)");
+    }
     // Roll out before starting the GPU, so a bad script or model fails fast.
     let rollout = match (&args.script, args.at_s) {
-        (Some(script), Some(t)) => Some(rollout_pose(&args, script, t)?),
+        (Some(script), Some(t)) => Some(rollout_pose(args, script, t)?),
         _ => None,
     };
-    let (width, height) = args.size;
+    let model = assets::dog(&assets::character_source(args.character.as_deref()))?;
+    let output = OutputFile::create(&args.output)?;
+    let (width, height) = args.size.unwrap_or(DEFAULT_PNG_SIZE);
     let mut snap = Snapshot::new(model, width, height)?;
     let mut lines = DebugLines::default();
     let world = match rollout {
@@ -94,7 +167,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let camera = snap.camera(args.view);
     let image = snap.render(&world, &camera, &lines)?;
-    image.save(&args.output).with_context(|| format!("writing {}", args.output.display()))?;
+    {
+        let mut w = std::io::BufWriter::new(output.file());
+        image
+            .write_to(&mut w, renderer::image::ImageFormat::Png)
+            .with_context(|| format!("writing {}", args.output.display()))?;
+        std::io::Write::flush(&mut w).with_context(|| format!("writing {}", args.output.display()))?;
+    }
+    output.commit()?;
     tracing::info!(path = %args.output.display(), width, height, adapter = %snap.gpu.adapter_summary(), "rendered");
     if let Some(frames) = args.bench {
         if frames == 0 {
@@ -130,8 +210,8 @@ fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow:
     if !t_s.is_finite() || t_s < 0.0 || t_s > script.duration_s() {
         bail!("--at-s {t_s} is outside {} (0–{} s)", script_path.display(), script.duration_s());
     }
-    let model = args.model.clone().unwrap_or_else(controller::default_model_path);
-    let mut character = Character::load(&model, CharacterOptions::default())?;
+    let model = assets::model_source(args.model.as_deref());
+    let mut character = assets::character(&model, CharacterOptions::default())?;
     character.reset();
     let standing = character.standing_world_matrices().to_vec();
     // Frame f shows the state after the step at f / 60 s (as in `mann rollout`).
@@ -139,7 +219,7 @@ fn rollout_pose(args: &Args, script_path: &std::path::Path, t_s: f32) -> anyhow:
     for f in 0..frames {
         character.step(&script.signal_at(f as f32 / FPS));
     }
-    tracing::info!(frames, model = %model.display(), root = ?character.root_position(), "rolled out");
+    tracing::info!(frames, model = %model, root = ?character.root_position(), "rolled out");
     let t = character.trajectory();
     let points: Vec<Vec3> = (0..t.len()).map(|i| t.position(i)).collect();
     let directions: Vec<Vec3> = (0..t.len()).map(|i| t.direction(i)).collect();
@@ -207,11 +287,14 @@ mod tests {
     fn args(script: &str, at_s: f32) -> Args {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         Args {
-            character: root.join("assets/dog.glb"),
+            character: Some(root.join("assets/dog.glb")),
             model: None,
             script: Some(root.join(script)),
             at_s: Some(at_s),
-            size: (64, 48),
+            from_s: None,
+            to_s: None,
+            fps: None,
+            size: Some((64, 48)),
             view: View::Side,
             skeleton: false,
             debug: false,
@@ -222,12 +305,8 @@ mod tests {
 
     #[test]
     fn the_built_in_model_trots_the_project_dog_upright_with_its_ears_up() {
-        if !controller::default_model_path().exists() {
-            eprintln!("skipped: no built-in model at {}", controller::default_model_path().display());
-            return;
-        }
         let a = args("assets/scripts/trot-sit.json", 3.0);
-        let model = Model::load(&a.character).unwrap();
+        let model = Model::load(a.character.as_ref().unwrap()).unwrap();
         let rollout = rollout_pose(&a, a.script.as_deref().unwrap(), 3.0).unwrap();
         assert!(rollout.root.z > 1.0, "after 2 s of trot the dog is at {}", rollout.root);
         let world = bind_rollout(&model, &rollout).unwrap();

@@ -10,7 +10,7 @@ use controller::{Character, CharacterOptions, FPS, Script};
 
 #[derive(ClapArgs, Debug)]
 pub struct Args {
-    /// Model file (.safetensors) or AI4Animation parameter folder [default: the built-in dog model].
+    /// Model file (.safetensors) or AI4Animation parameter folder [default: $MANN_MODEL, else the built-in dog model].
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Control script (JSON: duration_s and timed commands).
@@ -29,15 +29,15 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let script = Script::read(&a.script)?;
-    let model = a.model.clone().unwrap_or_else(controller::default_model_path);
+    let model = crate::assets::model_source(a.model.as_deref());
     let options = CharacterOptions { ik: !a.no_ik, fixed_bone_lengths: !a.no_fixed_bones, ..Default::default() };
-    let mut character = Character::load(&model, options)?;
+    let mut character = crate::assets::character(&model, options)?;
     let frames = rollout_to_csv(&mut character, &script, &a.output)?;
     tracing::info!(
         "{frames} frames ({:.1} s) of {} with {} → {}",
         frames as f32 / FPS,
         a.script.display(),
-        model.display(),
+        model,
         a.output.display()
     );
     Ok(())

@@ -2,7 +2,7 @@ mod common;
 
 use std::path::Path;
 
-use mann_core::io::{load_ai4animation, load_model, load_safetensors, save_safetensors};
+use mann_core::io::{load_ai4animation, load_model, load_safetensors, load_safetensors_from_bytes, save_safetensors};
 use mann_core::{Mann, MannConfig, MannParameters, ModelError, ParamsError, Precision};
 
 fn sample() -> MannParameters {
@@ -46,6 +46,25 @@ fn safetensors_round_trip_keeps_everything() {
     assert_eq!(p, q);
     // No temporary file is left beside it.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn a_model_in_memory_loads_as_its_file_does_and_errors_name_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.safetensors");
+    let p = sample();
+    save_safetensors(&p, &path, Precision::F16).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let name = Path::new("built-in model");
+    assert_eq!(load_safetensors_from_bytes(&bytes, name).unwrap(), load_safetensors(&path).unwrap());
+    // The same checks: a truncated copy and a wrong size are refused, naming it.
+    let e = load_safetensors_from_bytes(&bytes[..bytes.len() / 2], name).unwrap_err().to_string();
+    assert!(e.starts_with("built-in model:") && e.contains("safetensors"), "{e}");
+    let at = bytes.windows(13).position(|w| w == b"\"hidden\":\"24\"").unwrap();
+    let mut wrong = bytes.clone();
+    wrong[at..at + 13].copy_from_slice(b"\"hidden\":\"25\"");
+    let e = load_safetensors_from_bytes(&wrong, name).unwrap_err().to_string();
+    assert!(e.contains("built-in model") && e.contains("experts.0.weight"), "{e}");
 }
 
 #[test]

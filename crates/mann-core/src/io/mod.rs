@@ -9,7 +9,7 @@ use std::path::Path;
 
 pub use ai4animation::{AI4ANIMATION_REQUIRED_FILES, load_ai4animation};
 pub use rows::rows_from_le;
-pub use safetensors_file::{FORMAT_VERSION, load_safetensors, save_safetensors};
+pub use safetensors_file::{FORMAT_VERSION, load_safetensors, load_safetensors_from_bytes, save_safetensors};
 
 use crate::{MannParameters, ModelError};
 

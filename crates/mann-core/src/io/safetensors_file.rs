@@ -9,7 +9,7 @@ use std::path::Path;
 use half::f16;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
-use super::{read_file, write_atomically};
+use super::{MAX_MODEL_BYTES, read_file, write_atomically};
 use crate::{MannConfig, MannParameters, ModelError, ModelInfo, Precision};
 
 /// Version of the metadata layout; bumped on incompatible changes.
@@ -66,12 +66,25 @@ pub fn save_safetensors(params: &MannParameters, path: &Path, precision: Precisi
 /// Reads a model file, checking the metadata and every tensor's name, dtype,
 /// shape and values.
 pub fn load_safetensors(path: &Path) -> Result<MannParameters, ModelError> {
-    let bytes = read_file(path)?;
-    let st = SafeTensors::deserialize(&bytes).map_err(|e| ModelError::Format {
+    load_safetensors_from_bytes(&read_file(path)?, path)
+}
+
+/// A model file already in memory (a model built into a binary), with the
+/// same checks as [`load_safetensors`]; `name` stands for the path in errors
+/// (e.g. `built-in model`).
+pub fn load_safetensors_from_bytes(bytes: &[u8], name: &Path) -> Result<MannParameters, ModelError> {
+    let path = name;
+    if bytes.len() as u64 > MAX_MODEL_BYTES {
+        return Err(ModelError::Format {
+            path: path.to_path_buf(),
+            message: format!("larger than {MAX_MODEL_BYTES} bytes, the most a model file may have"),
+        });
+    }
+    let st = SafeTensors::deserialize(bytes).map_err(|e| ModelError::Format {
         path: path.to_path_buf(),
         message: format!("not a readable safetensors file ({e})"),
     })?;
-    let (_, header) = SafeTensors::read_metadata(&bytes)
+    let (_, header) = SafeTensors::read_metadata(bytes)
         .map_err(|e| ModelError::Format { path: path.to_path_buf(), message: e.to_string() })?;
     let empty = HashMap::new();
     let meta = header.metadata().as_ref().unwrap_or(&empty);
