@@ -335,3 +335,31 @@ impl<W: Write> GifWriter<W> {
         self.encoder.into_inner()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn delays_add_up_to_the_clip_at_any_rate() {
+        for fps in [1, 7, 10, 12, 15, 24, 30, 50] {
+            let total: u32 = (0..fps as usize * 3).map(|i| delay_cs(i, fps) as u32).sum();
+            assert_eq!(total, 300, "{fps} fps");
+            assert!((0..fps as usize).all(|i| delay_cs(i, fps) >= 2), "{fps} fps");
+        }
+        assert_eq!((0..4).map(|i| delay_cs(i, 15)).collect::<Vec<_>>(), [7, 6, 7, 7]); // 7, 13, 20, 27
+        assert_eq!(frame_count(2.0, 2.5, 10), 5);
+        assert_eq!(frame_count(0.0, 0.01, 10), 1);
+    }
+
+    #[test]
+    fn numbers_out_of_range_are_refused_by_name() {
+        let e = |a, b, fps, size| Plan::check_numbers(a, b, fps, size).unwrap_err().to_string();
+        assert!(e(0.0, 1.0, 0, (8, 8)).starts_with("--fps 0"));
+        assert!(e(0.0, 1.0, 51, (8, 8)).starts_with("--fps 51"));
+        assert!(e(0.0, 1.0, 10, (4000, 8)).starts_with("--size 4000x8"));
+        assert!(e(f32::NAN, 1.0, 10, (8, 8)).starts_with("--from-s NaN"));
+        assert!(e(2.0, 1.0, 10, (8, 8)).contains("not before"));
+        assert!(Plan::check_numbers(0.0, 1.0, 50, (2048, 1)).is_ok());
+    }
+}
