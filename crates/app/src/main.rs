@@ -78,3 +78,25 @@ fn main() -> anyhow::Result<()> {
     }
     app::run(args)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mann_builtin::{Asset, Source};
+
+    #[test]
+    fn the_flags_win_and_the_built_in_model_loads_without_the_workspace() {
+        let a = Args::try_parse_from(["mann-demo"]).unwrap();
+        assert_eq!((a.model, a.character), (None, None));
+        let a = Args::try_parse_from(["mann-demo", "--model", "m.safetensors", "--character", "c.glb"]).unwrap();
+        assert_eq!(a.model_source(), Source::Flag { asset: Asset::Model, path: "m.safetensors".into() });
+        assert_eq!(a.character_source(), Source::Flag { asset: Asset::Character, path: "c.glb".into() });
+        // What the app starts with when neither flag nor variable is given.
+        let m = sim::load_model_from(&Source::BuiltIn(Asset::Model)).unwrap();
+        assert_eq!(m.name, "built-in model");
+        assert_eq!(m.file_bytes, mann_builtin::MODEL.len() as u64);
+        let env = Source::resolve_with(Asset::Model, None, Some("/nonexistent/m.safetensors".into()));
+        let e = sim::load_model_from(&env).err().unwrap().to_string();
+        assert!(e.contains("MANN_MODEL=/nonexistent/m.safetensors"), "{e}");
+    }
+}
