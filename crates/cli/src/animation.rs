@@ -46,6 +46,11 @@ const PALETTE_SAMPLES: usize = 8;
 const NEUQUANT_SAMPLING: i32 = 10;
 /// The palette index of unchanged pixels.
 const TRANSPARENT: u8 = 255;
+/// A pixel whose shown colour is within this RGB distance of the new one is
+/// left as it is. The camera moves every frame, so without it the whole
+/// ground would be stored again each frame for changes nobody can see; the
+/// distance is measured to what is on screen, so errors never add up.
+const KEEP_DISTANCE: i32 = 8;
 
 /// A checked GIF export.
 pub struct Plan {
@@ -191,6 +196,9 @@ struct Run<'a> {
     base_target: Vec3,
     /// The smoothed ground position the camera follows.
     follow: Vec3,
+    /// The dog's smoothed ground velocity and its last ground position.
+    velocity: Vec3,
+    last_ground: Vec3,
     world: Vec<Mat4>,
     lines: DebugLines,
 }
@@ -214,6 +222,8 @@ impl<'a> Run<'a> {
             base_target: camera.target,
             camera,
             follow: Vec3::ZERO,
+            velocity: Vec3::ZERO,
+            last_ground: Vec3::ZERO,
             world: Vec::new(),
             lines: DebugLines::default(),
         })
@@ -233,9 +243,14 @@ impl<'a> Run<'a> {
             self.steps += 1;
             // The camera eases after the dog at the loop's rate, so the
             // motion is the same at any --fps.
+            // Aiming ahead by the (smoothed) velocity times the lag cancels
+            // the lag of the exponential follow: a running dog stays centred.
             let root = self.character.root_position();
+            let ground = Vec3::new(root.x, 0.0, root.z);
             let a = 1.0 - (-(1.0 / FPS) / FOLLOW_TAU_S).exp();
-            self.follow += (Vec3::new(root.x, 0.0, root.z) - self.follow) * a;
+            self.velocity += ((ground - self.last_ground) * FPS - self.velocity) * a;
+            self.last_ground = ground;
+            self.follow += (ground + self.velocity * FOLLOW_TAU_S - self.follow) * a;
         }
         self.binding.node_world(&snap.model, self.character.joint_world_matrices(), &mut self.world);
         let root = self.character.root_position();
@@ -248,7 +263,7 @@ impl<'a> Run<'a> {
 }
 
 /// Writes frames of one global palette, each after the first as the
-/// rectangle that changed with unchanged pixels transparent.
+/// rectangle that changed visibly, with the other pixels transparent.
 pub struct GifWriter<W: Write> {
     encoder: gif::Encoder<W>,
     quant: NeuQuant,
@@ -256,16 +271,21 @@ pub struct GifWriter<W: Write> {
     height: u32,
     fps: u32,
     frames: usize,
-    previous: Vec<u8>,
+    /// The palette's RGB, for distances.
+    palette: Vec<[u8; 3]>,
+    /// Palette index on screen, per pixel.
+    shown: Vec<u8>,
+    /// This frame: the new index, or [`TRANSPARENT`] where the pixel stays.
     current: Vec<u8>,
     crop: Vec<u8>,
 }
 
 impl<W: Write> GifWriter<W> {
     pub fn new(out: W, width: u32, height: u32, quant: NeuQuant, fps: u32) -> Result<GifWriter<W>, gif::EncodingError> {
-        let mut palette = quant.color_map_rgb();
-        palette.resize(256 * 3, 0);
-        let mut encoder = gif::Encoder::new(out, width as u16, height as u16, &palette)?;
+        let mut rgb = quant.color_map_rgb();
+        rgb.resize(256 * 3, 0);
+        let mut encoder = gif::Encoder::new(out, width as u16, height as u16, &rgb)?;
+        let palette = rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
         encoder.set_repeat(gif::Repeat::Infinite)?;
         let n = (width * height) as usize;
         Ok(GifWriter {
@@ -275,7 +295,8 @@ impl<W: Write> GifWriter<W> {
             height,
             fps,
             frames: 0,
-            previous: vec![0; n],
+            palette,
+            shown: vec![0; n],
             current: vec![0; n],
             crop: Vec::with_capacity(n),
         })
@@ -285,23 +306,30 @@ impl<W: Write> GifWriter<W> {
     pub fn push(&mut self, rgba: &[u8]) -> Result<(), gif::EncodingError> {
         let (w, h) = (self.width as usize, self.height as usize);
         assert_eq!(rgba.len(), w * h * 4, "frame of another size");
-        for (index, px) in self.current.iter_mut().zip(rgba.chunks_exact(4)) {
-            *index = self.quant.index_of(px) as u8;
+        let first = self.frames == 0;
+        for ((new, shown), px) in self.current.iter_mut().zip(&mut self.shown).zip(rgba.chunks_exact(4)) {
+            let q = self.quant.index_of(px) as u8;
+            let on_screen = self.palette[*shown as usize];
+            let d2: i32 = (0..3).map(|c| (on_screen[c] as i32 - px[c] as i32).pow(2)).sum();
+            if first || (q != *shown && d2 > KEEP_DISTANCE * KEEP_DISTANCE) {
+                *new = q;
+                *shown = q;
+            } else {
+                *new = TRANSPARENT;
+            }
         }
         let delay = delay_cs(self.frames, self.fps);
         let mut frame = gif::Frame { delay, dispose: gif::DisposalMethod::Keep, ..Default::default() };
-        if self.frames == 0 {
+        if first {
             frame.width = w as u16;
             frame.height = h as u16;
             frame.buffer = std::borrow::Cow::Borrowed(&self.current);
         } else {
-            // The bounding box of the pixels whose index changed.
+            // The bounding box of the pixels that change.
             let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
-            for y in 0..h {
-                let row = y * w..(y + 1) * w;
-                let (cur, prev) = (&self.current[row.clone()], &self.previous[row]);
-                if let Some(first) = cur.iter().zip(prev).position(|(a, b)| a != b) {
-                    let last = w - 1 - cur.iter().rev().zip(prev.iter().rev()).position(|(a, b)| a != b).unwrap_or(0);
+            for (y, row) in self.current.chunks_exact(w).enumerate() {
+                if let Some(first) = row.iter().position(|&i| i != TRANSPARENT) {
+                    let last = w - 1 - row.iter().rev().position(|&i| i != TRANSPARENT).unwrap_or(0);
                     (x0, x1, y0, y1) = (x0.min(first), x1.max(last), y0.min(y), y1.max(y));
                 }
             }
@@ -310,12 +338,8 @@ impl<W: Write> GifWriter<W> {
                 (x0, y0, x1, y1) = (0, 0, 0, 0);
             }
             self.crop.clear();
-            for y in y0..=y1 {
-                for x in x0..=x1 {
-                    let i = y * w + x;
-                    let same = self.current[i] == self.previous[i];
-                    self.crop.push(if same { TRANSPARENT } else { self.current[i] });
-                }
+            for row in self.current.chunks_exact(w).take(y1 + 1).skip(y0) {
+                self.crop.extend_from_slice(&row[x0..=x1]);
             }
             frame.left = x0 as u16;
             frame.top = y0 as u16;
@@ -326,7 +350,6 @@ impl<W: Write> GifWriter<W> {
         }
         self.encoder.write_frame(&frame)?;
         self.frames += 1;
-        std::mem::swap(&mut self.previous, &mut self.current);
         Ok(())
     }
 
