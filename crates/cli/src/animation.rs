@@ -7,8 +7,8 @@
 //! Encoding: one global palette (NeuQuant, trained on a few frames spread
 //! over the clip), no dithering, and every frame after the first stores
 //! only the rectangle that changed, with unchanged pixels transparent. The
-//! sky and the dog's surroundings repeat from frame to frame, so this keeps
-//! a half-minute clip at 480×270 within a few megabytes.
+//! sky and the dog's surroundings repeat from frame to frame, so the
+//! README's 24.5 s at 336×189 and 10 fps takes 2 MB.
 //!
 //! Every argument is checked before anything is rendered; the GIF is written
 //! to a temporary file in the output's folder and renamed at the end, so an
@@ -37,7 +37,7 @@ pub const DEFAULT_SIZE: (u32, u32) = (480, 270);
 /// Frame rate when `--fps` is not given.
 pub const DEFAULT_FPS: u32 = 15;
 /// Time constant of the camera's follow (s): smooth, yet it keeps a canter in view.
-const FOLLOW_TAU_S: f32 = 0.6;
+const FOLLOW_TAU_S: f32 = 0.4;
 /// The PNG frames the standing dog tightly; a moving one needs room.
 const DISTANCE_FACTOR: f32 = 1.6;
 /// Frames rendered first to train the palette.
