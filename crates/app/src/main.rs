@@ -14,7 +14,7 @@ mod record;
 mod sim;
 mod weights;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Parser;
 
@@ -22,12 +22,14 @@ use clap::Parser;
 #[derive(Parser, Debug, Clone)]
 #[command(name = "mann-demo", version)]
 pub struct Args {
-    /// Model: a project `.safetensors` file or an original AI4Animation parameter folder.
-    #[arg(long, default_value_os_t = asset_path("assets/models/dog.safetensors"))]
-    pub model: PathBuf,
-    /// The glTF character to draw (its joints are matched to the network's by name).
-    #[arg(long, default_value_os_t = asset_path("assets/dog.glb"))]
-    pub character: PathBuf,
+    /// Model: a project `.safetensors` file or an original AI4Animation parameter folder
+    /// [default: $MANN_MODEL, else the built-in dog model].
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// The glTF character to draw (its joints are matched to the network's by name)
+    /// [default: $MANN_CHARACTER, else the built-in dog].
+    #[arg(long)]
+    pub character: Option<PathBuf>,
     /// Drive the dog with a control script (JSON, as written by Record) instead of the keyboard.
     #[arg(long)]
     pub script: Option<PathBuf>,
@@ -61,11 +63,16 @@ pub struct Args {
     pub terrain_height_m: Option<f32>,
 }
 
-/// A file of the workspace: beside the sources when run from a checkout
-/// (`cargo run`), else relative to the current directory.
-fn asset_path(relative: &str) -> PathBuf {
-    let in_workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(relative);
-    if in_workspace.exists() { in_workspace } else { PathBuf::from(relative) }
+impl Args {
+    /// Where the model comes from: `--model`, else `MANN_MODEL`, else built in.
+    pub fn model_source(&self) -> mann_builtin::Source {
+        mann_builtin::Source::resolve(mann_builtin::Asset::Model, self.model.as_deref())
+    }
+
+    /// Where the character comes from: `--character`, else `MANN_CHARACTER`, else built in.
+    pub fn character_source(&self) -> mann_builtin::Source {
+        mann_builtin::Source::resolve(mann_builtin::Asset::Character, self.character.as_deref())
+    }
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -92,4 +99,26 @@ fn main() -> anyhow::Result<()> {
         anyhow::bail!("--exit-after-s {t}: expected a non-negative number of seconds");
     }
     app::run(args)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mann_builtin::{Asset, Source};
+
+    #[test]
+    fn the_flags_win_and_the_built_in_model_loads_without_the_workspace() {
+        let a = Args::try_parse_from(["mann-demo"]).unwrap();
+        assert_eq!((a.model, a.character), (None, None));
+        let a = Args::try_parse_from(["mann-demo", "--model", "m.safetensors", "--character", "c.glb"]).unwrap();
+        assert_eq!(a.model_source(), Source::Flag { asset: Asset::Model, path: "m.safetensors".into() });
+        assert_eq!(a.character_source(), Source::Flag { asset: Asset::Character, path: "c.glb".into() });
+        // What the app starts with when neither flag nor variable is given.
+        let m = sim::load_model_from(&Source::BuiltIn(Asset::Model)).unwrap();
+        assert_eq!(m.name, "built-in model");
+        assert_eq!(m.file_bytes, mann_builtin::MODEL.len() as u64);
+        let env = Source::resolve_with(Asset::Model, None, Some("/nonexistent/m.safetensors".into()));
+        let e = sim::load_model_from(&env).err().unwrap().to_string();
+        assert!(e.contains("MANN_MODEL=/nonexistent/m.safetensors"), "{e}");
+    }
 }

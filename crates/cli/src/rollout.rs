@@ -12,7 +12,7 @@ use crate::terrain::TerrainArgs;
 
 #[derive(ClapArgs, Debug)]
 pub struct Args {
-    /// Model file (.safetensors) or AI4Animation parameter folder [default: the built-in dog model].
+    /// Model file (.safetensors) or AI4Animation parameter folder [default: $MANN_MODEL, else the built-in dog model].
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Control script (JSON: duration_s and timed commands).
@@ -34,9 +34,9 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let script = Script::read(&a.script)?;
     let terrain = a.terrain.load()?;
-    let model = a.model.clone().unwrap_or_else(controller::default_model_path);
+    let model = crate::assets::model_source(a.model.as_deref());
     let options = CharacterOptions { ik: !a.no_ik, fixed_bone_lengths: !a.no_fixed_bones, ..Default::default() };
-    let mut character = Character::load(&model, options)?;
+    let mut character = crate::assets::character(&model, options)?;
     // The network walks as on flat ground; the shown pose (the CSV's joints) stands on the terrain.
     character.set_terrain(terrain);
     let frames = rollout_to_csv(&mut character, &script, &a.output)?;
@@ -45,7 +45,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         frames as f32 / FPS,
         a.script.display(),
         a.terrain.describe(),
-        model.display(),
+        model,
         a.output.display()
     );
     Ok(())

@@ -123,3 +123,13 @@ mod tests {
         assert!((t.height(3.0, -2.0) - hills.height(3.0, -2.0)).abs() < 1e-3);
     }
 }
+
+/// The renderer's plain-data view of `terrain` (the renderer knows no project crate).
+pub fn height_field(terrain: &Terrain) -> renderer::HeightField<'_> {
+    renderer::HeightField {
+        width: terrain.width(),
+        depth: terrain.depth(),
+        extent_m: terrain.extent_m(),
+        heights_m: terrain.heights_m(),
+    }
+}
