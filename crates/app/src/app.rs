@@ -77,6 +77,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let s = &app.stats;
         let frames = s.frames.max(1) as f64;
         let fps = frames / s.frame_s_sum.max(1e-9);
+        // The phase sums leave out the first frame (start-up).
+        let timed = s.frames.saturating_sub(1).max(1) as f64;
         let summary = serde_json::json!({
             "simulated_s": app.sim.time_s,
             "wall_s": s.wall_s,
@@ -88,6 +90,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "real_time_factor": app.sim.real_time_factor(),
             "dropped_s": app.sim.dropped_s,
             "network_ms_per_step": s.network_ms_sum / s.steps.max(1) as f64,
+            "mean_sim_ms": s.sim_s_sum * 1e3 / timed,
+            "mean_present_ms": s.present_s_sum * 1e3 / timed,
+            "mean_ui_ms": s.ui_s_sum * 1e3 / timed,
+            "mean_draw_ms": s.draw_s_sum * 1e3 / timed,
             "adapter": app.panels.network.adapter,
             "views": app.panels.shown_views(),
             "camera": app.camera.preset().name(),
@@ -113,6 +119,13 @@ struct RunStats {
     wall_s: f64,
     steps: u64,
     network_ms_sum: f64,
+    /// Where a frame's time goes on the main thread: simulation steps,
+    /// presenting the last frame (waiting for the GPU to finish it), the egui
+    /// pass with tessellation, and drawing (record and submit).
+    sim_s_sum: f64,
+    present_s_sum: f64,
+    ui_s_sum: f64,
+    draw_s_sum: f64,
 }
 
 struct App {
@@ -244,6 +257,7 @@ impl App {
         let (owed_before, dropped_before) = (self.sim.owed_s, self.sim.dropped_s);
         let steps = self.sim.advance(dt_s);
         self.count_steps(steps);
+        let simulated = Instant::now();
         let dt_s = dt_s.min(sim::MAX_CATCH_UP_S);
         if dt_s > 0.0 {
             let timings = &mut self.panels.network.timings;
@@ -258,6 +272,9 @@ impl App {
         self.update_camera(dt_s as f32);
 
         let Some(w) = &mut self.window else { return Ok(()) };
+        // The steps above ran while the last frame was still being drawn.
+        w.gfx.present();
+        let presented = Instant::now();
         let (wpx, hpx) = w.gfx.size_px();
         if wpx == 0 || hpx == 0 || w.gfx.window.is_minimized() == Some(true) {
             return Ok(());
@@ -272,6 +289,7 @@ impl App {
         let pixels_per_point = output.pixels_per_point;
         let jobs = ctx.tessellate(output.shapes, pixels_per_point);
         let egui_frame = EguiFrame { jobs, textures: output.textures_delta, pixels_per_point };
+        let ui_done = Instant::now();
 
         build_lines(&mut self.lines, &self.sim, &self.panels.view.options, &self.paws);
         let vp = self.panels.viewport.rect;
@@ -298,6 +316,12 @@ impl App {
         let screenshot = if due { self.args.screenshot.as_deref() } else { None };
         let drawn = w.gfx.draw(&scene, egui_frame, screenshot)?;
         if matches!(drawn, Drawn::Frame) {
+            if self.stats.frames > 0 {
+                self.stats.sim_s_sum += (simulated - now).as_secs_f64();
+                self.stats.present_s_sum += (presented - simulated).as_secs_f64();
+                self.stats.ui_s_sum += (ui_done - presented).as_secs_f64();
+                self.stats.draw_s_sum += ui_done.elapsed().as_secs_f64();
+            }
             self.stats.frames += 1;
             let a = 0.05;
             let timings = &mut self.panels.network.timings;

@@ -563,6 +563,9 @@ pub struct ExpertsPanel {
     lines: Vec<Vec<PlotPoint>>,
 }
 
+/// Points per line of the Experts plot (the 10 s history has 600 samples).
+const MAX_PLOT_POINTS: usize = 300;
+
 impl ExpertsPanel {
     pub fn ui(&mut self, ui: &mut Ui, sim: &Sim) {
         let Self { lines } = self;
@@ -573,7 +576,10 @@ impl ExpertsPanel {
         for line in lines.iter_mut() {
             line.clear();
         }
-        for i in 0..history.len() {
+        // At most MAX_PLOT_POINTS a line: a plot a few hundred pixels wide shows
+        // no more, and each segment is triangles to rasterise (on the CPU with lavapipe).
+        let stride = history.len().div_ceil(MAX_PLOT_POINTS).max(1);
+        for i in (0..history.len()).step_by(stride) {
             let (t, w) = history.get(i);
             for (e, line) in lines.iter_mut().enumerate() {
                 line.push(PlotPoint::new(t - now, w[e] as f64));
