@@ -199,7 +199,9 @@ impl Gfx {
         Ok(self.renderer.set_ground(field)?)
     }
 
-    /// Presents the frame the last [`Gfx::draw`] submitted, if any.
+    /// Presents the frame the last [`Gfx::draw`] submitted, if any (also
+    /// before the surface changes or goes away: a surface must not be
+    /// reconfigured or dropped while one of its textures is held).
     pub fn present(&mut self) {
         if let Some(frame) = self.pending.take() {
             self.window.pre_present_notify();
@@ -330,6 +332,12 @@ impl Gfx {
         image.save(path).with_context(|| format!("writing screenshot {}", path.display()))?;
         tracing::info!(path = %path.display(), width = image.width(), height = image.height(), "screenshot");
         Ok(())
+    }
+}
+
+impl Drop for Gfx {
+    fn drop(&mut self) {
+        self.present();
     }
 }
 
