@@ -94,6 +94,16 @@ impl TerrainArgs {
     }
 }
 
+/// The renderer's plain-data view of `terrain` (the renderer knows no project crate).
+pub fn height_field(terrain: &Terrain) -> renderer::HeightField<'_> {
+    renderer::HeightField {
+        width: terrain.width(),
+        depth: terrain.depth(),
+        extent_m: terrain.extent_m(),
+        heights_m: terrain.heights_m(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,15 +131,5 @@ mod tests {
         assert!(e.contains(p) && e.contains("extent"), "{e}");
         let t = args(p, Some(48.0), Some(hills.png_height_m())).load().unwrap().unwrap();
         assert!((t.height(3.0, -2.0) - hills.height(3.0, -2.0)).abs() < 1e-3);
-    }
-}
-
-/// The renderer's plain-data view of `terrain` (the renderer knows no project crate).
-pub fn height_field(terrain: &Terrain) -> renderer::HeightField<'_> {
-    renderer::HeightField {
-        width: terrain.width(),
-        depth: terrain.depth(),
-        extent_m: terrain.extent_m(),
-        heights_m: terrain.heights_m(),
     }
 }
