@@ -545,25 +545,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.terrain.terrain.is_some() {
         return crate::terrain_eval::run(&a);
     }
-    let dir = a.scripts.clone().unwrap_or_else(|| {
-        let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scripts/eval");
-        if ws.exists() { ws } else { PathBuf::from("assets/scripts/eval") }
-    });
-    let mut scripts = Vec::new();
-    let entries =
-        std::fs::read_dir(&dir).with_context(|| format!("cannot read the script folder {}", dir.display()))?;
-    let mut paths: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    paths.sort();
-    for p in paths {
-        let name = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        scripts.push((name, Script::read(&p)?));
-    }
-    if scripts.is_empty() {
-        bail!("{}: no *.json scripts", dir.display());
-    }
+    let scripts = read_scripts(a.scripts.as_deref(), "assets/scripts/eval")?;
     let references = match a
         .reference_poses
         .clone()
@@ -594,4 +576,30 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
     }
     Ok(())
+}
+
+/// The `*.json` control scripts of `dir`, by file stem in name order;
+/// without `dir`, the workspace's `default` folder (beside the sources when
+/// run from a checkout, else relative to the current directory).
+pub(crate) fn read_scripts(dir: Option<&Path>, default: &str) -> anyhow::Result<Vec<(String, Script)>> {
+    let dir = dir.map(Path::to_path_buf).unwrap_or_else(|| {
+        let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(default);
+        if ws.exists() { ws } else { PathBuf::from(default) }
+    });
+    let entries =
+        std::fs::read_dir(&dir).with_context(|| format!("cannot read the script folder {}", dir.display()))?;
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    paths.sort();
+    let mut scripts = Vec::new();
+    for p in paths {
+        let name = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        scripts.push((name, Script::read(&p)?));
+    }
+    if scripts.is_empty() {
+        bail!("{}: no *.json scripts", dir.display());
+    }
+    Ok(scripts)
 }

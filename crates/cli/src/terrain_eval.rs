@@ -13,7 +13,6 @@
 //! standing on flat ground has its site `ground_m` above it (the settled
 //! idle pose's paw height, `PostSettings::ground_m`).
 
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
@@ -72,19 +71,11 @@ fn planted(flat: &Run, range: std::ops::Range<usize>, out: &mut [[bool; 4]]) {
     for f in range.clone() {
         out[f] = flat.contacts[f];
     }
+    let rules = motion::stances::StanceRules::default();
     for (i, &paw) in mann::PAWS.iter().enumerate() {
         let h: Vec<f32> = flat.poses[range.clone()].iter().map(|p| p[paw].y).collect();
-        let low = percentile(&h, 0.15) + 0.005;
-        let mut k = 0;
-        while k < h.len() {
-            let start = k;
-            while k < h.len() && h[k] <= low {
-                k += 1;
-            }
-            if k - start >= 4 {
-                (start..k).for_each(|j| out[range.start + j][i] = true);
-            }
-            k += 1;
+        for stance in motion::stances::stance_ranges(&h, &rules) {
+            stance.for_each(|j| out[range.start + j][i] = true);
         }
     }
 }
@@ -236,12 +227,16 @@ fn measure(
     }
 }
 
-fn evaluate_model(model: &Path, terrain: &Arc<Terrain>, scripts: &[(String, Script)]) -> anyhow::Result<Value> {
-    let mut ik = Character::load(model, CharacterOptions::default())?;
+fn evaluate_model(
+    model: &mann_builtin::Source,
+    terrain: &Arc<Terrain>,
+    scripts: &[(String, Script)],
+) -> anyhow::Result<Value> {
+    let mut ik = crate::assets::character(model, CharacterOptions::default())?;
     ik.set_terrain(Some(terrain.clone()));
-    let mut no_ik = Character::load(model, CharacterOptions { ik: false, ..Default::default() })?;
+    let mut no_ik = crate::assets::character(model, CharacterOptions { ik: false, ..Default::default() })?;
     no_ik.set_terrain(Some(terrain.clone()));
-    let mut flat = Character::load(model, CharacterOptions::default())?;
+    let mut flat = crate::assets::character(model, CharacterOptions::default())?;
     let ground_m = flat.options().post.ground_m;
     let mut groups: std::collections::BTreeMap<String, Group> = Default::default();
     let mut all = Group::default();
@@ -269,7 +264,7 @@ fn evaluate_model(model: &Path, terrain: &Arc<Terrain>, scripts: &[(String, Scri
         by_group.insert(k.clone(), g.to_json());
     }
     Ok(json!({
-        "model": model.display().to_string(),
+        "model": model.to_string(),
         "ground_m": ground_m,
         "all": all.to_json(),
         "groups": by_group,
@@ -367,29 +362,15 @@ fn markdown(r: &Value, terrain: &str) -> String {
 /// The terrain evaluation (`mann eval --terrain …`).
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let Some(terrain) = a.terrain.load()? else { bail!("--terrain: no terrain given") };
-    let dir = a.terrain_scripts.clone().unwrap_or_else(|| {
-        let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scripts/eval/terrain");
-        if ws.exists() { ws } else { PathBuf::from("assets/scripts/eval/terrain") }
-    });
-    let entries =
-        std::fs::read_dir(&dir).with_context(|| format!("cannot read the script folder {}", dir.display()))?;
-    let mut paths: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    paths.sort();
-    let mut scripts = Vec::new();
-    for p in paths {
-        let name = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        scripts.push((name, Script::read(&p)?));
-    }
-    if scripts.is_empty() {
-        bail!("{}: no *.json scripts", dir.display());
-    }
-    let models = if a.model.is_empty() { vec![controller::default_model_path()] } else { a.model.clone() };
+    let scripts = crate::eval::read_scripts(a.terrain_scripts.as_deref(), "assets/scripts/eval/terrain")?;
+    let models: Vec<_> = if a.model.is_empty() {
+        vec![crate::assets::model_source(None)]
+    } else {
+        a.model.iter().map(|m| crate::assets::model_source(Some(m))).collect()
+    };
     let mut results = Vec::new();
     for m in &models {
-        tracing::info!("evaluating {} on {} with {} scripts", m.display(), a.terrain.describe(), scripts.len());
+        tracing::info!("evaluating {} on {} with {} scripts", m, a.terrain.describe(), scripts.len());
         let r = evaluate_model(m, &terrain, &scripts)?;
         print!("{}", markdown(&r, &a.terrain.describe()));
         results.push(r);

@@ -57,19 +57,11 @@ fn moving(gait: Gait, turn: f32) -> ControlSignal {
 /// `motion::stances`), or flagged in contact.
 fn planted(flat: &[Pose], contacts: &[[bool; 4]]) -> Vec<[bool; 4]> {
     let mut out: Vec<[bool; 4]> = contacts.to_vec();
+    let rules = motion::stances::StanceRules::default();
     for (i, &paw) in mann::PAWS.iter().enumerate() {
         let h: Vec<f32> = flat.iter().map(|p| p[paw].y).collect();
-        let low = motion::stances::percentile(&h, 0.15) + 0.005;
-        let mut k = 0;
-        while k < h.len() {
-            let start = k;
-            while k < h.len() && h[k] <= low {
-                k += 1;
-            }
-            if k - start >= 4 {
-                out[start..k].iter_mut().for_each(|c| c[i] = true);
-            }
-            k += 1;
+        for stance in motion::stances::stance_ranges(&h, &rules) {
+            out[stance].iter_mut().for_each(|c| c[i] = true);
         }
     }
     out

@@ -141,6 +141,29 @@ pub fn measure_paw(heights_m: &[f32], horizontal_m: &[Vec2], fps: f32, rules: &S
     }
 }
 
+/// The stances of one paw as frame ranges, by the rule of [`measure_paw`]:
+/// runs of at least `min_stance_frames` frames within `low_band_m` of the
+/// paw's `stance_percentile` height. Empty if a height is not finite.
+pub fn stance_ranges(heights_m: &[f32], rules: &StanceRules) -> Vec<std::ops::Range<usize>> {
+    if heights_m.is_empty() || heights_m.iter().any(|h| !h.is_finite()) {
+        return Vec::new();
+    }
+    let band = percentile(heights_m, rules.stance_percentile) + rules.low_band_m;
+    let mut ranges = Vec::new();
+    let mut k = 0;
+    while k < heights_m.len() {
+        let start = k;
+        while k < heights_m.len() && heights_m[k] <= band {
+            k += 1;
+        }
+        if k - start >= rules.min_stance_frames.max(3) {
+            ranges.push(start..k);
+        }
+        k += 1;
+    }
+    ranges
+}
+
 /// The `q` quantile (0..1) of `values` by linear interpolation between order statistics.
 pub fn percentile(values: &[f32], q: f32) -> f32 {
     if values.is_empty() {
@@ -272,5 +295,22 @@ mod tests {
         assert_eq!(percentile(&[3.0, 1.0, 2.0], 0.5), 2.0);
         assert_eq!(percentile(&[0.0, 10.0], 0.15), 1.5);
         assert!(percentile(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn stance_ranges_are_the_runs_measure_paw_counts() {
+        // Two stances (6 and 5 low frames) and a 2-frame graze between swings.
+        let mut h = vec![0.0; 6];
+        h.extend([0.05; 4]);
+        h.extend([0.0; 2]);
+        h.extend([0.05; 4]);
+        h.extend([0.001; 5]);
+        h.extend([0.04; 3]);
+        let rules = StanceRules::default();
+        let ranges = stance_ranges(&h, &rules);
+        assert_eq!(ranges, vec![0..6, 16..21]);
+        let xz = vec![Vec2::ZERO; h.len()];
+        assert_eq!(measure_paw(&h, &xz, 60.0, &rules).stances, ranges.len());
+        assert!(stance_ranges(&[0.0, f32::NAN], &rules).is_empty());
     }
 }
