@@ -1,5 +1,7 @@
 // Linear-blend skinning shared by the mesh and shadow passes: 4 joints and
-// weights per vertex against a per-model matrix palette (group 1).
+// weights per vertex against the instance's matrix palette, which starts at
+// slot `palette_base` (a per-instance attribute) of the frame's palettes
+// (group 1: every instance of every model, one after another).
 struct VsIn {
     @location(0) position: vec3<f32>,
     @location(1) normal: vec3<f32>,
@@ -9,11 +11,13 @@ struct VsIn {
     @location(5) weights: vec4<f32>,
     // xyz: tangent, w: bitangent sign.
     @location(6) tangent: vec4<f32>,
+    @location(7) palette_base: u32,
 };
 
 @group(1) @binding(0) var<storage, read> palette: array<mat4x4<f32>>;
 
 fn skin_matrix(v: VsIn) -> mat4x4<f32> {
-    return palette[v.joints.x] * v.weights.x + palette[v.joints.y] * v.weights.y
-        + palette[v.joints.z] * v.weights.z + palette[v.joints.w] * v.weights.w;
+    let j = v.joints + vec4<u32>(v.palette_base);
+    return palette[j.x] * v.weights.x + palette[j.y] * v.weights.y
+        + palette[j.z] * v.weights.z + palette[j.w] * v.weights.w;
 }

@@ -251,7 +251,7 @@ impl Gfx {
         let c = &self.character;
         c.binding.node_world(&c.model, scene.joint_world, &mut self.node_world);
         c.model.palette_from_world(&self.node_world, Mat4::IDENTITY, &mut self.palette);
-        let draws = [ModelDraw { model: c.id, palette: &self.palette }];
+        let draws = [ModelDraw::single(c.id, &self.palette)];
         let mut camera = scene.camera.matrices(aspect(scene.viewport_px));
         camera.proj = viewport_shift(scene.viewport_px, w as f32, h as f32) * camera.proj;
         let frame_data = FrameData {
@@ -260,6 +260,7 @@ impl Gfx {
             models: if scene.show_mesh { &draws[..] } else { &[] },
             lines: scene.lines,
             shadow_focus: (scene.focus, 1.2),
+            shadow_reach_m: 0.0,
             ground: true,
         };
         // The panels cover the rest of the window: the scene is drawn where it is seen.

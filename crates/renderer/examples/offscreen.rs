@@ -62,7 +62,7 @@ fn render_once(snap: &mut Snapshot, world: &[Mat4], camera: &renderer::OrbitCame
     let lines = DebugLines::default();
     let (width, height) = snap.renderer.size();
     snap.model.palette_from_world(world, Mat4::IDENTITY, palette);
-    let draws = [renderer::ModelDraw { model: snap.model_id, palette }];
+    let draws = [renderer::ModelDraw::single(snap.model_id, palette)];
     let (lo, hi) = snap.bounds;
     let frame = renderer::FrameData {
         camera: camera.matrices(width as f32 / height as f32),
@@ -70,6 +70,7 @@ fn render_once(snap: &mut Snapshot, world: &[Mat4], camera: &renderer::OrbitCame
         models: &draws,
         lines: &lines,
         shadow_focus: ((lo + hi) * 0.5, (hi - lo).length() * 0.5 + 0.3),
+        shadow_reach_m: 0.0,
         ground,
     };
     let mut encoder = snap.gpu.device.create_command_encoder(&Default::default());

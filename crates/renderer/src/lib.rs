@@ -35,6 +35,7 @@
 pub mod camera;
 pub mod error;
 pub mod gpu;
+pub mod instances;
 pub mod lines;
 pub mod model;
 pub mod pose;
@@ -50,6 +51,7 @@ pub use image;
 pub use camera::{CameraMatrices, OrbitCamera};
 pub use error::{GltfError, RenderError};
 pub use gpu::{Acquired, Gpu, OFFSCREEN_FORMAT, OffscreenTarget, WindowSurface};
+pub use instances::{BoundingSphere, FrameStats, MAX_INSTANCES};
 pub use lines::DebugLines;
 pub use model::{AlphaMode, MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Material, Model, Vertex, skin_position};
 pub use pose::{Pose, PoseBinding};

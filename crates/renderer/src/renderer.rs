@@ -10,6 +10,7 @@ use glam::{Mat4, Vec3};
 use wgpu::util::DeviceExt;
 
 use crate::camera::CameraMatrices;
+use crate::instances::{BoundingSphere, FrameStats, Frustum, MAX_INSTANCES, palette_sphere, slot_spheres};
 use crate::lines::{DebugLines, LineVertex};
 use crate::model::{AlphaMode, Material, Model, Vertex};
 use crate::settings::{GroundStyle, RenderSettings, ShadowFilter, SkyStyle};
@@ -68,12 +69,28 @@ impl Default for Lighting {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ModelId(usize);
 
-/// One model to draw this frame with its matrix palette (see
-/// [`Model::palette_from_world`]). A model is drawn at most once per frame.
+/// Copies (instances) of one model to draw this frame, each with its own
+/// matrix palette (see [`Model::palette_from_world`]): one draw call per
+/// primitive for all of them, with the instances outside the view culled.
+/// Several draws may name the same model.
 #[derive(Clone, Copy, Debug)]
 pub struct ModelDraw<'a> {
     pub model: ModelId,
-    pub palette: &'a [Mat4],
+    /// The palettes of all instances one after another: instance `i` is
+    /// `palettes[i·L..(i+1)·L]` with `L` = [`Renderer::palette_len`]
+    /// (a trailing partial palette is ignored).
+    pub palettes: &'a [Mat4],
+    /// Each instance's world-space bounds for culling, by instance; an
+    /// instance without one (an empty slice: all of them) gets a sphere
+    /// computed from its palette ([`Renderer::instance_bounds`]).
+    pub bounds: &'a [BoundingSphere],
+}
+
+impl<'a> ModelDraw<'a> {
+    /// One instance, its bounds computed from the palette.
+    pub fn single(model: ModelId, palette: &'a [Mat4]) -> ModelDraw<'a> {
+        ModelDraw { model, palettes: palette, bounds: &[] }
+    }
 }
 
 /// Everything one frame shows.
@@ -83,8 +100,15 @@ pub struct FrameData<'a> {
     pub lighting: Lighting,
     pub models: &'a [ModelDraw<'a>],
     pub lines: &'a DebugLines,
-    /// Sphere (centre, radius in m) the shadow map covers: the character.
+    /// Sphere (centre, radius in m) the shadow map always covers: the
+    /// character (or what the camera looks at).
     pub shadow_focus: (Vec3, f32),
+    /// How far from the focus centre (m) the shadow map may grow to take in
+    /// the instances the camera sees (each whole, or it does not count);
+    /// at most this radius is covered, and what lies outside casts no
+    /// shadow. Up to `shadow_focus`'s radius (0, say): just the focus, as
+    /// sharp as the map allows.
+    pub shadow_reach_m: f32,
     pub ground: bool,
 }
 
@@ -141,9 +165,56 @@ struct GpuPrimitive {
 struct GpuModel {
     primitives: Vec<GpuPrimitive>,
     materials: Vec<wgpu::BindGroup>,
-    palette: wgpu::Buffer,
     palette_len: usize,
+    /// Per palette slot, the bind-space sphere of the vertices it moves
+    /// (for [`palette_sphere`]).
+    slot_spheres: Vec<Option<(Vec3, f32)>>,
+    has_blend: bool,
+}
+
+/// Where one [`ModelDraw`]'s instance lists are in the frame's instance
+/// buffer (each entry: the first palette slot of one instance).
+#[derive(Clone, Copy, Debug, Default)]
+struct DrawLists {
+    /// Visible instances, front to back (opaque: near dogs hide far ones
+    /// before those are shaded).
+    visible: u32,
+    visible_count: u32,
+    /// The same, back to front (only for models with blended primitives).
+    back_to_front: u32,
+    /// Instances inside the shadow map's box.
+    shadow: u32,
+    shadow_count: u32,
+    /// The nearest visible instance's first palette slot.
+    nearest: u32,
+    /// Instances of this draw in the frame's sphere scratch.
+    spheres: u32,
+    instances: u32,
+    /// The draw's first slot in the frame's palette buffer.
+    base: u32,
+    /// Matrices per instance.
+    palette_len: u32,
+}
+
+/// The frame's palettes (all instances of all draws, one storage buffer)
+/// and instance lists (one vertex buffer), grown when a frame needs more
+/// and never shrunk, with the CPU scratch that fills them.
+struct InstanceBuffers {
+    palette: wgpu::Buffer,
+    /// In matrices.
+    palette_capacity: usize,
     palette_bind_group: wgpu::BindGroup,
+    list: wgpu::Buffer,
+    /// In entries.
+    list_capacity: usize,
+    /// The most palette matrices a frame may hold (the storage binding limit).
+    max_matrices: usize,
+    lists: Vec<u32>,
+    draws: Vec<DrawLists>,
+    /// (squared distance to the eye, first palette slot) of visible instances.
+    order: Vec<(f32, u32)>,
+    spheres: Vec<BoundingSphere>,
+    clamp_warned: bool,
 }
 
 struct Targets {
@@ -189,6 +260,8 @@ pub struct Renderer {
     /// Scratch for sorting blended primitives (squared distance, draw, primitive);
     /// its capacity covers every model's blended primitives, so frames do not allocate.
     blend_order: Vec<(f32, u32, u32)>,
+    instances: InstanceBuffers,
+    stats: FrameStats,
 }
 
 /// A shader module from WGSL parts (the settings' constants first).
@@ -226,6 +299,7 @@ const UPSCALE_WGSL: &str = include_str!("../../../shaders/upscale.wgsl");
 const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 7] = wgpu::vertex_attr_array![
     0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x4, 4 => Uint32x4, 5 => Float32x4, 6 => Float32x4
 ];
+const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![7 => Uint32];
 const LINE_ATTRIBUTES: [wgpu::VertexAttribute; 2] = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4];
 
 fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
@@ -233,6 +307,15 @@ fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
         array_stride: size_of::<Vertex>() as u64,
         step_mode: wgpu::VertexStepMode::Vertex,
         attributes: &VERTEX_ATTRIBUTES,
+    }
+}
+
+/// Per instance: the first slot of its palette in the frame's palette buffer.
+fn instance_layout() -> wgpu::VertexBufferLayout<'static> {
+    wgpu::VertexBufferLayout {
+        array_stride: size_of::<u32>() as u64,
+        step_mode: wgpu::VertexStepMode::Instance,
+        attributes: &INSTANCE_ATTRIBUTES,
     }
 }
 
@@ -403,6 +486,72 @@ impl Globals {
     }
 }
 
+impl InstanceBuffers {
+    fn new(device: &wgpu::Device, layouts: &Layouts) -> InstanceBuffers {
+        let max_matrices = (device.limits().max_storage_buffer_binding_size as usize / size_of::<Mat4>())
+            .min(device.limits().max_buffer_size as usize / size_of::<Mat4>());
+        let palette_capacity = 64;
+        let (palette, palette_bind_group) = palette_buffer(device, layouts, palette_capacity);
+        let list_capacity = 256;
+        InstanceBuffers {
+            palette,
+            palette_capacity,
+            palette_bind_group,
+            list: list_buffer(device, list_capacity),
+            list_capacity,
+            max_matrices,
+            lists: Vec::new(),
+            draws: Vec::new(),
+            order: Vec::new(),
+            spheres: Vec::new(),
+            clamp_warned: false,
+        }
+    }
+
+    /// Makes room for `matrices` palette matrices (doubling; the contents go).
+    fn reserve_palette(&mut self, device: &wgpu::Device, layouts: &Layouts, matrices: usize) {
+        if matrices > self.palette_capacity {
+            self.palette_capacity = matrices.next_power_of_two().min(self.max_matrices).max(matrices);
+            (self.palette, self.palette_bind_group) = palette_buffer(device, layouts, self.palette_capacity);
+        }
+    }
+
+    /// Uploads the lists built this frame (growing the buffer if needed).
+    fn upload_lists(&mut self, device: &wgpu::Device, queue: &wgpu::Queue) {
+        if self.lists.len() > self.list_capacity {
+            self.list_capacity = self.lists.len().next_power_of_two();
+            self.list = list_buffer(device, self.list_capacity);
+        }
+        if !self.lists.is_empty() {
+            queue.write_buffer(&self.list, 0, bytemuck::cast_slice(&self.lists));
+        }
+    }
+}
+
+fn palette_buffer(device: &wgpu::Device, layouts: &Layouts, matrices: usize) -> (wgpu::Buffer, wgpu::BindGroup) {
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("palettes"),
+        size: (matrices.max(1) * size_of::<Mat4>()) as u64,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("palettes"),
+        layout: &layouts.palette,
+        entries: &[wgpu::BindGroupEntry { binding: 0, resource: buffer.as_entire_binding() }],
+    });
+    (buffer, bind_group)
+}
+
+fn list_buffer(device: &wgpu::Device, entries: usize) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("instances"),
+        size: (entries.max(1) * size_of::<u32>()) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
 /// What every pipeline of the scene pass shares: its colour target,
 /// multisampling, depth format and the settings' shader constants. Each
 /// pipeline is one shader module with `vs_main` and `fs_main`.
@@ -506,7 +655,8 @@ impl ScenePass {
             ..Self::triangles()
         };
         let label = format!("mesh {kind:?}");
-        self.pipeline(device, &label, &layout, &module, &[Some(vertex_layout())], primitive, depth, blended)
+        let buffers = [Some(vertex_layout()), Some(instance_layout())];
+        self.pipeline(device, &label, &layout, &module, &buffers, primitive, depth, blended)
     }
 
     /// The grid on y = 0, receiving the shadow (`ground.wgsl`).
@@ -575,7 +725,7 @@ fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts, masked: bool) -> wg
             module: &module,
             entry_point: Some(if masked { "vs_masked" } else { "vs_main" }),
             compilation_options: Default::default(),
-            buffers: &[Some(vertex_layout())],
+            buffers: &[Some(vertex_layout()), Some(instance_layout())],
         },
         primitive: wgpu::PrimitiveState { cull_mode: (!masked).then_some(wgpu::Face::Back), ..ScenePass::triangles() },
         depth_stencil: Some(wgpu::DepthStencilState {
@@ -768,6 +918,7 @@ impl Renderer {
         let line_capacity = 4096;
         let line_buffer = line_buffer(device, line_capacity);
         let targets = create_targets(device, &layouts, &upscale_sampler, color_format, &settings, width, height);
+        let instances = InstanceBuffers::new(device, &layouts);
         tracing::debug!(?color_format, ?settings, width, height, "renderer ready");
         Renderer {
             device: device.clone(),
@@ -790,6 +941,8 @@ impl Renderer {
             terrain: None,
             visible: None,
             blend_order: Vec::new(),
+            instances,
+            stats: FrameStats::default(),
         }
     }
 
@@ -1015,36 +1168,148 @@ impl Renderer {
         let total_blended = self.blend_order.capacity() + blended;
         self.blend_order.reserve_exact(total_blended);
         let palette_len = model.palette.len().max(1);
-        let palette = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("palette"),
-            size: (palette_len * size_of::<Mat4>()) as u64,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let palette_bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("palette"),
-            layout: &self.layouts.palette,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: palette.as_entire_binding() }],
-        });
-        self.models.push(GpuModel { primitives, materials, palette, palette_len, palette_bind_group });
+        let slot_spheres = slot_spheres(palette_len, model.primitives.iter().map(|p| &p.vertices[..]));
+        self.models.push(GpuModel { primitives, materials, palette_len, slot_spheres, has_blend: blended > 0 });
         ModelId(self.models.len() - 1)
+    }
+
+    /// Matrices per instance palette of `model` (its [`Model::palette`]'s
+    /// length): [`ModelDraw::palettes`] holds this many per instance.
+    pub fn palette_len(&self, model: ModelId) -> usize {
+        self.models.get(model.0).map_or(1, |m| m.palette_len)
+    }
+
+    /// The sphere an instance of `model` posed by `palette` is culled by
+    /// when its draw gives none: around each palette slot's sphere of the
+    /// vertices it moves, so it contains the posed mesh (a few centimetres
+    /// larger than the mesh's own). `None` for a non-finite palette.
+    pub fn instance_bounds(&self, model: ModelId, palette: &[Mat4]) -> Option<BoundingSphere> {
+        palette_sphere(&self.models.get(model.0)?.slot_spheres, palette)
+    }
+
+    /// What the last frame drew: instances asked for, drawn, shadow
+    /// casters, clamped, mesh draw calls.
+    pub fn stats(&self) -> FrameStats {
+        self.stats
+    }
+
+    /// Uploads every draw's palettes (within the capacity) into the frame's
+    /// palette buffer and lists the instances the camera sees, nearest
+    /// first; returns the counts and the shadow map's radius.
+    fn prepare_instances(&mut self, frame: &FrameData, camera: &Frustum) -> FrameStats {
+        let inst = &mut self.instances;
+        inst.draws.clear();
+        inst.lists.clear();
+        inst.spheres.clear();
+        let mut stats = FrameStats::default();
+        let (mut matrices, mut budget) = (0usize, MAX_INSTANCES);
+        for draw in frame.models {
+            let Some(m) = self.models.get(draw.model.0) else {
+                inst.draws.push(DrawLists::default());
+                continue;
+            };
+            let asked = draw.palettes.len() / m.palette_len;
+            let fit = asked.min(budget).min((inst.max_matrices - matrices) / m.palette_len);
+            stats.clamped += (asked - fit) as u32;
+            budget -= fit;
+            inst.draws.push(DrawLists {
+                base: matrices as u32,
+                instances: fit as u32,
+                palette_len: m.palette_len as u32,
+                ..Default::default()
+            });
+            matrices += fit * m.palette_len;
+        }
+        if stats.clamped > 0 && !inst.clamp_warned {
+            tracing::warn!(clamped = stats.clamped, max = MAX_INSTANCES, "more instances than the renderer draws");
+        }
+        inst.clamp_warned = stats.clamped > 0;
+        inst.reserve_palette(&self.device, &self.layouts, matrices);
+
+        let (focus, focus_radius) = frame.shadow_focus;
+        let reach = frame.shadow_reach_m;
+        stats.shadow_radius_m = focus_radius;
+        for (draw, lists) in frame.models.iter().zip(inst.draws.iter_mut()) {
+            let Some(m) = self.models.get(draw.model.0) else { continue };
+            let n = lists.instances as usize * m.palette_len;
+            if n > 0 {
+                let offset = (lists.base as usize * size_of::<Mat4>()) as u64;
+                self.queue.write_buffer(&inst.palette, offset, bytemuck::cast_slice(&draw.palettes[..n]));
+            }
+            lists.spheres = inst.spheres.len() as u32;
+            inst.order.clear();
+            for (i, palette) in draw.palettes[..n].chunks_exact(m.palette_len).enumerate() {
+                let sphere = draw.bounds.get(i).copied().or_else(|| palette_sphere(&m.slot_spheres, palette));
+                // A palette that is not finite draws nothing.
+                let sphere = sphere.unwrap_or(BoundingSphere::new(Vec3::ZERO, f32::NEG_INFINITY));
+                inst.spheres.push(sphere);
+                if camera.intersects(&sphere) {
+                    let slot = lists.base + (i * m.palette_len) as u32;
+                    inst.order.push(((sphere.center - frame.camera.eye).length_squared(), slot));
+                    let needs = (sphere.center - focus).length() + sphere.radius;
+                    if needs <= reach {
+                        stats.shadow_radius_m = stats.shadow_radius_m.max(needs);
+                    }
+                }
+            }
+            inst.order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            lists.visible = inst.lists.len() as u32;
+            lists.visible_count = inst.order.len() as u32;
+            lists.nearest = inst.order.first().map_or(lists.base, |o| o.1);
+            inst.lists.extend(inst.order.iter().map(|o| o.1));
+            lists.back_to_front = lists.visible;
+            if m.has_blend {
+                lists.back_to_front = inst.lists.len() as u32;
+                inst.lists.extend(inst.order.iter().rev().map(|o| o.1));
+            }
+            stats.instances += lists.instances;
+            stats.drawn += lists.visible_count;
+        }
+        stats
+    }
+
+    /// Lists, per draw, the instances inside the shadow map's box `light`;
+    /// returns how many.
+    fn cull_shadow_casters(&mut self, light: &Frustum) -> u32 {
+        let inst = &mut self.instances;
+        let mut casters = 0;
+        for lists in inst.draws.iter_mut() {
+            lists.shadow = inst.lists.len() as u32;
+            let spheres = &inst.spheres[lists.spheres as usize..(lists.spheres + lists.instances) as usize];
+            for (i, sphere) in spheres.iter().enumerate() {
+                if light.intersects(sphere) {
+                    inst.lists.push(lists.base + i as u32 * lists.palette_len);
+                }
+            }
+            lists.shadow_count = inst.lists.len() as u32 - lists.shadow;
+            casters += lists.shadow_count;
+        }
+        casters
     }
 
     /// Records one frame into `encoder`, drawing into `target` (a view of a
     /// texture of this renderer's colour format and size).
     pub fn render(&mut self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView, frame: &FrameData) {
         let view_proj = frame.camera.proj * frame.camera.view;
-        let (center, radius) = frame.shadow_focus;
+        let mut stats = self.prepare_instances(frame, &Frustum::from_view_proj(view_proj));
+        // The shadow map covers the focus, grown (within reach) to every
+        // instance the camera sees.
+        let (center, radius) = (frame.shadow_focus.0, stats.shadow_radius_m);
         let l = frame.lighting.to_light.normalize_or(Vec3::Y);
         let up = if l.y.abs() > 0.99 { Vec3::Z } else { Vec3::Y };
         let light_view = glam::camera::rh::view::look_at_mat4(center + l * radius * 2.0, center, up);
         let light_proj =
             glam::camera::rh::proj::directx::orthographic(-radius, radius, -radius, radius, 0.0, radius * 4.0);
+        let light_view_proj = light_proj * light_view;
+        if self.settings.shadows() {
+            stats.shadow_casters = self.cull_shadow_casters(&Frustum::from_view_proj(light_view_proj));
+        }
+        self.instances.upload_lists(&self.device, &self.queue);
         let lit = &frame.lighting;
         let globals = GlobalsUniform {
             view_proj: view_proj.to_cols_array_2d(),
             inv_view_proj: view_proj.inverse().to_cols_array_2d(),
-            light_view_proj: (light_proj * light_view).to_cols_array_2d(),
+            light_view_proj: light_view_proj.to_cols_array_2d(),
             eye: frame.camera.eye.extend(1.0).to_array(),
             light_dir: l.extend(0.0).to_array(),
             light_color: lit.light_color.extend(1.0).to_array(),
@@ -1054,11 +1319,6 @@ impl Renderer {
             params: [lit.grid_fade_m, 1.0 / self.globals.shadow_size as f32, lit.ambient, lit.fog_m],
         };
         self.queue.write_buffer(&self.globals.buffer, 0, bytemuck::bytes_of(&globals));
-        for draw in frame.models {
-            let m = &self.models[draw.model.0];
-            let n = draw.palette.len().min(m.palette_len);
-            self.queue.write_buffer(&m.palette, 0, bytemuck::cast_slice(&draw.palette[..n]));
-        }
         let line_count = frame.lines.depth_tested.len() + frame.lines.overlay.len();
         if line_count > self.line_capacity {
             self.line_capacity = line_count.next_power_of_two();
@@ -1073,22 +1333,29 @@ impl Renderer {
             let offset = (tested.len() * size_of::<LineVertex>()) as u64;
             self.queue.write_buffer(&self.line_buffer, offset, bytemuck::cast_slice(overlay));
         }
-        // Blended primitives back to front by the distance of their centroids.
+        // Blended primitives back to front by the distance of their
+        // centroids in the nearest visible instance (each drawn for all
+        // instances of its draw, those back to front).
         self.blend_order.clear();
-        for (d, draw) in frame.models.iter().enumerate() {
-            let m = &self.models[draw.model.0];
+        for (d, (draw, lists)) in frame.models.iter().zip(&self.instances.draws).enumerate() {
+            let Some(m) = self.models.get(draw.model.0).filter(|m| m.has_blend && lists.visible_count > 0) else {
+                continue;
+            };
+            let first = (lists.nearest - lists.base) as usize;
+            let palette = &draw.palettes[first..first + m.palette_len];
             for (i, p) in m.primitives.iter().enumerate().filter(|(_, p)| p.kind.alpha == Alpha::Blend) {
-                let c = draw.palette.get(p.anchor).map_or(p.centroid, |slot| slot.transform_point3(p.centroid));
+                let c = palette.get(p.anchor).map_or(p.centroid, |slot| slot.transform_point3(p.centroid));
                 self.blend_order.push(((c - frame.camera.eye).length_squared(), d as u32, i as u32));
             }
         }
         self.blend_order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
 
         if self.settings.shadows() {
-            self.shadow_pass(encoder, frame);
+            stats.mesh_draw_calls += self.shadow_pass(encoder, frame);
         }
         let scene_target = self.targets.scaled.as_ref().map_or(target, |(view, _)| view);
-        self.scene_pass(encoder, scene_target, frame, line_count as u32);
+        stats.mesh_draw_calls += self.scene_pass(encoder, scene_target, frame, line_count as u32);
+        self.stats = stats;
         if let Some((_, upscale)) = &self.targets.scaled {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("upscale"),
@@ -1115,7 +1382,8 @@ impl Renderer {
         }
     }
 
-    fn shadow_pass(&self, encoder: &mut wgpu::CommandEncoder, frame: &FrameData) {
+    /// Returns the mesh draw calls recorded.
+    fn shadow_pass(&self, encoder: &mut wgpu::CommandEncoder, frame: &FrameData) -> u32 {
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("shadow"),
             color_attachments: &[],
@@ -1128,25 +1396,29 @@ impl Renderer {
             occlusion_query_set: None,
             multiview_mask: None,
         });
+        let mut calls = 0;
         // Opaque casters first, then those with an alpha cutout.
         for masked in [false, true] {
             let pipeline = if masked { self.pipelines.shadow_masked.as_ref() } else { Some(&self.pipelines.shadow) };
             let Some(pipeline) = pipeline else { continue };
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.globals.bind_group, &[]);
-            for draw in frame.models {
-                let m = &self.models[draw.model.0];
-                pass.set_bind_group(1, &m.palette_bind_group, &[]);
+            pass.set_bind_group(1, &self.instances.palette_bind_group, &[]);
+            pass.set_vertex_buffer(1, self.instances.list.slice(..));
+            for (draw, lists) in frame.models.iter().zip(&self.instances.draws) {
+                let Some(m) = self.models.get(draw.model.0).filter(|_| lists.shadow_count > 0) else { continue };
                 for p in m.primitives.iter().filter(|p| casts_masked(p.kind) == masked) {
                     if masked {
                         pass.set_bind_group(2, &m.materials[p.material], &[]);
                     }
                     pass.set_vertex_buffer(0, p.vertices.slice(..));
                     pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..p.index_count, 0, 0..1);
+                    pass.draw_indexed(0..p.index_count, 0, lists.shadow..lists.shadow + lists.shadow_count);
+                    calls += 1;
                 }
             }
         }
+        calls
     }
 
     fn scene_pass(
@@ -1155,7 +1427,8 @@ impl Renderer {
         target: &wgpu::TextureView,
         frame: &FrameData,
         line_count: u32,
-    ) {
+    ) -> u32 {
+        let mut calls = 0;
         let (width, height) = self.scene_size();
         let (view, resolve_target) = match &self.targets.msaa_color {
             Some(msaa) => (msaa, Some(target)),
@@ -1202,14 +1475,16 @@ impl Renderer {
             let Some(pipeline) = &self.pipelines.mesh[kind.index()] else { continue };
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
-            for draw in frame.models {
-                let m = &self.models[draw.model.0];
-                pass.set_bind_group(1, &m.palette_bind_group, &[]);
+            pass.set_bind_group(1, &self.instances.palette_bind_group, &[]);
+            pass.set_vertex_buffer(1, self.instances.list.slice(..));
+            for (draw, lists) in frame.models.iter().zip(&self.instances.draws) {
+                let Some(m) = self.models.get(draw.model.0).filter(|_| lists.visible_count > 0) else { continue };
                 for p in m.primitives.iter().filter(|p| p.kind == kind) {
                     pass.set_bind_group(2, &m.materials[p.material], &[]);
                     pass.set_vertex_buffer(0, p.vertices.slice(..));
                     pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..p.index_count, 0, 0..1);
+                    pass.draw_indexed(0..p.index_count, 0, lists.visible..lists.visible + lists.visible_count);
+                    calls += 1;
                 }
             }
         }
@@ -1236,20 +1511,23 @@ impl Renderer {
         }
         let mut current: Option<usize> = None;
         for &(_, d, i) in &self.blend_order {
-            let draw = &frame.models[d as usize];
+            let (draw, lists) = (&frame.models[d as usize], &self.instances.draws[d as usize]);
             let m = &self.models[draw.model.0];
             let p = &m.primitives[i as usize];
             let Some(pipeline) = &self.pipelines.mesh[p.kind.index()] else { continue };
             if current != Some(p.kind.index()) {
                 pass.set_pipeline(pipeline);
                 pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
+                pass.set_bind_group(1, &self.instances.palette_bind_group, &[]);
+                pass.set_vertex_buffer(1, self.instances.list.slice(..));
                 current = Some(p.kind.index());
             }
-            pass.set_bind_group(1, &m.palette_bind_group, &[]);
             pass.set_bind_group(2, &m.materials[p.material], &[]);
             pass.set_vertex_buffer(0, p.vertices.slice(..));
             pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..p.index_count, 0, 0..1);
+            let first = lists.back_to_front;
+            pass.draw_indexed(0..p.index_count, 0, first..first + lists.visible_count);
+            calls += 1;
         }
         if line_count > 0 {
             let split = frame.lines.depth_tested.len() as u32;
@@ -1264,6 +1542,7 @@ impl Renderer {
                 pass.draw(split..line_count, 0..1);
             }
         }
+        calls
     }
 }
 

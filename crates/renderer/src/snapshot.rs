@@ -94,7 +94,7 @@ impl Snapshot {
     ) -> Result<image::RgbaImage, RenderError> {
         self.model.palette_from_world(node_world, Mat4::IDENTITY, &mut self.palette);
         let (lo, hi) = self.bounds;
-        let draws = [ModelDraw { model: self.model_id, palette: &self.palette }];
+        let draws = [ModelDraw::single(self.model_id, &self.palette)];
         let draws = if self.show_model { &draws[..] } else { &[] };
         let frame = FrameData {
             camera: camera.matrices(self.target.width as f32 / self.target.height as f32),
@@ -102,6 +102,7 @@ impl Snapshot {
             models: draws,
             lines,
             shadow_focus: ((lo + hi) * 0.5, (hi - lo).length() * 0.5 + 0.3),
+            shadow_reach_m: 0.0,
             ground: self.ground,
         };
         crate::render_to_image(&self.gpu, &mut self.renderer, &self.target, &frame)
