@@ -90,6 +90,10 @@ pub(crate) fn palette_sphere(spheres: &[Option<(Vec3, f32)>], palette: &[Mat4]) 
         })
     };
     for (c, r) in moved() {
+        // (min and max would skip a NaN.)
+        if !(c.is_finite() && r.is_finite()) {
+            return None;
+        }
         lo = lo.min(c - Vec3::splat(r));
         hi = hi.max(c + Vec3::splat(r));
     }

@@ -108,6 +108,31 @@ impl Snapshot {
         crate::render_to_image(&self.gpu, &mut self.renderer, &self.target, &frame)
     }
 
+    /// Renders instances of the model, their `palettes` back to back (see
+    /// [`ModelDraw::palettes`]), bounds computed from the palettes; the
+    /// shadow map covers `shadow_focus`, grown to the visible instances
+    /// within `shadow_reach_m` (see [`FrameData::shadow_reach_m`]).
+    pub fn render_instances(
+        &mut self,
+        palettes: &[Mat4],
+        camera: &OrbitCamera,
+        shadow_focus: (Vec3, f32),
+        shadow_reach_m: f32,
+    ) -> Result<image::RgbaImage, RenderError> {
+        let draws = [ModelDraw { model: self.model_id, palettes, bounds: &[] }];
+        let lines = DebugLines::default();
+        let frame = FrameData {
+            camera: camera.matrices(self.target.width as f32 / self.target.height as f32),
+            lighting: self.lighting,
+            models: if self.show_model { &draws[..] } else { &[] },
+            lines: &lines,
+            shadow_focus,
+            shadow_reach_m,
+            ground: self.ground,
+        };
+        crate::render_to_image(&self.gpu, &mut self.renderer, &self.target, &frame)
+    }
+
     /// The ground: a height field, or `None` for the flat grid (the
     /// default). Move [`bounds`](Self::bounds) with the character so the
     /// shadow map covers it where it stands.
