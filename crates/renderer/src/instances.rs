@@ -120,7 +120,7 @@ impl Frustum {
     /// Whether any of the sphere may be inside (a NaN sphere is inside:
     /// drawing it shows the caller's bug).
     pub(crate) fn intersects(&self, s: &BoundingSphere) -> bool {
-        self.0.iter().all(|p| !(p.truncate().dot(s.center) + p.w < -s.radius))
+        !self.0.iter().any(|p| p.truncate().dot(s.center) + p.w < -s.radius)
     }
 }
 
