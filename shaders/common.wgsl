@@ -2,9 +2,11 @@
 struct Globals {
     view_proj: mat4x4<f32>,
     inv_view_proj: mat4x4<f32>,
+    // The focus's shadow map, then the crowd's (used where w of light_dir is 1).
     light_view_proj: mat4x4<f32>,
+    crowd_light_view_proj: mat4x4<f32>,
     eye: vec4<f32>,
-    // xyz: unit vector towards the light.
+    // xyz: unit vector towards the light; w: 1 with the crowd's shadow map.
     light_dir: vec4<f32>,
     light_color: vec4<f32>,
     sky_color: vec4<f32>,

@@ -25,6 +25,7 @@ struct GlobalsUniform {
     view_proj: [[f32; 4]; 4],
     inv_view_proj: [[f32; 4]; 4],
     light_view_proj: [[f32; 4]; 4],
+    crowd_light_view_proj: [[f32; 4]; 4],
     eye: [f32; 4],
     light_dir: [f32; 4],
     light_color: [f32; 4],
@@ -182,9 +183,9 @@ struct DrawLists {
     visible_count: u32,
     /// The same, back to front (only for models with blended primitives).
     back_to_front: u32,
-    /// Instances inside the shadow map's box.
-    shadow: u32,
-    shadow_count: u32,
+    /// Instances inside the focus's shadow map's box, then inside the crowd's.
+    shadow: [u32; 2],
+    shadow_count: [u32; 2],
     /// The nearest visible instance's first palette slot.
     nearest: u32,
     /// Instances of this draw in the frame's sphere scratch.
@@ -385,7 +386,14 @@ impl Layouts {
                 "globals + shadow map",
                 &[
                     uniform_entry(0),
-                    texture_entry(1, wgpu::TextureSampleType::Depth),
+                    wgpu::BindGroupLayoutEntry {
+                        ty: wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Depth,
+                            view_dimension: wgpu::TextureViewDimension::D2Array,
+                            multisampled: false,
+                        },
+                        ..texture_entry(1, wgpu::TextureSampleType::Depth)
+                    },
                     sampler_entry(2, wgpu::SamplerBindingType::Comparison),
                 ],
             ),
@@ -428,14 +436,21 @@ impl Layouts {
     }
 }
 
-/// The per-frame uniform block, the shadow map it is rendered with, and the
-/// bind groups over both.
+/// The per-frame uniform block, the shadow maps it is rendered with, and the
+/// bind groups over both. Two maps (layers of one texture): the focus's,
+/// as sharp as one character needs, and, only when the reach takes in more
+/// of the crowd, the crowd's around it.
 struct Globals {
     buffer: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
-    /// With the shadow map and its comparison sampler.
+    /// With both shadow maps and their comparison sampler.
     lit_bind_group: wgpu::BindGroup,
-    shadow_view: wgpu::TextureView,
+    /// The uniform block again with the crowd's light matrix as the light's,
+    /// for rendering the crowd's shadow map with the same shader.
+    crowd_buffer: wgpu::Buffer,
+    crowd_bind_group: wgpu::BindGroup,
+    /// Each layer as a render target: the focus's, the crowd's.
+    shadow_layers: [wgpu::TextureView; 2],
     shadow_size: u32,
 }
 
@@ -450,9 +465,15 @@ impl Globals {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let crowd_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("globals (crowd shadow)"),
+            size: size_of::<GlobalsUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let shadow_texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("shadow map"),
-            size: wgpu::Extent3d { width: shadow_size, height: shadow_size, depth_or_array_layers: 1 },
+            label: Some("shadow maps"),
+            size: wgpu::Extent3d { width: shadow_size, height: shadow_size, depth_or_array_layers: 2 },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -460,7 +481,18 @@ impl Globals {
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         });
-        let shadow_view = shadow_texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let shadow_view = shadow_texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
+        let shadow_layers = [0, 1].map(|layer| {
+            shadow_texture.create_view(&wgpu::TextureViewDescriptor {
+                dimension: Some(wgpu::TextureViewDimension::D2),
+                base_array_layer: layer,
+                array_layer_count: Some(1),
+                ..Default::default()
+            })
+        });
         let shadow_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("shadow"),
             mag_filter: wgpu::FilterMode::Linear,
@@ -482,7 +514,12 @@ impl Globals {
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&shadow_sampler) },
             ],
         });
-        Globals { buffer, bind_group, lit_bind_group, shadow_view, shadow_size }
+        let crowd_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("globals (crowd shadow)"),
+            layout: &layouts.globals,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: crowd_buffer.as_entire_binding() }],
+        });
+        Globals { buffer, bind_group, lit_bind_group, crowd_buffer, crowd_bind_group, shadow_layers, shadow_size }
     }
 }
 
@@ -1268,21 +1305,21 @@ impl Renderer {
         stats
     }
 
-    /// Lists, per draw, the instances inside the shadow map's box `light`;
-    /// returns how many.
-    fn cull_shadow_casters(&mut self, light: &Frustum) -> u32 {
+    /// Lists, per draw, the instances inside the box `light` of shadow map
+    /// `layer`; returns how many.
+    fn cull_shadow_casters(&mut self, light: &Frustum, layer: usize) -> u32 {
         let inst = &mut self.instances;
         let mut casters = 0;
         for lists in inst.draws.iter_mut() {
-            lists.shadow = inst.lists.len() as u32;
+            lists.shadow[layer] = inst.lists.len() as u32;
             let spheres = &inst.spheres[lists.spheres as usize..(lists.spheres + lists.instances) as usize];
             for (i, sphere) in spheres.iter().enumerate() {
                 if light.intersects(sphere) {
                     inst.lists.push(lists.base + i as u32 * lists.palette_len);
                 }
             }
-            lists.shadow_count = inst.lists.len() as u32 - lists.shadow;
-            casters += lists.shadow_count;
+            lists.shadow_count[layer] = inst.lists.len() as u32 - lists.shadow[layer];
+            casters += lists.shadow_count[layer];
         }
         casters
     }
@@ -1292,17 +1329,31 @@ impl Renderer {
     pub fn render(&mut self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView, frame: &FrameData) {
         let view_proj = frame.camera.proj * frame.camera.view;
         let mut stats = self.prepare_instances(frame, &Frustum::from_view_proj(view_proj));
-        // The shadow map covers the focus, grown (within reach) to every
-        // instance the camera sees.
-        let (center, radius) = (frame.shadow_focus.0, stats.shadow_radius_m);
+        // The focus's shadow map covers its sphere; the crowd's, only when
+        // the reach takes in visible instances beyond it, the sphere with
+        // the same centre grown to them.
         let l = frame.lighting.to_light.normalize_or(Vec3::Y);
-        let up = if l.y.abs() > 0.99 { Vec3::Z } else { Vec3::Y };
-        let light_view = glam::camera::rh::view::look_at_mat4(center + l * radius * 2.0, center, up);
-        let light_proj =
-            glam::camera::rh::proj::directx::orthographic(-radius, radius, -radius, radius, 0.0, radius * 4.0);
-        let light_view_proj = light_proj * light_view;
+        let center = frame.shadow_focus.0;
+        let light = |radius: f32| {
+            let up = if l.y.abs() > 0.99 { Vec3::Z } else { Vec3::Y };
+            let view = glam::camera::rh::view::look_at_mat4(center + l * radius * 2.0, center, up);
+            let proj =
+                glam::camera::rh::proj::directx::orthographic(-radius, radius, -radius, radius, 0.0, radius * 4.0);
+            proj * view
+        };
+        let light_view_proj = light(frame.shadow_focus.1);
+        let crowd_shadow = stats.shadow_radius_m > frame.shadow_focus.1 * 1.05;
+        let crowd_light_view_proj = if crowd_shadow { light(stats.shadow_radius_m) } else { light_view_proj };
         if self.settings.shadows() {
-            stats.shadow_casters = self.cull_shadow_casters(&Frustum::from_view_proj(light_view_proj));
+            let near = self.cull_shadow_casters(&Frustum::from_view_proj(light_view_proj), 0);
+            stats.shadow_casters = near;
+            if crowd_shadow {
+                // The crowd's box contains the focus's: its casters are all of them.
+                stats.shadow_casters = self.cull_shadow_casters(&Frustum::from_view_proj(crowd_light_view_proj), 1);
+            }
+        }
+        if !crowd_shadow {
+            stats.shadow_radius_m = frame.shadow_focus.1;
         }
         self.instances.upload_lists(&self.device, &self.queue);
         let lit = &frame.lighting;
@@ -1310,8 +1361,10 @@ impl Renderer {
             view_proj: view_proj.to_cols_array_2d(),
             inv_view_proj: view_proj.inverse().to_cols_array_2d(),
             light_view_proj: light_view_proj.to_cols_array_2d(),
+            crowd_light_view_proj: crowd_light_view_proj.to_cols_array_2d(),
             eye: frame.camera.eye.extend(1.0).to_array(),
-            light_dir: l.extend(0.0).to_array(),
+            // w: whether the crowd's shadow map is drawn.
+            light_dir: l.extend(if crowd_shadow { 1.0 } else { 0.0 }).to_array(),
             light_color: lit.light_color.extend(1.0).to_array(),
             sky_color: lit.sky_color.extend(1.0).to_array(),
             horizon_color: lit.horizon_color.extend(1.0).to_array(),
@@ -1319,6 +1372,10 @@ impl Renderer {
             params: [lit.grid_fade_m, 1.0 / self.globals.shadow_size as f32, lit.ambient, lit.fog_m],
         };
         self.queue.write_buffer(&self.globals.buffer, 0, bytemuck::bytes_of(&globals));
+        if crowd_shadow {
+            let crowd = GlobalsUniform { light_view_proj: globals.crowd_light_view_proj, ..globals };
+            self.queue.write_buffer(&self.globals.crowd_buffer, 0, bytemuck::bytes_of(&crowd));
+        }
         let line_count = frame.lines.depth_tested.len() + frame.lines.overlay.len();
         if line_count > self.line_capacity {
             self.line_capacity = line_count.next_power_of_two();
@@ -1351,7 +1408,10 @@ impl Renderer {
         self.blend_order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
 
         if self.settings.shadows() {
-            stats.mesh_draw_calls += self.shadow_pass(encoder, frame);
+            stats.mesh_draw_calls += self.shadow_pass(encoder, frame, 0);
+            if crowd_shadow {
+                stats.mesh_draw_calls += self.shadow_pass(encoder, frame, 1);
+            }
         }
         let scene_target = self.targets.scaled.as_ref().map_or(target, |(view, _)| view);
         stats.mesh_draw_calls += self.scene_pass(encoder, scene_target, frame, line_count as u32);
@@ -1382,13 +1442,15 @@ impl Renderer {
         }
     }
 
-    /// Returns the mesh draw calls recorded.
-    fn shadow_pass(&self, encoder: &mut wgpu::CommandEncoder, frame: &FrameData) -> u32 {
+    /// Shadow map `layer` (0: the focus's, 1: the crowd's); returns the
+    /// mesh draw calls recorded.
+    fn shadow_pass(&self, encoder: &mut wgpu::CommandEncoder, frame: &FrameData, layer: usize) -> u32 {
+        let globals = if layer == 0 { &self.globals.bind_group } else { &self.globals.crowd_bind_group };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("shadow"),
+            label: Some(if layer == 0 { "shadow" } else { "crowd shadow" }),
             color_attachments: &[],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &self.globals.shadow_view,
+                view: &self.globals.shadow_layers[layer],
                 depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
                 stencil_ops: None,
             }),
@@ -1402,18 +1464,19 @@ impl Renderer {
             let pipeline = if masked { self.pipelines.shadow_masked.as_ref() } else { Some(&self.pipelines.shadow) };
             let Some(pipeline) = pipeline else { continue };
             pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &self.globals.bind_group, &[]);
+            pass.set_bind_group(0, globals, &[]);
             pass.set_bind_group(1, &self.instances.palette_bind_group, &[]);
             pass.set_vertex_buffer(1, self.instances.list.slice(..));
             for (draw, lists) in frame.models.iter().zip(&self.instances.draws) {
-                let Some(m) = self.models.get(draw.model.0).filter(|_| lists.shadow_count > 0) else { continue };
+                let (first, count) = (lists.shadow[layer], lists.shadow_count[layer]);
+                let Some(m) = self.models.get(draw.model.0).filter(|_| count > 0) else { continue };
                 for p in m.primitives.iter().filter(|p| casts_masked(p.kind) == masked) {
                     if masked {
                         pass.set_bind_group(2, &m.materials[p.material], &[]);
                     }
                     pass.set_vertex_buffer(0, p.vertices.slice(..));
                     pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..p.index_count, 0, lists.shadow..lists.shadow + lists.shadow_count);
+                    pass.draw_indexed(0..p.index_count, 0, first..first + count);
                     calls += 1;
                 }
             }

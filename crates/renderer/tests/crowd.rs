@@ -182,6 +182,17 @@ fn every_dog_in_the_shadow_region_casts_a_shadow() {
         let n = near_dog(&shadow, &placements[k]);
         assert!(n < 5, "corner dog {k} casts {n} shadow pixels outside the shadow region");
     }
+    // The focus keeps its own map: around the centre dog the wide region
+    // changes no pixel (its shadow is as sharp as with the focus alone).
+    let (cx, cy) = common::project(&camera, Vec3::ZERO);
+    let mut compared = 0;
+    for (x, y, p) in wide.enumerate_pixels() {
+        if (x as f32 - cx).abs() < 20.0 && (y as f32 - cy).abs() < 20.0 {
+            assert_eq!(p, narrow.get_pixel(x, y), "({x}, {y}) near the focus changed with the wide region");
+            compared += 1;
+        }
+    }
+    assert!(compared > 1000);
 }
 
 #[test]
