@@ -128,7 +128,7 @@ fn crowd(snap: &Snapshot, n: usize) -> (Vec<Mat4>, OrbitCamera) {
         target: Vec3::new(0.0, 0.0, 0.4),
         yaw_rad: -0.55,
         pitch_rad: 0.5,
-        distance_m: extent * 0.95 + 2.0,
+        distance_m: extent * 1.05 + 2.0,
         ..OrbitCamera::default()
     };
     (palettes, camera)
