@@ -125,7 +125,7 @@ fn crowd(snap: &Snapshot, n: usize) -> (Vec<Mat4>, OrbitCamera) {
     let extent = side as f32 * 1.6;
     // The sun from the right: each dog's shadow beside it, not behind it.
     let camera = OrbitCamera {
-        target: Vec3::new(0.0, 0.0, 0.4),
+        target: Vec3::new(0.0, 0.0, 0.9),
         yaw_rad: -0.55,
         pitch_rad: 0.5,
         distance_m: extent * 1.05 + 2.0,
@@ -171,13 +171,19 @@ fn crowd_bench(
         image.save(path)?;
     }
     let (width, height) = snap.renderer.size();
-    let variants: [(&str, &[Mat4]); 2] = [("1 dog", &palettes[..len]), ("crowd", &palettes[..])];
-    let mut samples: Vec<Vec<f64>> = vec![Vec::new(); 2];
-    let mut cpu: Vec<Vec<f64>> = vec![Vec::new(); 2];
-    let mut stats = [renderer::FrameStats::default(); 2];
+    let lod = renderer::DEFAULT_LOD_RADIUS_PX;
+    let variants: [(&str, &[Mat4], f32); 3] = [
+        ("1 dog", &palettes[..len], lod),
+        ("crowd", &palettes[..], lod),
+        ("crowd, all at full detail", &palettes[..], 0.0),
+    ];
+    let mut samples: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+    let mut cpu: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+    let mut stats = [renderer::FrameStats::default(); 3];
     let rounds = frames.div_ceil(5);
     for round in 0..rounds + 1 {
-        for (k, (_, p)) in variants.iter().enumerate() {
+        for (k, (_, p, lod)) in variants.iter().enumerate() {
+            snap.renderer.set_lod_radius_px(*lod);
             for _ in 0..5 {
                 let (t, c) = (Instant::now(), cpu_ns());
                 render_instances(&mut snap, p, &camera, reach);
@@ -191,19 +197,25 @@ fn crowd_bench(
             stats[k] = snap.renderer.stats();
         }
     }
-    println!("{}: {width}x{height}, low preset, {} frames each, medians", snap.gpu.adapter_summary(), rounds * 5);
+    let (full, reduced) = snap.renderer.triangle_counts(snap.model_id);
+    println!(
+        "{}: {width}x{height}, low preset, {full} triangles a dog ({reduced} at reduced detail), {} frames each, medians",
+        snap.gpu.adapter_summary(),
+        rounds * 5
+    );
     println!("    wall         cpu (all threads)");
     let base = median_ms(samples[0].clone());
     let cpu_base = if cpu[0].is_empty() { f64::NAN } else { median_ms(cpu[0].clone()) };
-    for (((name, _), s), (c, st)) in variants.iter().zip(samples).zip(cpu.into_iter().zip(stats)) {
+    for (((name, _, _), s), (c, st)) in variants.iter().zip(samples).zip(cpu.into_iter().zip(stats)) {
         let m = median_ms(s);
         let c = if c.is_empty() { f64::NAN } else { median_ms(c) };
         println!(
-            "{m:8.2} ms {:5.2}x {c:8.2} ms {:5.2}x  {name}: {} dogs, {} drawn, {} cast shadows ({:.1} m), {} mesh draws",
+            "{m:8.2} ms {:5.2}x {c:8.2} ms {:5.2}x  {name}: {} dogs, {} drawn ({} reduced), {} cast shadows ({:.1} m), {} mesh draws",
             m / base,
             c / cpu_base,
             st.instances,
             st.drawn,
+            st.lod,
             st.shadow_casters,
             st.shadow_radius_m,
             st.mesh_draw_calls

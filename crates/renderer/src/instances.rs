@@ -31,6 +31,8 @@ pub struct FrameStats {
     pub instances: u32,
     /// Instances inside the camera's frustum: drawn in the scene pass.
     pub drawn: u32,
+    /// Of those, drawn at the reduced level of detail (small on screen).
+    pub lod: u32,
     /// Instances inside the shadow map's box: drawn in the shadow pass.
     pub shadow_casters: u32,
     /// Instances beyond the capacity, not drawn at all.

@@ -55,7 +55,7 @@ pub use instances::{BoundingSphere, FrameStats, MAX_INSTANCES};
 pub use lines::DebugLines;
 pub use model::{AlphaMode, MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Material, Model, Vertex, skin_position};
 pub use pose::{Pose, PoseBinding};
-pub use renderer::{FrameData, Lighting, ModelDraw, ModelId, Renderer};
+pub use renderer::{DEFAULT_LOD_RADIUS_PX, FrameData, Lighting, ModelDraw, ModelId, Renderer};
 pub use settings::{GroundStyle, Quality, RenderSettings, ShadowFilter, SkyStyle, is_software_adapter};
 pub use snapshot::{Snapshot, View};
 pub use terrain_mesh::{HeightField, MAX_TERRAIN_VERTICES, TerrainMesh};

@@ -161,6 +161,28 @@ struct GpuPrimitive {
     /// it: where a blended primitive is for sorting back to front.
     centroid: Vec3,
     anchor: usize,
+    /// The reduced level of detail: indices into the same vertices, and
+    /// their count (opaque and masked primitives large enough to gain).
+    lod: Option<(wgpu::Buffer, u32)>,
+}
+
+/// The default of [`Renderer::set_lod_radius_px`]: a dog about 70 px long.
+pub const DEFAULT_LOD_RADIUS_PX: f32 = 40.0;
+
+/// Triangles below which a primitive gets no reduced level of detail.
+const LOD_MIN_TRIANGLES: usize = 512;
+
+/// A simplified index list over the same vertices (about a quarter of the
+/// triangles, within 2 % of the mesh's extent), or `None` where that
+/// would not save at least 40 %.
+fn lod_indices(vertices: &[Vertex], indices: &[u32]) -> Option<Vec<u32>> {
+    if indices.len() < 3 * LOD_MIN_TRIANGLES {
+        return None;
+    }
+    let adapter = meshopt::VertexDataAdapter::new(bytemuck::cast_slice(vertices), size_of::<Vertex>(), 0).ok()?;
+    let target = indices.len() / 4 / 3 * 3;
+    let lod = meshopt::simplify(indices, &adapter, target, 0.02, meshopt::SimplifyOptions::empty(), None);
+    (lod.len() >= 3 && lod.len() * 10 <= indices.len() * 6).then_some(lod)
 }
 
 struct GpuModel {
@@ -178,9 +200,11 @@ struct GpuModel {
 #[derive(Clone, Copy, Debug, Default)]
 struct DrawLists {
     /// Visible instances, front to back (opaque: near dogs hide far ones
-    /// before those are shaded).
+    /// before those are shaded): `full` at full detail, then `lod` small
+    /// enough on screen for the reduced level of detail.
     visible: u32,
     visible_count: u32,
+    full: u32,
     /// The same, back to front (only for models with blended primitives).
     back_to_front: u32,
     /// Instances inside the focus's shadow map's box, then inside the crowd's.
@@ -212,8 +236,9 @@ struct InstanceBuffers {
     max_matrices: usize,
     lists: Vec<u32>,
     draws: Vec<DrawLists>,
-    /// (squared distance to the eye, first palette slot) of visible instances.
-    order: Vec<(f32, u32)>,
+    /// (squared distance to the eye, first palette slot, reduced detail) of
+    /// visible instances.
+    order: Vec<(f32, u32, bool)>,
     spheres: Vec<BoundingSphere>,
     clamp_warned: bool,
 }
@@ -263,6 +288,9 @@ pub struct Renderer {
     blend_order: Vec<(f32, u32, u32)>,
     instances: InstanceBuffers,
     stats: FrameStats,
+    /// Instances whose sphere's projected radius is below this (target
+    /// pixels) draw the reduced level of detail; 0: never.
+    lod_radius_px: f32,
 }
 
 /// A shader module from WGSL parts (the settings' constants first).
@@ -980,6 +1008,7 @@ impl Renderer {
             blend_order: Vec::new(),
             instances,
             stats: FrameStats::default(),
+            lod_radius_px: DEFAULT_LOD_RADIUS_PX,
         }
     }
 
@@ -1194,6 +1223,16 @@ impl Renderer {
                     kind,
                     centroid,
                     anchor,
+                    lod: (kind.alpha != Alpha::Blend).then(|| lod_indices(&p.vertices, &p.indices)).flatten().map(
+                        |lod| {
+                            let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                                label: Some("indices (reduced detail)"),
+                                contents: bytemuck::cast_slice(&lod),
+                                usage: wgpu::BufferUsages::INDEX,
+                            });
+                            (buffer, lod.len() as u32)
+                        },
+                    ),
                 }
             })
             .collect();
@@ -1222,6 +1261,24 @@ impl Renderer {
     /// larger than the mesh's own). `None` for a non-finite palette.
     pub fn instance_bounds(&self, model: ModelId, palette: &[Mat4]) -> Option<BoundingSphere> {
         palette_sphere(&self.models.get(model.0)?.slot_spheres, palette)
+    }
+
+    /// Instances whose bounding sphere covers a radius below `px` target
+    /// pixels draw their reduced level of detail (about a quarter of the
+    /// triangles), and the crowd's shadow map takes it for all; 0 turns it
+    /// off. Default [`DEFAULT_LOD_RADIUS_PX`]. Cheap; may change any frame.
+    pub fn set_lod_radius_px(&mut self, px: f32) {
+        self.lod_radius_px = if px.is_finite() { px.max(0.0) } else { 0.0 };
+    }
+
+    /// Triangles of `model` at full and at reduced detail (primitives
+    /// without a reduced level count the same in both).
+    pub fn triangle_counts(&self, model: ModelId) -> (usize, usize) {
+        self.models.get(model.0).map_or((0, 0), |m| {
+            let full = m.primitives.iter().map(|p| p.index_count as usize / 3).sum();
+            let lod = m.primitives.iter().map(|p| p.lod.as_ref().map_or(p.index_count, |l| l.1) as usize / 3).sum();
+            (full, lod)
+        })
     }
 
     /// What the last frame drew: instances asked for, drawn, shadow
@@ -1265,6 +1322,9 @@ impl Renderer {
 
         let (focus, focus_radius) = frame.shadow_focus;
         let reach = frame.shadow_reach_m;
+        // Projected radius in target pixels = radius · this / distance.
+        let px_per_radian = frame.camera.proj.y_axis.y.abs() * self.targets.height as f32 * 0.5;
+        let lod_px = self.lod_radius_px;
         stats.shadow_radius_m = focus_radius;
         for (draw, lists) in frame.models.iter().zip(inst.draws.iter_mut()) {
             let Some(m) = self.models.get(draw.model.0) else { continue };
@@ -1282,7 +1342,9 @@ impl Renderer {
                 inst.spheres.push(sphere);
                 if camera.intersects(&sphere) {
                     let slot = lists.base + (i * m.palette_len) as u32;
-                    inst.order.push(((sphere.center - frame.camera.eye).length_squared(), slot));
+                    let d2 = (sphere.center - frame.camera.eye).length_squared();
+                    let small = sphere.radius * px_per_radian < lod_px * d2.sqrt();
+                    inst.order.push((d2, slot, small));
                     let needs = (sphere.center - focus).length() + sphere.radius;
                     if needs <= reach {
                         stats.shadow_radius_m = stats.shadow_radius_m.max(needs);
@@ -1293,7 +1355,10 @@ impl Renderer {
             lists.visible = inst.lists.len() as u32;
             lists.visible_count = inst.order.len() as u32;
             lists.nearest = inst.order.first().map_or(lists.base, |o| o.1);
-            inst.lists.extend(inst.order.iter().map(|o| o.1));
+            inst.lists.extend(inst.order.iter().filter(|o| !o.2).map(|o| o.1));
+            lists.full = inst.lists.len() as u32 - lists.visible;
+            inst.lists.extend(inst.order.iter().filter(|o| o.2).map(|o| o.1));
+            stats.lod += lists.visible_count - lists.full;
             lists.back_to_front = lists.visible;
             if m.has_blend {
                 lists.back_to_front = inst.lists.len() as u32;
@@ -1475,8 +1540,17 @@ impl Renderer {
                         pass.set_bind_group(2, &m.materials[p.material], &[]);
                     }
                     pass.set_vertex_buffer(0, p.vertices.slice(..));
-                    pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..p.index_count, 0, first..first + count);
+                    // The crowd's coarse map takes the reduced detail.
+                    match p.lod.as_ref().filter(|_| layer == 1 && self.lod_radius_px > 0.0) {
+                        Some((lod, n)) => {
+                            pass.set_index_buffer(lod.slice(..), wgpu::IndexFormat::Uint32);
+                            pass.draw_indexed(0..*n, 0, first..first + count);
+                        }
+                        None => {
+                            pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
+                            pass.draw_indexed(0..p.index_count, 0, first..first + count);
+                        }
+                    }
                     calls += 1;
                 }
             }
@@ -1542,12 +1616,23 @@ impl Renderer {
             pass.set_vertex_buffer(1, self.instances.list.slice(..));
             for (draw, lists) in frame.models.iter().zip(&self.instances.draws) {
                 let Some(m) = self.models.get(draw.model.0).filter(|_| lists.visible_count > 0) else { continue };
+                let (first, full, all) =
+                    (lists.visible, lists.visible + lists.full, lists.visible + lists.visible_count);
                 for p in m.primitives.iter().filter(|p| p.kind == kind) {
                     pass.set_bind_group(2, &m.materials[p.material], &[]);
                     pass.set_vertex_buffer(0, p.vertices.slice(..));
-                    pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..p.index_count, 0, lists.visible..lists.visible + lists.visible_count);
-                    calls += 1;
+                    // Without a reduced level, every visible instance at full detail.
+                    let full = if p.lod.is_some() { full } else { all };
+                    if full > first {
+                        pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
+                        pass.draw_indexed(0..p.index_count, 0, first..full);
+                        calls += 1;
+                    }
+                    if let Some((lod, count)) = p.lod.as_ref().filter(|_| all > full) {
+                        pass.set_index_buffer(lod.slice(..), wgpu::IndexFormat::Uint32);
+                        pass.draw_indexed(0..*count, 0, full..all);
+                        calls += 1;
+                    }
                 }
             }
         }

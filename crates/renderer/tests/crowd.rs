@@ -216,3 +216,36 @@ fn instances_beyond_the_capacity_are_dropped_without_a_panic() {
     let stats = snap.renderer.stats();
     assert_eq!((stats.instances, stats.drawn), (2, 1), "{stats:?}");
 }
+
+#[test]
+fn distant_dogs_take_the_reduced_level_of_detail_and_look_the_same() {
+    let mut snap = snapshot();
+    let (full, reduced) = snap.renderer.triangle_counts(snap.model_id);
+    assert!(reduced * 10 <= full * 6 && reduced * 10 >= full, "{full} triangles, {reduced} at reduced detail");
+    let camera = overview();
+    let all = palettes(&snap, &grid());
+    let focus = (Vec3::ZERO, 1.0);
+    snap.ground = false;
+    snap.show_model = false;
+    let empty = snap.render_instances(&[], &camera, focus, 0.0).expect("render");
+    snap.show_model = true;
+    // Far enough (about 20 px in radius) to be small: reduced detail.
+    snap.renderer.set_lod_radius_px(renderer::DEFAULT_LOD_RADIUS_PX);
+    let lod = snap.render_instances(&all, &camera, focus, 0.0).expect("render");
+    assert_eq!(snap.renderer.stats().lod, 9, "{:?}", snap.renderer.stats());
+    snap.renderer.set_lod_radius_px(0.0);
+    let detailed = snap.render_instances(&all, &camera, focus, 0.0).expect("render");
+    assert_eq!(snap.renderer.stats().lod, 0);
+    common::dump("crowd", "lod", &lod);
+    common::dump("crowd", "detailed", &detailed);
+    let (a, b) = (mask(&lod, &empty), mask(&detailed, &empty));
+    let covered = b.iter().filter(|m| **m).count();
+    let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+    assert!(differ * 100 < covered * 12, "the reduced dogs' silhouettes differ in {differ} of {covered} px");
+    // Close up, the same dog is drawn in full.
+    snap.renderer.set_lod_radius_px(renderer::DEFAULT_LOD_RADIUS_PX);
+    let near = OrbitCamera { distance_m: 2.0, ..camera };
+    let len = snap.renderer.palette_len(snap.model_id);
+    snap.render_instances(&all[4 * len..5 * len], &near, focus, 0.0).expect("render");
+    assert_eq!((snap.renderer.stats().drawn, snap.renderer.stats().lod), (1, 0));
+}
