@@ -125,7 +125,7 @@ fn crowd(snap: &Snapshot, n: usize) -> (Vec<Mat4>, OrbitCamera) {
     let extent = side as f32 * 1.6;
     // The sun from the right: each dog's shadow beside it, not behind it.
     let camera = OrbitCamera {
-        target: Vec3::new(0.0, 0.0, 0.9),
+        target: Vec3::new(0.0, 0.0, 1.6),
         yaw_rad: -0.55,
         pitch_rad: 0.5,
         distance_m: extent * 1.05 + 2.0,
