@@ -122,7 +122,8 @@ fn dogs_behind_the_camera_are_culled_and_change_nothing() {
     assert_eq!((stats.instances, stats.drawn), (9, 6), "{stats:?}");
     // Outside the shadow region too: they cast nothing.
     assert!(stats.shadow_casters < 9, "{stats:?}");
-    assert_eq!(with_behind, only_front, "culled dogs changed the picture");
+    let differ = with_behind.pixels().zip(only_front.pixels()).filter(|(p, q)| p != q).count();
+    assert!(differ == 0, "culled dogs changed {differ} px of the picture");
 }
 
 #[test]

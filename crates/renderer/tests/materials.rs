@@ -338,3 +338,43 @@ fn blended_surfaces_are_drawn_back_to_front_without_writing_depth() {
     assert!((both - expected).abs().max_element() < 0.03, "{both:?}, expected {expected:?}");
     assert!((expected - wrong_order).abs().max_element() > 0.1 && (expected - near).abs().max_element() > 0.1);
 }
+
+#[test]
+fn blended_instances_are_drawn_back_to_front_whatever_their_order() {
+    let camera = OrbitCamera { distance_m: 3.0, ..facing(false) };
+    let centre = Vec3::new(0.0, 0.5, 0.5);
+    let mut snap = common::snapshot(blended_quads(true, true));
+    snap.ground = false;
+    snap.renderer.set_settings(renderer::RenderSettings { shadow_map_size: 0, ..Default::default() });
+    // Close fog gives the far pair other colours than the near one, so the
+    // order of the blends shows (equal colours blend the same either way).
+    snap.lighting.fog_m = 4.0;
+    let rest = snap.model.rest_world();
+    let placed = |z: f32| {
+        let mut palette = Vec::new();
+        snap.model.palette_from_world(
+            &rest,
+            renderer::glam::Mat4::from_translation(Vec3::new(0.0, 0.0, z)),
+            &mut palette,
+        );
+        palette
+    };
+    let (near, far) = (placed(0.0), placed(-2.0));
+    let focus = (Vec3::ZERO, 2.0);
+    let near_first: Vec<_> = near.iter().chain(&far).copied().collect();
+    let far_first: Vec<_> = far.iter().chain(&near).copied().collect();
+    let a = snap.render_instances(&near_first, &camera, focus, 0.0).expect("render");
+    assert_eq!(snap.renderer.stats().drawn, 2);
+    let b = snap.render_instances(&far_first, &camera, focus, 0.0).expect("render");
+    common::dump("blended", "instances", &a);
+    let differ = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+    assert!(differ == 0, "the instances' order changed the blend in {differ} px");
+    // The far pair shows through the near one (no depth written).
+    let alone = snap.render_instances(&near, &camera, focus, 0.0).expect("render");
+    let (both, near_only) = (linear(pixel(&a, &camera, centre)), linear(pixel(&alone, &camera, centre)));
+    assert!((both - near_only).abs().max_element() > 0.02, "{both:?} vs the near pair alone {near_only:?}");
+    let far_alone = snap.render_instances(&far, &camera, focus, 0.0).expect("render");
+    let far_only = linear(pixel(&far_alone, &camera, Vec3::new(0.0, 0.5, -1.5)));
+    let near_only = linear(pixel(&alone, &camera, Vec3::new(0.0, 0.5, 0.5)));
+    assert!((far_only - near_only).abs().max_element() > 0.05, "fog did not tell the pairs apart");
+}
