@@ -8,7 +8,9 @@
 //! frames) → [`PoseBinding::node_world`] + [`Model::palette_from_world`] for
 //! each pose → [`Renderer::render`] with a [`FrameData`]. The renderer knows
 //! poses only as joint names and world matrices; it does not depend on the
-//! motion crate or the network.
+//! motion crate or the network. A [`ModelDraw`] draws any number of
+//! instances of a model (a crowd) in one draw call per primitive, culled
+//! against the view, with [`FrameStats`] of what the last frame drew.
 //!
 //! Drawing one frame offscreen (needs a GPU adapter; lavapipe will do):
 //!
