@@ -23,8 +23,8 @@ fn check(array: &'static str, expected: [usize; 2], found: (usize, usize)) -> Re
 }
 
 impl Mann {
-    /// N characters at once, as [`Mann::evaluate_batch`]: `input` is N × I
-    /// (unnormalised; any layout, e.g. a column range of a wider matrix),
+    /// N characters at once, as [`Mann::evaluate_batch`]: `input` is N ×
+    /// [`Mann::row_inputs`] (unnormalised; any layout, e.g. a column range of a wider matrix),
     /// `output` N × O and `gating` N × K, both in standard layout (as
     /// [`ndarray::Array2::zeros`] makes them). Allocates nothing.
     ///
@@ -49,7 +49,7 @@ impl Mann {
     ) -> Result<(), ArrayError> {
         let c = self.config();
         let n = input.nrows();
-        check("input", [n, c.inputs], input.dim())?;
+        check("input", [n, c.row_inputs()], input.dim())?;
         check("output", [n, c.outputs], output.dim())?;
         check("gating", [n, c.experts], gating.dim())?;
         let output = output.as_slice_mut().ok_or(ArrayError::Layout { array: "output" })?;

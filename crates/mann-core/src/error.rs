@@ -20,6 +20,9 @@ pub enum ModelError {
     Shape { path: PathBuf, tensor: String, expected: Vec<usize>, found: Vec<usize> },
     #[error("{path}: metadata `{key}`: {message}")]
     Metadata { path: PathBuf, key: String, message: String },
+    /// The file holds the other kind of network than the one needed here.
+    #[error("{path}: holds a {}, but a {} is needed here", found.describe(), expected.describe())]
+    WrongKind { path: PathBuf, expected: crate::ModelKind, found: crate::ModelKind },
     /// The file was read, but the parameters it holds do not fit together.
     #[error("{path}: {source}")]
     Invalid {

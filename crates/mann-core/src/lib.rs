@@ -3,6 +3,10 @@
 //! * [`MannParameters`]: the offline form of a model (plain arrays, the
 //!   original trainer's layout), read from and written to files by [`io`]
 //!   and checked in memory by [`MannParameters::validate`].
+//! * [`ModelKind`]: a model is a MANN (experts blended by a gating network)
+//!   or a PFNN (Holden et al. 2017: four control points blended by a cubic
+//!   Catmull-Rom spline of the phase, [`catmull_rom_weights`]); both run
+//!   through the same [`Mann`] runtime.
 //! * [`Mann`]: the runtime form, evaluated every frame with
 //!   [`Mann::evaluate`] (one character) or [`Mann::evaluate_batch`] /
 //!   [`CrowdEvaluator`] (many) into caller-owned buffers, allocating nothing.
@@ -45,7 +49,9 @@ mod pool;
 
 #[cfg(feature = "ndarray")]
 pub use array::ArrayError;
-pub use config::{MannConfig, PAPER_GATING_HIDDEN, PAPER_GATING_INDICES};
+pub use config::{
+    MannConfig, ModelKind, PAPER_GATING_HIDDEN, PAPER_GATING_INDICES, PFNN_CONTROL_POINTS, catmull_rom_weights,
+};
 pub use error::{ModelError, ParamsError, ShapeError};
 pub use kernels::Kernel;
 pub use network::{CrowdEvaluator, KernelUnavailable, Mann, Precision, Scratch};

@@ -7,12 +7,20 @@
 //! outputs with the gating weights: `Σₖ αₖ(Wₖx + bₖ) = (Σₖ αₖWₖ)x + Σₖ αₖbₖ`,
 //! so this equals blending the weights first, which would read the same
 //! weights and additionally write and re-read the blended matrix.
+//!
+//! A PFNN runs through the same path: its four control points are the
+//! experts and its blend weights are the Catmull-Rom coefficients of the
+//! phase ([`crate::catmull_rom_weights`], some of them negative), which
+//! the linearity argument above does not mind.
 
 use std::sync::Mutex;
 
 use crate::kernels::{AlignedF32, CHUNK, Kernel, PackedMatrix, round_up};
 use crate::pool::StepPool;
-use crate::{DenseParams, ExpertParams, MannConfig, MannParameters, ModelInfo, ParamsError, ShapeError};
+use crate::{
+    DenseParams, ExpertParams, MannConfig, MannParameters, ModelInfo, ModelKind, ParamsError, ShapeError,
+    catmull_rom_weights,
+};
 
 /// Storage precision of the expert weights. Arithmetic is always f32.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -211,7 +219,8 @@ pub struct Scratch {
 #[error("this CPU lacks the instructions of the `{0}` kernel")]
 pub struct KernelUnavailable(pub Kernel);
 
-/// A runtime MANN: normalisers, gating network and three expert layers.
+/// A runtime MANN or PFNN: normalisers, gating network (MANN) and three
+/// expert layers.
 #[derive(Debug, Clone)]
 pub struct Mann {
     config: MannConfig,
@@ -220,7 +229,8 @@ pub struct Mann {
     kernel: Kernel,
     x_norm: Normaliser,
     y_norm: Normaliser,
-    gating: GatingNetwork,
+    /// `None` for a PFNN, whose phase gives the blend.
+    gating: Option<GatingNetwork>,
     layers: [ExpertLayer; 3],
 }
 
@@ -237,10 +247,10 @@ impl Mann {
             kernel: Kernel::detect(),
             x_norm: Normaliser::new(&params.x_mean, &params.x_std),
             y_norm: Normaliser::new(&params.y_mean, &params.y_std),
-            gating: GatingNetwork {
+            gating: (c.kind == ModelKind::Mann).then(|| GatingNetwork {
                 indices: c.gating_indices.clone(),
                 layers: [Dense::new(&params.gating[0]), Dense::new(&params.gating[1]), Dense::new(&params.gating[2])],
-            },
+            }),
             layers: [
                 ExpertLayer::new(&params.experts[0], precision),
                 ExpertLayer::new(&params.experts[1], precision),
@@ -251,6 +261,15 @@ impl Mann {
 
     pub fn config(&self) -> &MannConfig {
         &self.config
+    }
+    /// MANN or PFNN.
+    pub fn kind(&self) -> ModelKind {
+        self.config.kind
+    }
+    /// Values of one input row: [`MannConfig::inputs`] features, and for a
+    /// PFNN the raw phase in [0, 1) after them.
+    pub fn row_inputs(&self) -> usize {
+        self.config.row_inputs()
     }
     pub fn info(&self) -> &ModelInfo {
         &self.info
@@ -310,8 +329,10 @@ impl Mann {
         }
     }
 
-    /// One character: `input` (I values, unnormalised) → `output` (O values)
-    /// and the K gating weights. Allocates nothing.
+    /// One character: `input` ([`Self::row_inputs`] values, unnormalised;
+    /// a PFNN's phase last) → `output` (O values; a PFNN's phase increment
+    /// last) and the K gating weights (a PFNN's Catmull-Rom coefficients).
+    /// Allocates nothing.
     pub fn evaluate(
         &self,
         input: &[f32],
@@ -319,11 +340,12 @@ impl Mann {
         gating: &mut [f32],
         scratch: &mut Scratch,
     ) -> Result<(), ShapeError> {
-        ShapeError::check("input", self.config.inputs, input.len())?;
+        ShapeError::check("input", self.row_inputs(), input.len())?;
         self.evaluate_batch(input, output, gating, scratch)
     }
 
-    /// N characters in one call (N inferred from `input.len() / I`): inputs,
+    /// N characters in one call (N inferred from `input.len()` /
+    /// [`Self::row_inputs`]): inputs,
     /// outputs and gating weights row-major, one row per character. Weights
     /// are streamed once for the whole batch. Allocates nothing.
     pub fn evaluate_batch(
@@ -333,11 +355,11 @@ impl Mann {
         gating: &mut [f32],
         scratch: &mut Scratch,
     ) -> Result<(), ShapeError> {
-        let c = &self.config;
-        let n = input.len() / c.inputs;
-        ShapeError::check("input", n * c.inputs, input.len())?;
+        let r = self.row_inputs();
+        let n = input.len() / r;
+        ShapeError::check("input", n * r, input.len())?;
         self.check_batch(n, output.len(), gating.len(), scratch)?;
-        self.forward(input.chunks_exact(c.inputs), output, gating, scratch);
+        self.forward(input.chunks_exact(r), output, gating, scratch);
         Ok(())
     }
 
@@ -365,8 +387,9 @@ impl Mann {
         Ok(())
     }
 
-    /// Evaluates one character per input row (each of I values, in any
-    /// memory layout) into row-major `output` and `gating`, whose sizes
+    /// Evaluates one character per input row (each of
+    /// [`Self::row_inputs`] values, in any memory layout) into row-major
+    /// `output` and `gating`, whose sizes
     /// [`Self::check_batch`] has checked.
     pub(crate) fn forward<'a, R, X>(&self, rows: R, output: &mut [f32], gating: &mut [f32], s: &mut Scratch)
     where
@@ -377,11 +400,14 @@ impl Mann {
         let n = gating.len() / c.experts;
         let (ip, hp) = (round_up(c.inputs, CHUNK), round_up(c.hidden, CHUNK));
         let x = &mut s.x[..n * ip];
-        for (xi, xo) in rows.zip(x.chunks_exact_mut(ip)) {
-            self.x_norm.normalise(xi, &mut xo[..c.inputs]);
-        }
-        for (xo, alpha) in x.chunks_exact(ip).zip(gating.chunks_exact_mut(c.experts)) {
-            self.gating.forward(self.kernel, xo, &mut s.gating, alpha);
+        for ((xi, xo), alpha) in rows.zip(x.chunks_exact_mut(ip)).zip(gating.chunks_exact_mut(c.experts)) {
+            let mut xi = xi.into_iter();
+            // The features; a PFNN's phase follows them.
+            self.x_norm.normalise(xi.by_ref().take(c.inputs), &mut xo[..c.inputs]);
+            match &self.gating {
+                Some(g) => g.forward(self.kernel, xo, &mut s.gating, alpha),
+                None => alpha.copy_from_slice(&catmull_rom_weights(xi.next().copied().unwrap_or(0.0))),
+            }
         }
         let (h0, h1) = (&mut s.h0[..n * hp], &mut s.h1[..n * hp]);
         self.layers[0].forward(self.kernel, x, n, gating, &mut s.stack, h0, hp, true);
@@ -442,8 +468,9 @@ impl CrowdEvaluator {
         gating: &mut [f32],
     ) -> Result<(), ShapeError> {
         let c = model.config();
-        let n = input.len() / c.inputs;
-        ShapeError::check("input", n * c.inputs, input.len())?;
+        let ri = c.row_inputs();
+        let n = input.len() / ri;
+        ShapeError::check("input", n * ri, input.len())?;
         ShapeError::check("output", n * c.outputs, output.len())?;
         ShapeError::check("gating", n * c.experts, gating.len())?;
         let capacity = self.per_thread * self.scratches.len();
@@ -470,7 +497,7 @@ impl CrowdEvaluator {
                 )
             };
             let mut s = scratches[t].lock().unwrap_or_else(|e| e.into_inner());
-            if let Err(e) = model.evaluate_batch(&input[lo * c.inputs..hi * c.inputs], y, g, &mut s) {
+            if let Err(e) = model.evaluate_batch(&input[lo * ri..hi * ri], y, g, &mut s) {
                 *first_error.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
             }
         });

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{MannConfig, ParamsError, ShapeError};
+use crate::{MannConfig, ModelError, ModelKind, ParamsError, ShapeError};
 
 /// Largest magnitude a weight, bias or mean may have. Trained networks stay
 /// below 10 (the reference AI4Animation model below 3.2); a value beyond this
@@ -80,7 +80,9 @@ pub struct ModelInfo {
     pub provenance: serde_json::Map<String, serde_json::Value>,
 }
 
-/// All parameters of a MANN.
+/// All parameters of a MANN or a PFNN (`config.kind`). A PFNN's `gating`
+/// layers are empty (no inputs, no outputs); its `experts` are the four
+/// control points.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MannParameters {
     pub config: MannConfig,
@@ -120,12 +122,16 @@ impl MannParameters {
             config.gating_hidden,
             config.experts,
         );
+        let gating = match config.kind {
+            ModelKind::Mann => [dense(g, gh), dense(gh, gh), dense(gh, k)],
+            ModelKind::Pfnn => [dense(0, 0), dense(0, 0), dense(0, 0)],
+        };
         Self {
             x_mean: vec![0.0; i],
             x_std: vec![1.0; i],
             y_mean: vec![0.0; o],
             y_std: vec![1.0; o],
-            gating: [dense(g, gh), dense(gh, gh), dense(gh, k)],
+            gating,
             experts: [expert(i, h), expert(h, h), expert(h, o)],
             info: ModelInfo::default(),
             config,
@@ -163,8 +169,19 @@ impl MannParameters {
         p
     }
 
+    /// Checks that this is the kind of model needed; `path` names the file
+    /// it came from in the error.
+    pub fn expect_kind(&self, kind: ModelKind, path: &std::path::Path) -> Result<(), ModelError> {
+        if self.config.kind == kind {
+            Ok(())
+        } else {
+            Err(ModelError::WrongKind { path: path.to_path_buf(), expected: kind, found: self.config.kind })
+        }
+    }
+
     /// The trained tensors (all but the normalisation statistics), in a fixed
-    /// order: gating layers 0–2 (weight, bias), then expert layers 0–2.
+    /// order: gating layers 0–2 (weight, bias), then expert layers 0–2. A
+    /// PFNN's six gating entries are empty.
     pub fn trainable(&self) -> [&[f32]; 12] {
         let [g0, g1, g2] = &self.gating;
         let [e0, e1, e2] = &self.experts;
@@ -219,7 +236,9 @@ impl MannParameters {
             TensorRef { name: "y_mean".into(), shape: vec![self.y_mean.len()], data: &self.y_mean },
             TensorRef { name: "y_std".into(), shape: vec![self.y_std.len()], data: &self.y_std },
         ];
-        for (l, d) in self.gating.iter().enumerate() {
+        // A PFNN has no gating network: its (empty) layers are not tensors.
+        let gating = if self.config.kind == ModelKind::Mann { &self.gating[..] } else { &[] };
+        for (l, d) in gating.iter().enumerate() {
             t.push(TensorRef { name: format!("gating.{l}.weight"), shape: vec![d.outputs, d.inputs], data: &d.weight });
             t.push(TensorRef { name: format!("gating.{l}.bias"), shape: vec![d.outputs], data: &d.bias });
         }
@@ -270,7 +289,15 @@ mod tests {
 
     fn small() -> MannParameters {
         let config =
-            MannConfig { inputs: 5, outputs: 3, hidden: 4, experts: 3, gating_hidden: 2, gating_indices: vec![0, 2] };
+            MannConfig {
+            inputs: 5,
+            outputs: 3,
+            hidden: 4,
+            experts: 3,
+            gating_hidden: 2,
+            gating_indices: vec![0, 2],
+            kind: ModelKind::Mann,
+        };
         MannParameters::random(config, 7)
     }
 

@@ -47,27 +47,38 @@ fn evaluation_allocates_nothing() {
     every_kernel_allocates_nothing();
 }
 
-/// Every kernel this CPU has, on batches of several register blocks. Run
-/// from the test above: the counter is global, so tests must not overlap.
+/// Every kernel this CPU has, on batches of several register blocks, for a
+/// MANN and a PFNN (whose phase rides in the input row). Run from the test
+/// above: the counter is global, so tests must not overlap.
 fn every_kernel_allocates_nothing() {
-    let p = MannParameters::random(MannConfig::paper_io(4, 64), 3);
-    for precision in [Precision::F32, Precision::F16] {
-        for kernel in Kernel::ALL.into_iter().filter(|k| k.is_available()) {
-            let mut net = Mann::new(&p, precision).unwrap();
-            net.set_kernel(kernel).unwrap();
-            let n = 29;
-            let mut sb = net.batch_scratch(n);
-            let x = vec![0.25f32; n * 480];
-            let (mut y, mut g) = (vec![0.0; n * 363], vec![0.0; n * 4]);
-            let mut crowd = CrowdEvaluator::new(&net, n, 2).unwrap();
-            crowd.evaluate(&net, &x, &mut y, &mut g).unwrap();
-            let before = ALLOCATIONS.load(Ordering::SeqCst);
-            for _ in 0..10 {
-                net.evaluate_batch(&x, &mut y, &mut g, &mut sb).unwrap();
+    for config in [MannConfig::paper_io(4, 64), MannConfig::paper_pfnn(64)] {
+        let p = MannParameters::random(config, 3);
+        for precision in [Precision::F32, Precision::F16] {
+            for kernel in Kernel::ALL.into_iter().filter(|k| k.is_available()) {
+                let mut net = Mann::new(&p, precision).unwrap();
+                net.set_kernel(kernel).unwrap();
+                let (n, ri, o) = (29, net.row_inputs(), net.config().outputs);
+                let mut sb = net.batch_scratch(n);
+                let mut s = net.scratch();
+                let x: Vec<f32> = (0..n * ri).map(|i| (i % 7) as f32 * 0.13).collect();
+                let (mut y, mut g) = (vec![0.0; n * o], vec![0.0; n * 4]);
+                let mut crowd = CrowdEvaluator::new(&net, n, 2).unwrap();
                 crowd.evaluate(&net, &x, &mut y, &mut g).unwrap();
+                net.evaluate(&x[..ri], &mut y[..o], &mut g[..4], &mut s).unwrap();
+                let before = ALLOCATIONS.load(Ordering::SeqCst);
+                for _ in 0..10 {
+                    net.evaluate(&x[..ri], &mut y[..o], &mut g[..4], &mut s).unwrap();
+                    net.evaluate_batch(&x, &mut y, &mut g, &mut sb).unwrap();
+                    crowd.evaluate(&net, &x, &mut y, &mut g).unwrap();
+                }
+                let kind = net.kind();
+                assert_eq!(
+                    ALLOCATIONS.load(Ordering::SeqCst) - before,
+                    0,
+                    "{kind} {precision} {kernel} evaluation allocated"
+                );
+                assert!(y.iter().all(|v| v.is_finite()));
             }
-            assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0, "{precision} {kernel} evaluation allocated");
-            assert!(y.iter().all(|v| v.is_finite()));
         }
     }
 }

@@ -1,6 +1,6 @@
 mod common;
 
-use mann_core::{CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, Precision};
+use mann_core::{CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, ModelKind, Precision};
 
 fn odd_config() -> MannConfig {
     // Sizes that are not multiples of the kernels' panels or chunks, and a
@@ -12,6 +12,7 @@ fn odd_config() -> MannConfig {
         experts: 3,
         gating_hidden: 7,
         gating_indices: vec![36, 0, 5, 11, 12],
+        kind: ModelKind::Mann,
     }
 }
 

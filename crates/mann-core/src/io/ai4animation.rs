@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use super::{MAX_MODEL_BYTES, f32_from_le, read_file};
-use crate::{MannConfig, MannParameters, ModelError, PAPER_GATING_INDICES};
+use crate::{MannConfig, ModelKind, MannParameters, ModelError, PAPER_GATING_INDICES};
 
 /// Files that every folder must contain (besides the per-expert files).
 pub const AI4ANIMATION_REQUIRED_FILES: [&str; 10] =
@@ -104,7 +104,7 @@ pub fn load_ai4animation(dir: &Path, gating_indices: Option<&[usize]>) -> Result
             ),
         });
     }
-    let config = MannConfig { inputs, outputs, hidden, experts, gating_hidden, gating_indices };
+    let config = MannConfig { inputs, outputs, hidden, experts, gating_hidden, gating_indices, kind: ModelKind::Mann };
     config.validate().map_err(|e| e.at(dir))?;
     if let Some(shapes) = &shapes {
         shapes.check(&dir.join("shapes.json"), &config)?;

@@ -38,6 +38,13 @@ pub fn load_model_with(path: &Path, options: &LoadOptions) -> Result<MannParamet
         return load_ai4animation(path, indices);
     }
     let params = load_safetensors(path)?;
+    if indices.is_some() && params.config.kind != crate::ModelKind::Mann {
+        return Err(ModelError::Metadata {
+            path: path.to_path_buf(),
+            key: "gating_indices".into(),
+            message: format!("given, but the file is a {}, which has no gating network", params.config.kind.describe()),
+        });
+    }
     match indices {
         Some(given) if given != params.config.gating_indices.as_slice() => Err(ModelError::Metadata {
             path: path.to_path_buf(),

@@ -10,7 +10,7 @@ use half::f16;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
 use super::{MAX_MODEL_BYTES, read_file, write_atomically};
-use crate::{MannConfig, MannParameters, ModelError, ModelInfo, Precision};
+use crate::{MannConfig, MannParameters, ModelError, ModelInfo, ModelKind, Precision};
 
 /// Version of the metadata layout; bumped on incompatible changes.
 pub const FORMAT_VERSION: u32 = 1;
@@ -27,12 +27,15 @@ pub fn save_safetensors(params: &MannParameters, path: &Path, precision: Precisi
     let mut meta = HashMap::new();
     meta.insert("format".to_string(), "mann".to_string());
     meta.insert("format_version".to_string(), FORMAT_VERSION.to_string());
+    meta.insert("model".to_string(), c.kind.to_string());
     meta.insert("experts".to_string(), c.experts.to_string());
     meta.insert("hidden".to_string(), c.hidden.to_string());
     meta.insert("inputs".to_string(), c.inputs.to_string());
     meta.insert("outputs".to_string(), c.outputs.to_string());
-    meta.insert("gating_hidden".to_string(), c.gating_hidden.to_string());
-    meta.insert("gating_indices".to_string(), json(serde_json::json!(c.gating_indices)));
+    if c.kind == ModelKind::Mann {
+        meta.insert("gating_hidden".to_string(), c.gating_hidden.to_string());
+        meta.insert("gating_indices".to_string(), json(serde_json::json!(c.gating_indices)));
+    }
     meta.insert("schema".to_string(), params.info.schema.clone());
     meta.insert("joint_names".to_string(), json(serde_json::json!(params.info.joint_names)));
     meta.insert("provenance".to_string(), json(serde_json::Value::Object(params.info.provenance.clone())));
@@ -106,15 +109,32 @@ pub fn load_safetensors_from_bytes(bytes: &[u8], name: &Path) -> Result<MannPara
     let parse_json = |key: &str| -> Result<serde_json::Value, ModelError> {
         serde_json::from_str(get(key)?).map_err(|e| meta_err(path, key, format!("not valid JSON ({e})")))
     };
-    let gating_indices: Vec<usize> = serde_json::from_value(parse_json("gating_indices")?)
-        .map_err(|_| meta_err(path, "gating_indices", "not a list of indices"))?;
+    // Files written before PFNN existed have no `model`: they are MANNs.
+    let kind: ModelKind = match meta.get("model") {
+        None => ModelKind::Mann,
+        Some(k) => k.parse().map_err(|e: String| meta_err(path, "model", e))?,
+    };
+    let (gating_hidden, gating_indices) = match kind {
+        ModelKind::Mann => {
+            let indices: Vec<usize> = serde_json::from_value(parse_json("gating_indices")?)
+                .map_err(|_| meta_err(path, "gating_indices", "not a list of indices"))?;
+            (size("gating_hidden")?, indices)
+        }
+        ModelKind::Pfnn => {
+            if let Some(key) = ["gating_hidden", "gating_indices"].into_iter().find(|k| meta.contains_key(*k)) {
+                return Err(meta_err(path, key, "present in a PFNN file (a PFNN has no gating network)"));
+            }
+            (0, vec![])
+        }
+    };
     let config = MannConfig {
         inputs: size("inputs")?,
         outputs: size("outputs")?,
         hidden: size("hidden")?,
         experts: size("experts")?,
-        gating_hidden: size("gating_hidden")?,
+        gating_hidden,
         gating_indices,
+        kind,
     };
     config.validate().map_err(|e| meta_err(path, "sizes", e.to_string()))?;
     // The sizes come from text in the file: check them against the tensors
@@ -149,13 +169,14 @@ pub fn load_safetensors_from_bytes(bytes: &[u8], name: &Path) -> Result<MannPara
 /// `MannParameters::tensors`, computed without allocating the tensors.
 fn expected_shapes(c: &MannConfig) -> Vec<(String, Vec<usize>)> {
     let (i, h, o, g, gh, k) = (c.inputs, c.hidden, c.outputs, c.gating_inputs(), c.gating_hidden, c.experts);
+    let gating = if c.kind == ModelKind::Mann { vec![(g, gh), (gh, gh), (gh, k)] } else { vec![] };
     let mut t = vec![
         ("x_mean".to_string(), vec![i]),
         ("x_std".to_string(), vec![i]),
         ("y_mean".to_string(), vec![o]),
         ("y_std".to_string(), vec![o]),
     ];
-    for (l, (inp, out)) in [(g, gh), (gh, gh), (gh, k)].into_iter().enumerate() {
+    for (l, (inp, out)) in gating.into_iter().enumerate() {
         t.push((format!("gating.{l}.weight"), vec![out, inp]));
         t.push((format!("gating.{l}.bias"), vec![out]));
     }
