@@ -56,8 +56,15 @@ fn write_fuzz_corpus() {
     put(&c("gltf"), "dog.glb", &std::fs::read(repo.join("assets/dog.glb")).unwrap());
 
     // Models: small random ones in both precisions, and as an AI4Animation folder.
-    let config =
-        MannConfig { inputs: 8, outputs: 5, hidden: 4, experts: 2, gating_hidden: 3, gating_indices: vec![0, 3] };
+    let config = MannConfig {
+        inputs: 8,
+        outputs: 5,
+        hidden: 4,
+        experts: 2,
+        gating_hidden: 3,
+        gating_indices: vec![0, 3],
+        kind: mann_core::ModelKind::Mann,
+    };
     let p = MannParameters::random(config.clone(), 5);
     let tmp = tempfile::tempdir().unwrap();
     for (name, precision) in [("f32.safetensors", Precision::F32), ("f16.safetensors", Precision::F16)] {
@@ -113,7 +120,7 @@ fn write_fuzz_corpus() {
         mann_train::ClipRows { name: "a".into(), rows: 0..5 },
         mann_train::ClipRows { name: "b".into(), rows: 5..12 },
     ];
-    let d = mann_train::Dataset { inputs: 4, outputs: 3, x, y, clips };
+    let d = mann_train::Dataset { inputs: 4, outputs: 3, x, y, clips, phase: None };
     let cfg = mann_train::TrainConfig { epochs: 3, ..mann_tests::tiny_train_config() };
     let mut t = mann_train::Trainer::new(cfg, &d).unwrap();
     t.train(Some(3), &AtomicBool::new(false), |_| {}, |_| Ok(())).unwrap();

@@ -107,7 +107,15 @@ fn rig_map_mutations_never_panic() {
 }
 
 fn small_config() -> MannConfig {
-    MannConfig { inputs: 8, outputs: 5, hidden: 4, experts: 2, gating_hidden: 3, gating_indices: vec![0, 3] }
+    MannConfig {
+        inputs: 8,
+        outputs: 5,
+        hidden: 4,
+        experts: 2,
+        gating_hidden: 3,
+        gating_indices: vec![0, 3],
+        kind: mann_core::ModelKind::Mann,
+    }
 }
 
 /// Safetensors: the JSON header (sizes are strings in its metadata) mutated

@@ -288,8 +288,7 @@ mod tests {
     use super::*;
 
     fn small() -> MannParameters {
-        let config =
-            MannConfig {
+        let config = MannConfig {
             inputs: 5,
             outputs: 3,
             hidden: 4,

@@ -5,8 +5,7 @@ use std::path::Path;
 
 use mann_core::io::{LoadOptions, load_model, load_model_with, load_safetensors, save_safetensors};
 use mann_core::{
-    CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, ModelError, ModelKind, Precision,
-    catmull_rom_weights,
+    CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, ModelError, ModelKind, Precision, catmull_rom_weights,
 };
 use serde_json::Value;
 
@@ -27,7 +26,8 @@ fn fixture() -> Fixture {
     let floats = |v: &Value| -> Vec<f64> { v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
     let f32s = |v: &Value| -> Vec<f32> { floats(v).into_iter().map(|x| x as f32).collect() };
     let t = &v["params"];
-    (p.x_mean, p.x_std, p.y_mean, p.y_std) = (f32s(&t["x_mean"]), f32s(&t["x_std"]), f32s(&t["y_mean"]), f32s(&t["y_std"]));
+    (p.x_mean, p.x_std, p.y_mean, p.y_std) =
+        (f32s(&t["x_mean"]), f32s(&t["x_std"]), f32s(&t["y_mean"]), f32s(&t["y_std"]));
     for (l, e) in p.experts.iter_mut().enumerate() {
         e.weight = f32s(&t[format!("experts.{l}.weight")]);
         e.bias = f32s(&t[format!("experts.{l}.bias")]);
@@ -170,7 +170,12 @@ fn the_wrong_kind_of_model_is_a_clear_error() {
     let mann = dir.path().join("mann.safetensors");
     save_safetensors(&MannParameters::random(MannConfig::paper_io(2, 8), 2), &mann, Precision::F32).unwrap();
     let e = load_model(&mann).unwrap().expect_kind(ModelKind::Pfnn, &mann).unwrap_err().to_string();
-    assert!(e.contains("mann.safetensors") && e.contains("holds a MANN") && e.contains("PFNN model (phase function) is needed"), "{e}");
+    assert!(
+        e.contains("mann.safetensors")
+            && e.contains("holds a MANN")
+            && e.contains("PFNN model (phase function) is needed"),
+        "{e}"
+    );
 
     // Gating indices only mean something for a MANN.
     let e = load_model_with(&pfnn, &LoadOptions { gating_indices: Some(vec![0]) }).unwrap_err().to_string();

@@ -19,6 +19,10 @@ pub struct Dataset {
     pub x: Vec<f32>,
     pub y: Vec<f32>,
     pub clips: Vec<ClipRows>,
+    /// Per row: the phase of its input frame in [0, 1) and the phase
+    /// increment to the next frame (rows × 2), when the dataset has them
+    /// (`phase.f32`); a PFNN trains on them.
+    pub phase: Option<Vec<f32>>,
 }
 
 /// Which rows train and which validate.
@@ -159,7 +163,14 @@ mod tests {
                 c
             })
             .collect();
-        Dataset { inputs: 2, outputs: 1, x: (0..2 * n).map(|v| v as f32).collect(), y: vec![0.5; n], clips }
+        Dataset {
+            inputs: 2,
+            outputs: 1,
+            x: (0..2 * n).map(|v| v as f32).collect(),
+            y: vec![0.5; n],
+            clips,
+            phase: None,
+        }
     }
 
     #[test]
@@ -348,7 +359,7 @@ impl Dataset {
                 rows: c.row_start..c.row_end,
             })
             .collect();
-        let data = Dataset { inputs: manifest.input_dim, outputs: manifest.output_dim, x, y, clips };
+        let data = Dataset { inputs: manifest.input_dim, outputs: manifest.output_dim, x, y, clips, phase: None };
         data.validate().map_err(|e| err(mpath, e.to_string()))?;
         Ok((data, manifest))
     }

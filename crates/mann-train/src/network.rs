@@ -8,8 +8,13 @@
 //! `∂L/∂W = dZᵀ·in`, `∂L/∂b = Σₙ dZ`, `∂L/∂in = dZ·W`. The gating network is
 //! the same with K = 1 and a softmax at the end:
 //! `∂L/∂logit[n,k] = α[n,k]·(∂L/∂α[n,k] − Σⱼ α[n,j]·∂L/∂α[n,j])`.
+//!
+//! A PFNN has no gating network: `α` are the Catmull-Rom coefficients of the
+//! phase that each input row carries after its features
+//! ([`MannConfig::row_inputs`]), a constant of the batch, so the backward
+//! pass stops at the experts.
 
-use mann_core::{MannConfig, MannParameters};
+use mann_core::{MannConfig, MannParameters, ModelKind, catmull_rom_weights};
 
 use crate::gemm::{M, gemm};
 use crate::kernels;
@@ -150,12 +155,31 @@ fn dense_forward(w: &[f32], b: &[f32], n_in: usize, n_out: usize, input: &[f32],
     gemm(M::new(input, rows, n_in), M::new(w, n_out, n_in).t(), 1.0, out);
 }
 
-/// Forward pass over `rows ≤ batch` normalised inputs (rows × I).
+/// Forward pass over `rows ≤ batch` normalised inputs (rows ×
+/// [`MannConfig::row_inputs`]: for a PFNN each row ends with its raw phase).
 pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &MaskView<'_>, ws: &mut Workspace) {
     let c = &p.config;
-    assert!(rows <= ws.batch && x.len() == rows * c.inputs);
+    let ri = c.row_inputs();
+    assert!(rows <= ws.batch && x.len() == rows * ri);
+    let k = c.experts;
+    if c.kind == ModelKind::Pfnn {
+        for (a, xr) in ws.alpha[..rows * k].chunks_exact_mut(k).zip(x.chunks_exact(ri)) {
+            a.copy_from_slice(&catmull_rom_weights(xr[c.inputs]));
+        }
+    } else {
+        gating_forward(p, x, rows, masks, ws);
+    }
+    // Motion prediction network.
+    for (dst, src) in ws.x_in[..rows * c.inputs].chunks_exact_mut(c.inputs).zip(x.chunks_exact(ri)) {
+        dst.copy_from_slice(&src[..c.inputs]);
+    }
+    expert_forward(p, rows, masks, ws);
+}
+
+/// The gating network of a MANN: softmax blend weights into `ws.alpha`.
+fn gating_forward(p: &MannParameters, x: &[f32], rows: usize, masks: &MaskView<'_>, ws: &mut Workspace) {
+    let c = &p.config;
     let (g, gh, k) = (c.gating_inputs(), c.gating_hidden, c.experts);
-    // Gating network.
     for (r, xr) in x.chunks_exact(c.inputs).enumerate() {
         for (j, &ix) in c.gating_indices.iter().enumerate() {
             ws.g_in[r * g + j] = xr[ix];
@@ -184,8 +208,12 @@ pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &MaskView<'_>,
         });
         a.iter_mut().for_each(|v| *v /= sum);
     }
-    // Motion prediction network.
-    ws.x_in[..rows * c.inputs].copy_from_slice(x);
+}
+
+/// The three expert layers from `ws.x_in` (the features) and `ws.alpha`.
+fn expert_forward(p: &MannParameters, rows: usize, masks: &MaskView<'_>, ws: &mut Workspace) {
+    let c = &p.config;
+    let k = c.experts;
     apply_mask(&mut ws.x_in[..rows * c.inputs], masks.sites[3]);
     for l in 0..3 {
         let e = &p.experts[l];
@@ -299,6 +327,10 @@ pub(crate) fn backward_impl(
                 *ds = di * elu_grad(s);
             }
         }
+    }
+    if c.kind == ModelKind::Pfnn {
+        // The phase's coefficients are inputs, not parameters.
+        return;
     }
     // Softmax backward into the gating logits.
     let d_logit = &mut ws.d_g[..rows * k];

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use mann_core::{MannConfig, MannParameters, Precision, io};
+use mann_core::{MannConfig, MannParameters, ModelError, ModelKind, PFNN_CONTROL_POINTS, Precision, io};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
@@ -19,6 +19,11 @@ use crate::{Dataset, Rng, TrainError};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
+    /// MANN (gating network) or PFNN (phase function: `experts` must be the
+    /// 4 control points; the gating settings are not used). Absent in
+    /// checkpoints written before PFNN: MANN.
+    #[serde(default)]
+    pub model: ModelKind,
     pub experts: usize,
     pub hidden: usize,
     pub gating_hidden: usize,
@@ -37,6 +42,7 @@ impl Default for TrainConfig {
     /// The paper's settings (150 epochs in the paper; 8 experts, 512 hidden).
     fn default() -> Self {
         Self {
+            model: ModelKind::Mann,
             experts: 8,
             hidden: 512,
             gating_hidden: mann_core::PAPER_GATING_HIDDEN,
@@ -56,8 +62,12 @@ impl TrainConfig {
     /// checkpoint's copy is checked too: its text could say anything).
     pub fn validate(&self) -> Result<(), TrainError> {
         let bad = |m: String| Err(TrainError::Config(m));
-        if self.batch_size == 0 || self.experts == 0 || self.hidden == 0 || self.gating_hidden == 0 {
+        let gating_hidden_ok = self.gating_hidden > 0 || self.model == ModelKind::Pfnn;
+        if self.batch_size == 0 || self.experts == 0 || self.hidden == 0 || !gating_hidden_ok {
             return bad("batch size, experts, hidden and gating hidden must be at least 1".into());
+        }
+        if self.model == ModelKind::Pfnn && self.experts != PFNN_CONTROL_POINTS {
+            return bad(format!("a PFNN has {PFNN_CONTROL_POINTS} control points, not {} experts", self.experts));
         }
         if !(self.keep_prob > 0.0 && self.keep_prob <= 1.0) {
             return bad(format!("keep probability {} is not in (0, 1]", self.keep_prob));
@@ -89,13 +99,15 @@ impl TrainConfig {
 fn trainable_lens(c: &MannConfig) -> Option<[usize; 12]> {
     let (i, h, o, g, gh, k) = (c.inputs, c.hidden, c.outputs, c.gating_indices.len(), c.gating_hidden, c.experts);
     let m = |a: usize, b: usize| a.checked_mul(b);
+    // A PFNN's gating tensors are empty.
+    let gk = if c.kind == ModelKind::Mann { k } else { 0 };
     Some([
         m(gh, g)?,
         gh,
         m(gh, gh)?,
         gh,
-        m(k, gh)?,
-        k,
+        m(gk, gh)?,
+        gk,
         m(k, m(h, i)?)?,
         m(k, h)?,
         m(k, m(h, h)?)?,
@@ -166,6 +178,53 @@ pub struct Trainer {
     y: Vec<f32>,
 }
 
+/// How to make a dataset with phase, for the errors of a PFNN asked to
+/// train on one without.
+pub const NO_PHASE_HELP: &str = "a PFNN needs the phase of every row (phase.f32 in the dataset folder, \
+    listed as `phase_file` in manifest.json); `mann dataset` writes it: build the dataset again with it";
+
+/// The dataset's phase column (rows × 2: phase in [0, 1), increment per
+/// frame), checked, for a PFNN.
+fn phase_of(data: &Dataset) -> Result<&[f32], TrainError> {
+    let Some(phase) = data.phase.as_deref() else {
+        return Err(TrainError::Dataset(format!("no phase: {NO_PHASE_HELP}")));
+    };
+    let n = data.rows();
+    if phase.len() != n * 2 {
+        return Err(TrainError::Dataset(format!(
+            "the phase has {} values; expected 2 for each of the {n} rows",
+            phase.len()
+        )));
+    }
+    for (r, pv) in phase.chunks_exact(2).enumerate() {
+        if !(0.0..1.0).contains(&pv[0]) {
+            return Err(TrainError::Dataset(format!("phase row {r} is {}: not in [0, 1)", pv[0])));
+        }
+        if !(pv[1].is_finite() && pv[1].abs() <= crate::MAX_ABS_ROW_VALUE) {
+            return Err(TrainError::Dataset(format!("phase increment of row {r} is {}: not a finite number", pv[1])));
+        }
+    }
+    Ok(phase)
+}
+
+/// The training targets of `kind`: the dataset's output rows, and for a
+/// PFNN each row's phase increment after them.
+fn targets<'a>(data: &'a Dataset, kind: ModelKind) -> Result<std::borrow::Cow<'a, [f32]>, TrainError> {
+    Ok(match kind {
+        ModelKind::Mann => std::borrow::Cow::Borrowed(&data.y),
+        ModelKind::Pfnn => {
+            let phase = phase_of(data)?;
+            let o = data.outputs;
+            let mut y = Vec::with_capacity(data.rows() * (o + 1));
+            for (row, pv) in data.y.chunks_exact(o).zip(phase.chunks_exact(2)) {
+                y.extend_from_slice(row);
+                y.push(pv[1]);
+            }
+            std::borrow::Cow::Owned(y)
+        }
+    })
+}
+
 fn glorot(p: &mut MannParameters, rng: &mut Rng) {
     // Uniform ±√(6/(in+out)), zero biases, as the original trainer.
     for d in &mut p.gating {
@@ -184,14 +243,19 @@ impl Trainer {
     pub fn new(config: TrainConfig, data: &Dataset) -> Result<Self, TrainError> {
         data.validate()?;
         config.validate()?;
-        let model = MannConfig {
-            inputs: data.inputs,
-            outputs: data.outputs,
-            hidden: config.hidden,
-            experts: config.experts,
-            gating_hidden: config.gating_hidden,
-            gating_indices: config.gating_indices.clone(),
+        let model = match config.model {
+            ModelKind::Mann => MannConfig {
+                inputs: data.inputs,
+                outputs: data.outputs,
+                hidden: config.hidden,
+                experts: config.experts,
+                gating_hidden: config.gating_hidden,
+                gating_indices: config.gating_indices.clone(),
+                kind: ModelKind::Mann,
+            },
+            ModelKind::Pfnn => MannConfig::pfnn(data.inputs, data.outputs + 1, config.hidden),
         };
+        let y = targets(data, model.kind)?;
         model.validate().map_err(|e| TrainError::Config(format!("network: {e}")))?;
         let split = data.split(config.validation_fraction, config.seed)?;
         if split.train.is_empty() {
@@ -201,7 +265,7 @@ impl Trainer {
         let mut rng = Rng::new(config.seed);
         glorot(&mut params, &mut rng);
         (params.x_mean, params.x_std) = statistics(&data.x, data.inputs, &split.train);
-        (params.y_mean, params.y_std) = statistics(&data.y, data.outputs, &split.train);
+        (params.y_mean, params.y_std) = statistics(&y, model.outputs, &split.train);
         let state = TrainerState {
             config,
             model: model.clone(),
@@ -213,7 +277,7 @@ impl Trainer {
             validation_clips: split.validation_clips.clone(),
             adam_step: 0,
         };
-        Ok(Self::assemble(state, params, None, data, split.train, split.validation))
+        Self::assemble(state, params, None, data, split.train, split.validation)
     }
 
     fn assemble(
@@ -223,17 +287,30 @@ impl Trainer {
         data: &Dataset,
         train_rows: Vec<usize>,
         validation_rows: Vec<usize>,
-    ) -> Self {
-        let normalise = |v: &[f32], dims: usize, mean: &[f32], std: &[f32]| -> Vec<f32> {
-            v.chunks_exact(dims).flat_map(|r| r.iter().zip(mean).zip(std).map(|((&x, &m), &s)| (x - m) / s)).collect()
+    ) -> Result<Self, TrainError> {
+        let normalise = |r: &[f32], mean: &[f32], std: &[f32], out: &mut Vec<f32>| {
+            out.extend(r.iter().zip(mean).zip(std).map(|((&x, &m), &s)| (x - m) / s));
         };
-        let x = normalise(&data.x, data.inputs, &params.x_mean, &params.x_std);
-        let y = normalise(&data.y, data.outputs, &params.y_mean, &params.y_std);
+        let c = &params.config;
+        // Rows as the network reads them: normalised features, and for a
+        // PFNN the raw phase after them.
+        let phase = if c.kind == ModelKind::Pfnn { Some(phase_of(data)?) } else { None };
+        let mut x = Vec::with_capacity(data.rows() * c.row_inputs());
+        for (r, row) in data.x.chunks_exact(data.inputs).enumerate() {
+            normalise(row, &params.x_mean, &params.x_std, &mut x);
+            if let Some(phase) = phase {
+                x.push(phase[2 * r]);
+            }
+        }
+        let mut y = Vec::with_capacity(data.rows() * c.outputs);
+        for row in targets(data, c.kind)?.chunks_exact(c.outputs) {
+            normalise(row, &params.y_mean, &params.y_std, &mut y);
+        }
         let p = params;
         let adam = adam.unwrap_or_else(|| AdamState::new(&p.trainable().map(|t| t.len())));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one thread");
         let fused = kernels::fused_available();
-        Self { state, params: p, adam, pool, fused, train_rows, validation_rows, x, y }
+        Ok(Self { state, params: p, adam, pool, fused, train_rows, validation_rows, x, y })
     }
 
     pub fn params(&self) -> &MannParameters {
@@ -292,13 +369,14 @@ impl Trainer {
         let c = &self.params.config;
         let b = self.state.config.batch_size.max(64);
         let mut ws = Workspace::new(c, b);
-        let (mut xb, mut yb) = (vec![0.0; b * c.inputs], vec![0.0; b * c.outputs]);
+        let ri = c.row_inputs();
+        let (mut xb, mut yb) = (vec![0.0; b * ri], vec![0.0; b * c.outputs]);
         let mut sum = 0.0;
         for chunk in rows.chunks(b) {
-            gather(&self.x, c.inputs, chunk, &mut xb);
+            gather(&self.x, ri, chunk, &mut xb);
             gather(&self.y, c.outputs, chunk, &mut yb);
             let n = chunk.len();
-            network::forward(&self.params, &xb[..n * c.inputs], n, &MaskView::default(), &mut ws);
+            network::forward(&self.params, &xb[..n * ri], n, &MaskView::default(), &mut ws);
             sum += network::mse(&self.params, &yb[..n * c.outputs], n, &ws);
         }
         sum / (rows.len().max(1) * c.outputs) as f64
@@ -342,7 +420,7 @@ impl Trainer {
             .map(|_| Worker {
                 ws: Workspace::new(&c, share),
                 grads: MannParameters::zeros(c.clone()),
-                x: vec![0.0; share * c.inputs],
+                x: vec![0.0; share * c.row_inputs()],
                 y: vec![0.0; share * c.outputs],
             })
             .collect();
@@ -378,10 +456,10 @@ impl Trainer {
                         .map(|(t, w)| {
                             let rows = &chunk[t * share..((t + 1) * share).min(n)];
                             let m = rows.len();
-                            gather(x, c.inputs, rows, &mut w.x);
+                            gather(x, c.row_inputs(), rows, &mut w.x);
                             gather(y, c.outputs, rows, &mut w.y);
                             let view = masks.view(&c, t * share..t * share + m);
-                            network::forward(params, &w.x[..m * c.inputs], m, &view, &mut w.ws);
+                            network::forward(params, &w.x[..m * c.row_inputs()], m, &view, &mut w.ws);
                             let l = network::loss(params, &w.y[..m * c.outputs], m, n, &mut w.ws);
                             network::backward_impl(params, m, &view, &mut w.ws, &mut w.grads, !fused);
                             l as f64 * m as f64
@@ -501,6 +579,16 @@ impl Trainer {
 
     /// Continues from a checkpoint on the same dataset.
     pub fn resume(path: &Path, data: &Dataset) -> Result<Self, TrainError> {
+        Self::resume_impl(path, data, None)
+    }
+
+    /// [`Self::resume`], failing with [`ModelError::WrongKind`] (naming the
+    /// checkpoint and both kinds) unless the checkpoint trains a `kind`.
+    pub fn resume_as(path: &Path, data: &Dataset, kind: ModelKind) -> Result<Self, TrainError> {
+        Self::resume_impl(path, data, Some(kind))
+    }
+
+    fn resume_impl(path: &Path, data: &Dataset, kind: Option<ModelKind>) -> Result<Self, TrainError> {
         data.validate()?;
         let file_err = |m: String| TrainError::File { path: path.to_path_buf(), message: m };
         let bytes = {
@@ -527,10 +615,19 @@ impl Trainer {
         }
         let state: TrainerState = serde_json::from_str(meta.get("state").ok_or_else(|| file_err("no state".into()))?)
             .map_err(|e| file_err(format!("state: {e}")))?;
-        if state.model.inputs != data.inputs || state.model.outputs != data.outputs {
+        if let Some(expected) = kind.filter(|&k| k != state.model.kind) {
+            let found = state.model.kind;
+            return Err(ModelError::WrongKind { path: path.to_path_buf(), expected, found }.into());
+        }
+        if state.model.kind != state.config.model {
+            return Err(file_err("the model kind disagrees with the training settings".into()));
+        }
+        // A PFNN predicts the phase increment after the dataset's outputs.
+        let outputs = data.outputs + usize::from(state.model.kind == ModelKind::Pfnn);
+        if state.model.inputs != data.inputs || state.model.outputs != outputs {
             return Err(file_err(format!(
                 "checkpoint is for {} → {} rows, the dataset has {} → {}",
-                state.model.inputs, state.model.outputs, data.inputs, data.outputs
+                state.model.inputs, state.model.outputs, data.inputs, outputs
             )));
         }
         let read = |name: &str, len: usize| -> Result<Vec<f32>, TrainError> {
@@ -572,8 +669,8 @@ impl Trainer {
         }
         params.x_mean = read("norm.x_mean", data.inputs)?;
         params.x_std = read("norm.x_std", data.inputs)?;
-        params.y_mean = read("norm.y_mean", data.outputs)?;
-        params.y_std = read("norm.y_std", data.outputs)?;
+        params.y_mean = read("norm.y_mean", outputs)?;
+        params.y_std = read("norm.y_std", outputs)?;
         params.validate().map_err(|e| e.at(path))?;
         let split = data.split(state.config.validation_fraction, state.config.seed)?;
         if split.validation_clips != state.validation_clips {
@@ -595,7 +692,7 @@ impl Trainer {
                 )));
             }
         }
-        Ok(Self::assemble(state, params, Some(adam), data, split.train, split.validation))
+        Self::assemble(state, params, Some(adam), data, split.train, split.validation)
     }
 
     /// The loss curve as CSV.
@@ -681,7 +778,7 @@ mod tests {
         let x: Vec<f32> = (0..n * 3).map(|i| (i as f32 * 0.37).sin()).collect();
         let y: Vec<f32> = (0..n * 2).map(|i| (i as f32 * 0.11).cos()).collect();
         let clips = vec![ClipRows { name: "a".into(), rows: 0..20 }, ClipRows { name: "b".into(), rows: 20..40 }];
-        Dataset { inputs: 3, outputs: 2, x, y, clips }
+        Dataset { inputs: 3, outputs: 2, x, y, clips, phase: None }
     }
 
     fn config() -> TrainConfig {

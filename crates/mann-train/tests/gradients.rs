@@ -6,7 +6,15 @@ use mann_train::Rng;
 use mann_train::network::{Masks, Workspace, backward, forward, loss};
 
 fn config() -> MannConfig {
-    MannConfig { inputs: 7, outputs: 5, hidden: 6, experts: 3, gating_hidden: 4, gating_indices: vec![0, 3, 6] }
+    MannConfig {
+        inputs: 7,
+        outputs: 5,
+        hidden: 6,
+        experts: 3,
+        gating_hidden: 4,
+        gating_indices: vec![0, 3, 6],
+        kind: mann_core::ModelKind::Mann,
+    }
 }
 
 fn total_loss(p: &MannParameters, x: &[f32], y: &[f32], rows: usize, masks: &Masks) -> f64 {
@@ -60,5 +68,51 @@ fn analytic_gradients_match_finite_differences() {
             checked += 1;
         }
         assert!(checked >= 1 && largest > 1e-6, "{name}: gradient is identically zero ({largest})");
+    }
+}
+
+#[test]
+fn pfnn_gradients_match_finite_differences() {
+    // The phase rides after the features and picks the Catmull-Rom blend
+    // (negative coefficients between control points); no gating network.
+    let c = MannConfig::pfnn(7, 5, 6);
+    let p = MannParameters::random(c.clone(), 23);
+    let rows = 4;
+    let mut rng = Rng::new(8);
+    let mut x = Vec::new();
+    for phase in [0.1f32, 0.3, 0.55, 0.9] {
+        x.extend((0..c.inputs).map(|_| rng.uniform() * 2.0 - 1.0));
+        x.push(phase);
+    }
+    let y: Vec<f32> = (0..rows * c.outputs).map(|_| rng.uniform() * 2.0 - 1.0).collect();
+    let masks = Masks::sample(&c, rows, 0.7, &mut rng);
+    let mut ws = Workspace::new(&c, rows);
+    let view = masks.view(&c, 0..rows);
+    forward(&p, &x, rows, &view, &mut ws);
+    assert!(ws.gating().iter().any(|&a| a < 0.0), "negative coefficients are exercised");
+    loss(&p, &y, rows, rows, &mut ws);
+    let mut grad = MannParameters::zeros(c.clone());
+    backward(&p, rows, &view, &mut ws, &mut grad);
+    let eps = 1e-2f32;
+    for (t, name) in MannParameters::TRAINABLE_NAMES.iter().enumerate() {
+        let analytic = grad.trainable()[t].to_vec();
+        if name.starts_with("gating") {
+            assert!(analytic.is_empty(), "{name}: a PFNN has no gating network");
+            continue;
+        }
+        let mut largest = 0.0f64;
+        for i in (0..analytic.len()).step_by((analytic.len() / 12).max(1)) {
+            let mut plus = p.clone();
+            plus.trainable_mut()[t][i] += eps;
+            let mut minus = p.clone();
+            minus.trainable_mut()[t][i] -= eps;
+            let fd = (total_loss(&plus, &x, &y, rows, &masks) - total_loss(&minus, &x, &y, rows, &masks))
+                / (2.0 * eps as f64);
+            let an = analytic[i] as f64;
+            let tol = 2e-2 * fd.abs().max(an.abs()) + 2e-5;
+            assert!((fd - an).abs() <= tol, "{name}[{i}]: finite difference {fd:.6e}, analytic {an:.6e}");
+            largest = largest.max(an.abs());
+        }
+        assert!(largest > 1e-6, "{name}: gradient is identically zero ({largest})");
     }
 }

@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use super::{MAX_MODEL_BYTES, f32_from_le, read_file};
-use crate::{MannConfig, ModelKind, MannParameters, ModelError, PAPER_GATING_INDICES};
+use crate::{MannConfig, MannParameters, ModelError, ModelKind, PAPER_GATING_INDICES};
 
 /// Files that every folder must contain (besides the per-expert files).
 pub const AI4ANIMATION_REQUIRED_FILES: [&str; 10] =
