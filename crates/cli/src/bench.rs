@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::bail;
 use clap::Args;
 use mann_core::bench::{fma_peak_flops, simd_kernel_name, stream_sum};
-use mann_core::{CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, Precision};
+use mann_core::{CrowdEvaluator, Kernel, Mann, MannConfig, MannParameters, ModelKind, PFNN_CONTROL_POINTS, Precision};
 
 use crate::model::{GatingIndexArgs, load};
 
@@ -17,6 +17,10 @@ use crate::model::{GatingIndexArgs, load};
 pub struct BenchArgs {
     /// Model file or AI4Animation folder (else a random model of --experts/--hidden).
     pub model: Option<PathBuf>,
+    /// Kind of the random model: `mann`, or `pfnn` (4 control points blended
+    /// by the phase, 480 + phase → H → H → 363 + phase increment).
+    #[arg(long, default_value = "mann", conflicts_with = "model")]
+    pub model_kind: ModelKind,
     /// Experts of the random model (the paper's 480 → H → H → 363 network).
     #[arg(long, conflicts_with = "model")]
     pub experts: Option<usize>,
@@ -100,17 +104,20 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let params = match &a.model {
         Some(path) => load(path, &a.gating)?,
         None => {
-            let config = MannConfig::paper_io(a.experts.unwrap_or(8), a.hidden.unwrap_or(512));
+            let hidden = a.hidden.unwrap_or(512);
+            let config = match (a.model_kind, a.experts) {
+                (ModelKind::Mann, k) => MannConfig::paper_io(k.unwrap_or(8), hidden),
+                (ModelKind::Pfnn, None) => MannConfig::paper_pfnn(hidden),
+                (ModelKind::Pfnn, Some(k)) if k == PFNN_CONTROL_POINTS => MannConfig::paper_pfnn(hidden),
+                (ModelKind::Pfnn, Some(k)) => bail!("--experts {k}: a PFNN has {PFNN_CONTROL_POINTS} control points"),
+            };
             MannParameters::random(config, 7)
         }
     };
     let mut net = Mann::new(&params, a.precision)?;
     let c = net.config().clone();
     let n = a.batch;
-    // Inputs drawn around the normalisation means, like real frames.
-    let x: Vec<f32> = (0..n * c.inputs)
-        .map(|i| params.x_mean[i % c.inputs] + params.x_std[i % c.inputs] * ((i as f32 * 0.618).fract() - 0.5))
-        .collect();
+    let x = bench_rows(&params, n, 0.618, 0.5);
     let mut y = vec![0.0; n * c.outputs];
     let mut g = vec![0.0; n * c.experts];
     let mut crowd = CrowdEvaluator::new(&net, n, a.threads)?;
@@ -170,6 +177,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         })
         .collect();
     let mut report = serde_json::json!({
+        "model": c.kind.to_string(),
         "batch": n,
         "experts": c.experts,
         "hidden": c.hidden,
@@ -199,7 +207,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     println!(
-        "{} experts, {} hidden, {} → {}; batch {n}, {} thread(s), {} weights; this CPU: {}",
+        "{}: {} experts, {} hidden, {} → {}; batch {n}, {} thread(s), {} weights; this CPU: {}",
+        c.kind.describe(),
         c.experts,
         c.hidden,
         c.inputs,
@@ -245,15 +254,31 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `n` input rows drawn around the normalisation means, like real frames
+/// (`step` varies them, within ±`spread` standard deviations); a PFNN's
+/// rows end with phases spread over the cycle.
+fn bench_rows(params: &MannParameters, n: usize, step: f32, spread: f32) -> Vec<f32> {
+    let c = &params.config;
+    let mut x = Vec::with_capacity(n * c.row_inputs());
+    for r in 0..n {
+        for j in 0..c.inputs {
+            let i = r * c.inputs + j;
+            x.push(params.x_mean[j] + params.x_std[j] * ((i as f32 * step).fract() * 2.0 - 1.0) * spread);
+        }
+        if c.kind == ModelKind::Pfnn {
+            x.push((r as f32 * 0.618_034 + 0.1).fract());
+        }
+    }
+    x
+}
+
 /// Output error of f16 weight storage against f32 on 64 inputs, in units of
 /// each output's standard deviation: (max, rms).
 fn half_precision_error(params: &MannParameters, half: &Mann) -> anyhow::Result<(f64, f64)> {
     let full = Mann::new(params, Precision::F32)?;
     let c = full.config();
     let n = 64;
-    let x: Vec<f32> = (0..n * c.inputs)
-        .map(|i| params.x_mean[i % c.inputs] + params.x_std[i % c.inputs] * ((i as f32 * 0.377).fract() * 2.0 - 1.0))
-        .collect();
+    let x = bench_rows(params, n, 0.377, 1.0);
     let (mut y32, mut y16, mut g) = (vec![0.0; n * c.outputs], vec![0.0; n * c.outputs], vec![0.0; n * c.experts]);
     full.evaluate_batch(&x, &mut y32, &mut g, &mut full.batch_scratch(n))?;
     half.evaluate_batch(&x, &mut y16, &mut g, &mut half.batch_scratch(n))?;
@@ -295,6 +320,12 @@ mod tests {
     #[test]
     fn every_kernel_here_runs_in_one_comparison() {
         run(args(&["--compare", "--json"])).unwrap();
+        // A PFNN (4 control points), its rows carrying the phase.
+        let base = ["mann", "--model-kind", "pfnn", "--hidden", "16", "--batch", "5", "--threads", "2", "--steps", "6"];
+        run(Cli::try_parse_from(base.iter().chain(&["--compare", "--json"])).unwrap().bench).unwrap();
+        run(Cli::try_parse_from(base.iter().chain(&["--precision", "f16"])).unwrap().bench).unwrap();
+        let e = run(args(&["--model-kind", "pfnn"])).unwrap_err().to_string();
+        assert!(e.contains("--experts 2") && e.contains("4 control points"), "{e}");
         run(args(&["--kernel", "portable", "--precision", "f16"])).unwrap();
     }
 

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args;
-use mann_core::{Mann, MannParameters, Precision, io};
+use mann_core::{Mann, MannParameters, ModelKind, Precision, io};
 
 /// Which input dimensions feed the gating network, for AI4Animation folders
 /// whose gating network does not have the paper's 19 inputs.
@@ -41,6 +41,9 @@ pub fn info(a: InfoArgs) -> anyhow::Result<()> {
         let v = serde_json::json!({
             "path": source.path().map(|p| p.display().to_string()),
             "source": source.to_string(),
+            "model": c.kind.to_string(),
+            "control_points": (c.kind == ModelKind::Pfnn).then_some(c.experts),
+            "row_inputs": c.row_inputs(),
             "experts": c.experts,
             "hidden": c.hidden,
             "inputs": c.inputs,
@@ -55,15 +58,35 @@ pub fn info(a: InfoArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!("model:          {source}");
-        println!("network:        {} → {} → {} → {} ({} experts)", c.inputs, c.hidden, c.hidden, c.outputs, c.experts);
-        println!(
-            "gating:         {} → {} → {} → {} over inputs {:?}",
-            c.gating_inputs(),
-            c.gating_hidden,
-            c.gating_hidden,
-            c.experts,
-            c.gating_indices
-        );
+        println!("kind:           {}", c.kind.describe());
+        match c.kind {
+            ModelKind::Mann => {
+                println!(
+                    "network:        {} → {} → {} → {} ({} experts)",
+                    c.inputs, c.hidden, c.hidden, c.outputs, c.experts
+                );
+                println!(
+                    "gating:         {} → {} → {} → {} over inputs {:?}",
+                    c.gating_inputs(),
+                    c.gating_hidden,
+                    c.gating_hidden,
+                    c.experts,
+                    c.gating_indices
+                );
+            }
+            ModelKind::Pfnn => {
+                println!(
+                    "network:        {} + phase → {} → {} → {} ({} control points)",
+                    c.inputs, c.hidden, c.hidden, c.outputs, c.experts
+                );
+                println!(
+                    "phase:          input {} (in [0, 1)), increment output {}; cubic Catmull-Rom over the {} control points",
+                    c.inputs,
+                    c.outputs - 1,
+                    c.experts
+                );
+            }
+        }
         println!("expert params:  {floats} ({:.1} MB as f32)", floats as f64 * 4e-6);
         println!("schema:         {}", if p.info.schema.is_empty() { "(none)" } else { &p.info.schema });
         println!("joints:         {}", p.info.joint_names.len());
@@ -109,13 +132,13 @@ pub fn import(a: ImportArgs) -> anyhow::Result<()> {
 pub struct PredictArgs {
     /// Model file (.safetensors) or AI4Animation parameter folder.
     pub model: PathBuf,
-    /// Input rows: raw little-endian float32, row-major, N × inputs.
+    /// Input rows: raw little-endian float32, row-major, N × inputs (a PFNN: N × (inputs + 1), the phase last).
     #[arg(long)]
     pub input: PathBuf,
     /// Output rows: raw little-endian float32, N × outputs.
     #[arg(long)]
     pub output: PathBuf,
-    /// Also write the gating weights: raw little-endian float32, N × experts.
+    /// Also write the gating weights (a PFNN: the Catmull-Rom coefficients): raw little-endian float32, N × experts.
     #[arg(long = "gating", value_name = "W.bin")]
     pub gating_out: Option<PathBuf>,
     /// Storage precision of the expert weights during evaluation.
@@ -129,17 +152,18 @@ pub fn predict(a: PredictArgs) -> anyhow::Result<()> {
     let p = load(&a.model, &a.gating)?;
     let net = Mann::new(&p, a.precision)?;
     let c = net.config();
+    // A PFNN's rows end with the phase.
+    let ri = c.row_inputs();
     let bytes = read_limited(&a.input, MAX_ROWS_BYTES)?;
-    let x = parse_rows(&bytes, c.inputs, &a.input)?;
+    let x = parse_rows(&bytes, ri, &a.input)?;
     drop(bytes);
-    let n = x.len() / c.inputs;
+    let n = x.len() / ri;
     let mut y = vec![0.0; n * c.outputs];
     let mut g = vec![0.0; n * c.experts];
     // Rows are evaluated in chunks so memory stays bounded for long files.
     const CHUNK: usize = 256;
     let mut scratch = net.batch_scratch(CHUNK);
-    for ((xs, ys), gs) in
-        x.chunks(CHUNK * c.inputs).zip(y.chunks_mut(CHUNK * c.outputs)).zip(g.chunks_mut(CHUNK * c.experts))
+    for ((xs, ys), gs) in x.chunks(CHUNK * ri).zip(y.chunks_mut(CHUNK * c.outputs)).zip(g.chunks_mut(CHUNK * c.experts))
     {
         net.evaluate_batch(xs, ys, gs, &mut scratch)?;
     }

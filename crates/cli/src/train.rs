@@ -1,4 +1,5 @@
-//! `mann train`: trains a MANN on a `mann dataset` folder.
+//! `mann train`: trains a MANN (or, with `--model pfnn`, a PFNN) on a
+//! `mann dataset` folder.
 //!
 //! After every epoch the model, a resumable checkpoint
 //! (`MODEL.checkpoint.safetensors`), the loss curve (`MODEL.loss.csv`,
@@ -13,15 +14,20 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
+use mann_core::{ModelKind, PFNN_CONTROL_POINTS};
 use mann_train::{AdamWrConfig, Dataset, Progress, TrainConfig, Trainer, companion, write_loss_png};
 
 #[derive(ClapArgs, Debug)]
 pub struct Args {
     /// Dataset folder written by `mann dataset`.
     pub dataset: PathBuf,
-    /// Number of experts K.
-    #[arg(long, default_value_t = 8)]
-    pub experts: usize,
+    /// Network: `mann` (experts blended by a gating network) or `pfnn`
+    /// (4 control points blended by the phase; needs a dataset with phase.f32).
+    #[arg(long, default_value = "mann")]
+    pub model: ModelKind,
+    /// Number of experts K [default: 8; a PFNN has 4 control points].
+    #[arg(long)]
+    pub experts: Option<usize>,
     /// Hidden width H of the motion prediction network.
     #[arg(long, default_value_t = 512)]
     pub hidden: usize,
@@ -81,10 +87,28 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             manifest.output_dim
         );
     }
+    let experts = match (a.model, a.experts) {
+        (ModelKind::Mann, k) => k.unwrap_or(8),
+        (ModelKind::Pfnn, None) => PFNN_CONTROL_POINTS,
+        (ModelKind::Pfnn, Some(k)) if k == PFNN_CONTROL_POINTS => k,
+        (ModelKind::Pfnn, Some(k)) => {
+            bail!("--experts {k}: a PFNN has {PFNN_CONTROL_POINTS} control points (leave --experts out)")
+        }
+    };
+    if a.model == ModelKind::Pfnn && data.phase.is_none() {
+        bail!(
+            "{}: this dataset has no phase (no phase.f32 beside input.f32), and a PFNN trains on it; \
+             build the dataset again with `mann dataset CLIPS… -o {}`, which writes phase.f32, or train a MANN \
+             (--model mann)",
+            a.dataset.display(),
+            a.dataset.display()
+        );
+    }
     let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let checkpoint = companion(&a.output, ".checkpoint.safetensors");
     let config = TrainConfig {
-        experts: a.experts,
+        model: a.model,
+        experts,
         hidden: a.hidden,
         epochs: a.epochs,
         batch_size: a.batch_size,
@@ -101,8 +125,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ..Default::default()
     };
     let mut trainer = if a.resume {
-        let mut t =
-            Trainer::resume(&checkpoint, &data).with_context(|| format!("resuming from {}", checkpoint.display()))?;
+        let mut t = Trainer::resume_as(&checkpoint, &data, a.model)
+            .with_context(|| format!("resuming from {}", checkpoint.display()))?;
         t.set_epochs(a.epochs);
         tracing::info!("resuming at epoch {} of {}", t.epochs_done(), a.epochs);
         t
@@ -130,7 +154,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "samples_per_s": (a.bench_batches * a.batch_size) as f64 / seconds,
             "batches": a.bench_batches,
             "batch_size": a.batch_size,
-            "experts": a.experts,
+            "model": a.model.to_string(),
+            "experts": experts,
             "hidden": a.hidden,
             "threads": trainer.threads(),
             "seconds": seconds,
@@ -146,8 +171,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         bail!("{} already has {} epochs; ask for more with --epochs", checkpoint.display(), trainer.epochs_done());
     }
     tracing::info!(
-        "training {} experts × {} hidden on {} rows ({} validation rows from {} held-out clips), {} threads",
-        a.experts,
+        "training a {} of {} experts × {} hidden on {} rows ({} validation rows from {} held-out clips), {} threads",
+        a.model.describe(),
+        experts,
         a.hidden,
         trainer.train_rows(),
         trainer.validation_rows(),

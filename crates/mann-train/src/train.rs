@@ -240,9 +240,15 @@ fn glorot(p: &mut MannParameters, rng: &mut Rng) {
 impl Trainer {
     /// A fresh model for `data`: normalisation from the training rows,
     /// Glorot-initialised weights.
-    pub fn new(config: TrainConfig, data: &Dataset) -> Result<Self, TrainError> {
+    pub fn new(mut config: TrainConfig, data: &Dataset) -> Result<Self, TrainError> {
         data.validate()?;
         config.validate()?;
+        if config.model == ModelKind::Pfnn {
+            // Recorded in the checkpoint and the model's provenance: say
+            // that no gating network was trained.
+            config.gating_hidden = 0;
+            config.gating_indices.clear();
+        }
         let model = match config.model {
             ModelKind::Mann => MannConfig {
                 inputs: data.inputs,
