@@ -9,6 +9,7 @@
 //! * the dog's legs, paw sites, the two-bone leg IK and the `align` helper
 //!   ([`rig`]), its gaits ([`Gait`]) and action weights ([`ActionWeights`]);
 //! * root trajectory, paw contacts and automatic action labels ([`root`], [`contacts`], [`labels`]);
+//! * the gait phase for phase-functioned networks ([`phase`]);
 //! * paw slip and penetration measures ([`measure`]);
 //! * left/right mirroring ([`Clip::mirrored`]);
 //! * the paper's 480-d input / 363-d output features, schema `mann-2018` ([`features`]).
@@ -76,3 +77,5 @@ pub mod load;
 pub use load::{LabelledClip, LoadError, load_mann_clip};
 pub mod stances;
 pub use stances::{PawStances, StanceRules, measure_paw};
+pub mod phase;
+pub use phase::{GaitPhase, PhaseFile, PhaseRules};

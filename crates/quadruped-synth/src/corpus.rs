@@ -1,5 +1,5 @@
 //! A corpus on disk: takes cut into clips, each written as BVH with its
-//! `<clip>.labels.csv`, in parallel, atomically (temp file, then rename),
+//! `<clip>.labels.csv` and `<clip>.phase.csv` (ground-truth gait phase), in parallel, atomically (temp file, then rename),
 //! and a mode-mix report.
 
 use std::fmt::Write as _;
@@ -129,6 +129,7 @@ pub fn write_corpus(
                 let name = format!("synth_{:04}", i);
                 write_atomic(&dir.join(format!("{name}.bvh")), &write_bvh(&take.clip, &export))?;
                 write_atomic(&dir.join(format!("{name}.labels.csv")), &labels_csv(&take))?;
+                write_atomic(&dir.join(format!("{name}.phase.csv")), &take.phase_file().to_csv())?;
                 let quality = config.measure.then(|| measure(&take));
                 progress(seconds);
                 Ok(ClipSummary { name, frames: take.frames(), seed, mode_mix: take.mode_mix(), quality })

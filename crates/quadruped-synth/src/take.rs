@@ -1,6 +1,6 @@
 //! Takes: what the director generates, and how to ask for one.
 
-use motion::{Action, ActionWeights, Clip, MANN_FPS, Skeleton};
+use motion::{Action, ActionWeights, Clip, GaitPhase, MANN_FPS, PhaseFile, Skeleton};
 use serde::Serialize;
 
 use crate::director::Director;
@@ -59,6 +59,11 @@ pub struct Take {
     pub gaits: Vec<Option<Gait>>,
     /// Commanded root speed per frame.
     pub speed_mps: Vec<f32>,
+    /// Ground-truth gait phase per frame, in [0, 1), of the left and the
+    /// right fore paw's stride: 0 at that paw's touchdown, advancing while
+    /// the dog moves in a gait, held otherwise (standing, sitting, lying,
+    /// rearing, in the air). The right fore paw's is the mirrored clip's.
+    pub phase: Vec<[f32; 2]>,
 }
 
 impl Take {
@@ -72,6 +77,7 @@ impl Take {
             contacts: Vec::with_capacity(frames),
             gaits: Vec::with_capacity(frames),
             speed_mps: Vec::with_capacity(frames),
+            phase: Vec::with_capacity(frames),
         };
         let joints = take.clip.joints();
         for f in 0..frames {
@@ -82,8 +88,15 @@ impl Take {
             take.contacts.push(frame.contacts);
             take.gaits.push(frame.gait);
             take.speed_mps.push(frame.speed);
+            take.phase.push(frame.phase);
         }
         take
+    }
+
+    /// The ground-truth phase as a phase file (`<clip>.phase.csv`).
+    pub fn phase_file(&self) -> PhaseFile {
+        let side = |k: usize| GaitPhase { phase: self.phase.iter().map(|p| p[k]).collect() };
+        PhaseFile { left_fore: side(0), right_fore: side(1) }
     }
 
     pub fn frames(&self) -> usize {

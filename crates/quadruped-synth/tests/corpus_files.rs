@@ -41,10 +41,13 @@ fn same_seed_same_bytes_different_seed_differs() {
             "report.json",
             "synth_0000.bvh",
             "synth_0000.labels.csv",
+            "synth_0000.phase.csv",
             "synth_0001.bvh",
             "synth_0001.labels.csv",
+            "synth_0001.phase.csv",
             "synth_0002.bvh",
-            "synth_0002.labels.csv"
+            "synth_0002.labels.csv",
+            "synth_0002.phase.csv"
         ],
         "no temporary files may be left behind"
     );

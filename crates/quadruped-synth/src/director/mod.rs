@@ -75,6 +75,10 @@ pub(crate) struct Director {
     gait_blend: f32,
     phase: f32,
     duty: f32,
+    /// Ground-truth gait phase of the left and right fore paw (see `update_truth_phase`).
+    truth_phase: [f32; 2],
+    /// The fore paws' stride phases of the previous frame.
+    truth_paw_prev: [f32; 2],
     // Posture and labels: a blend from the posture (and labels) at its start to the target's.
     posture_from: Posture,
     posture_to: PostureTarget,
@@ -138,6 +142,8 @@ impl Director {
             gait_blend: 1.0,
             phase: 0.0,
             duty: 0.7,
+            truth_phase: [0.0; 2],
+            truth_paw_prev: [0.0; 2],
             posture_from: square,
             posture_to: PostureTarget::AllFours,
             posture_s: 1.0,
@@ -161,6 +167,8 @@ impl Director {
             tail_side: 1.0,
             turn_in_place_s: 0.0,
         };
+        d.truth_phase = [d.paw_phase(0), d.paw_phase(1)];
+        d.truth_paw_prev = d.truth_phase;
         let q = d.yaw_quat();
         for i in 0..4 {
             let p = d.root + q * square.paw(i);
@@ -178,6 +186,7 @@ impl Director {
         self.update_jump(dt);
         self.update_root(dt);
         self.update_gait(dt);
+        self.update_truth_phase(dt);
         let posture = self.current_posture();
         // Entering a posture moves the hips over the paws (rearing pivots forward).
         let shift = posture.root_shift_z - self.root_shift;
@@ -209,7 +218,15 @@ impl Director {
         } else {
             None
         };
-        Frame { hips: solved.positions[0], local: solved.local, labels, contacts, gait, speed: self.speed }
+        Frame {
+            hips: solved.positions[0],
+            local: solved.local,
+            labels,
+            contacts,
+            gait,
+            speed: self.speed,
+            phase: self.truth_phase,
+        }
     }
 
     /// Planted paws the leg IK could not reach: where they are against the leg's top joint.
@@ -332,4 +349,6 @@ pub(crate) struct Frame {
     pub gait: Option<Gait>,
     /// Root speed (m/s).
     pub speed: f32,
+    /// Ground-truth gait phase of the left and right fore paw, each in [0, 1).
+    pub phase: [f32; 2],
 }

@@ -85,6 +85,28 @@ impl Director {
         }
     }
 
+    /// The ground-truth phase of each fore paw: its stride phase (0 at its
+    /// touchdown) while the gait runs, held while it does not. It never runs
+    /// backwards: a footfall pattern still blending while the dog stands
+    /// moves the paw phases without a step; once the gait runs again the
+    /// truth locks back onto the paw with a time constant of half a stride
+    /// (running at most twice the paw's rate, or pausing) instead of jumping.
+    pub(super) fn update_truth_phase(&mut self, dt: f32) {
+        let signed = |x: f32| x - x.round();
+        let active = self.gait_active();
+        let gain = (2.0 * stride_frequency_hz(self.speed, self.duty) * dt).min(0.5);
+        for i in 0..2 {
+            let paw = self.paw_phase(i);
+            let step = signed(paw - self.truth_paw_prev[i]);
+            let error = signed(self.truth_paw_prev[i] - self.truth_phase[i]);
+            self.truth_paw_prev[i] = paw;
+            if active {
+                let inc = (step + gain * error).max(0.0);
+                self.truth_phase[i] = motion::phase::wrap_phase(self.truth_phase[i] + inc);
+            }
+        }
+    }
+
     /// Paw `i`'s phase within its own stride (0 at touchdown).
     pub(super) fn paw_phase(&self, i: usize) -> f32 {
         (self.phase - self.offsets[i]).rem_euclid(1.0)
