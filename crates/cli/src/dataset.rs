@@ -1,7 +1,9 @@
 //! `mann dataset`: MANN training rows (schema `mann-2018`) from BVH clips.
 //!
 //! Writes `input.f32` and `output.f32` (little-endian float32, row-major,
-//! 480 and 363 values a row), `manifest.json`, and with `--export-txt` the
+//! 480 and 363 values a row), `phase.f32` (per row the gait phase of its
+//! input frame and the increment to the next frame, for PFNN),
+//! `manifest.json`, and with `--export-txt` the
 //! original trainer's `Input.txt`/`Output.txt`. Everything is written to
 //! `*.partial` files first and renamed at the end, so an interrupted run
 //! never leaves a half-written dataset behind under the final names.
@@ -15,6 +17,7 @@ use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 use motion::features::{INPUT_DIM, OUTPUT_DIM, SCHEMA, encode_input, encode_output, input_names, output_names};
 use motion::labels::ActionLabels;
+use motion::phase::{GaitPhase, PhaseFile, PhaseRules};
 use motion::{ActionTable, LabelledClip, MANN_FPS, RigMap, load_mann_clip};
 use serde::Serialize;
 
@@ -39,7 +42,16 @@ pub struct Args {
     /// `<clip>.labels.csv` (e.g. `mann synth`'s ground truth) lies beside it.
     #[arg(long)]
     pub auto_labels: bool,
+    /// Derive every clip's gait phase from its paw contacts even where a
+    /// `<clip>.phase.csv` (e.g. `mann synth`'s ground truth) lies beside it.
+    #[arg(long)]
+    pub contact_phase: bool,
 }
+
+/// `phase_source` of a dataset whose phases all come from `<clip>.phase.csv`.
+const PHASE_FROM_FILE: &str = "generator: <clip>.phase.csv (left fore paw stride, 0 at its touchdown; held outside locomotion; mirrored clips: the right fore paw's)";
+/// `phase_source` of a dataset whose phases all come from the contacts.
+const PHASE_FROM_CONTACTS: &str = "contacts: left front paw touchdowns, linear between them; held at 0 outside strides; mirrored clips measured again";
 
 #[derive(Serialize)]
 struct ClipEntry {
@@ -47,6 +59,8 @@ struct ClipEntry {
     mirrored: bool,
     /// `file` (`<clip>.labels.csv`) or `auto` (detected from the kinematics).
     labels: &'static str,
+    /// `file` (`<clip>.phase.csv`) or `contacts` (left fore paw touchdowns).
+    phase: &'static str,
     frames: usize,
     /// Frame of the clip that the first row is taken at.
     first_frame: usize,
@@ -63,6 +77,9 @@ struct Manifest {
     rows: usize,
     input_file: &'static str,
     output_file: &'static str,
+    /// Rows × 2 float32: phase in [0, 1) of the row's input frame, increment to the next frame.
+    phase_file: &'static str,
+    phase_source: String,
     dtype: &'static str,
     clips: Vec<ClipEntry>,
     /// Rows per action by the current frame's dominant action weight.
@@ -139,6 +156,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
     let mut input = PendingFile::create(&args.output, "input.f32")?;
     let mut output = PendingFile::create(&args.output, "output.f32")?;
+    let mut phase_out = PendingFile::create(&args.output, "phase.f32")?;
+    let phase_rules = PhaseRules::default();
     let mut txt = if args.export_txt {
         Some((PendingFile::create(&args.output, "Input.txt")?, PendingFile::create(&args.output, "Output.txt")?))
     } else {
@@ -163,6 +182,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             None
         };
+        let phase_path = path.with_extension("phase.csv");
+        let file_phase = if !args.contact_phase && phase_path.is_file() {
+            Some(PhaseFile::read_csv(&phase_path, clip.frames())?)
+        } else {
+            None
+        };
         for mirrored in [false, true].into_iter().take(variants) {
             let variant = if mirrored { clip.mirrored() } else { clip.clone() };
             // Actions are symmetric: a mirrored clip keeps its labels.
@@ -170,6 +195,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 Some(labels) => LabelledClip::with_labels(variant, labels.clone()),
                 None => LabelledClip::new(variant),
             };
+            // The mirror's own left fore paw is the original's right fore paw.
+            let phase = match &file_phase {
+                Some(f) if mirrored => f.right_fore.clone(),
+                Some(f) => f.left_fore.clone(),
+                None => GaitPhase::from_clip(&labelled.kinematics, &phase_rules),
+            };
+            if let Err((f, m)) = phase.check() {
+                anyhow::bail!(
+                    "{}{}: gait phase at frame {f}: {m}",
+                    path.display(),
+                    if mirrored { " (mirrored)" } else { "" }
+                );
+            }
             let features = labelled.features();
             let frames = features.row_frames();
             let row_start = rows;
@@ -179,6 +217,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 encode_output(&features.output(t), &mut y)?;
                 write_f32(&mut input.writer, &x)?;
                 write_f32(&mut output.writer, &y)?;
+                write_f32(&mut phase_out.writer, &[phase.phase[t], phase.increment(t)])?;
                 if let Some((ti, to)) = txt.as_mut() {
                     write_txt(&mut ti.writer, &x)?;
                     write_txt(&mut to.writer, &y)?;
@@ -191,6 +230,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 source: relative_source(path, &args.output),
                 mirrored,
                 labels: if file_labels.is_some() { "file" } else { "auto" },
+                phase: if file_phase.is_some() { "file" } else { "contacts" },
                 frames: labelled.clip.frames(),
                 first_frame: frames.start,
                 row_start,
@@ -202,6 +242,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     progress.finish();
     let labels = ActionTable::from_counts(counts, MANN_FPS);
+    let from_file = clips.iter().filter(|c| c.phase == "file").count();
+    let phase_source = match from_file {
+        n if n == clips.len() => PHASE_FROM_FILE.to_string(),
+        0 => PHASE_FROM_CONTACTS.to_string(),
+        n => format!(
+            "mixed: {n} clips from <clip>.phase.csv, {} from contacts (see each clip's `phase`)",
+            clips.len() - n
+        ),
+    };
     let manifest = Manifest {
         schema: SCHEMA,
         fps: MANN_FPS,
@@ -210,6 +259,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rows,
         input_file: "input.f32",
         output_file: "output.f32",
+        phase_file: "phase.f32",
+        phase_source,
         dtype: "f32-le",
         clips,
         labels,
@@ -220,6 +271,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     serde_json::to_writer_pretty(&mut m.writer, &manifest)?;
     input.finish()?;
     output.finish()?;
+    phase_out.finish()?;
     if let Some((ti, to)) = txt {
         ti.finish()?;
         to.finish()?;
@@ -253,6 +305,7 @@ mod tests {
             output: dir.path().into(),
             export_txt: true,
             auto_labels: false,
+            contact_phase: false,
         })
         .unwrap();
         let manifest: serde_json::Value =
@@ -283,10 +336,103 @@ mod tests {
         assert_eq!(&x[..INPUT_DIM], &row[..]);
         // D1_003 sits throughout, so most rows are `sit`.
         assert!(manifest["labels"]["sit"]["share"].as_f64().unwrap() > 0.6);
+        // Phase of every row: held (0 increment) through D1_003's sitting.
+        let phase = read_f32(&dir.path().join("phase.f32"));
+        assert_eq!(phase.len(), rows * 2);
+        assert!(manifest["phase_source"].as_str().unwrap().starts_with("contacts"));
+        assert!(phase.chunks(2).all(|p| (0.0..1.0).contains(&p[0]) && (0.0..0.5).contains(&p[1])));
+        let sitting =
+            entries[0]["row_start"].as_u64().unwrap() as usize..entries[0]["row_end"].as_u64().unwrap() as usize;
+        assert!(sitting.clone().all(|r| phase[2 * r + 1] == 0.0), "D1_003 sits: the phase holds");
         let leftovers = std::fs::read_dir(dir.path())
             .unwrap()
             .filter(|e| e.as_ref().map(|e| e.file_name().to_string_lossy().ends_with(".partial")).unwrap_or(false));
         assert_eq!(leftovers.count(), 0);
+    }
+
+    fn synth_args(clips: &[PathBuf], output: PathBuf, contact_phase: bool) -> Args {
+        Args {
+            clips: clips.to_vec(),
+            rig: None,
+            mirror: true,
+            output,
+            export_txt: false,
+            auto_labels: false,
+            contact_phase,
+        }
+    }
+
+    fn manifest(dir: &Path) -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn phase_comes_from_the_generator_or_the_contacts_and_leaves_the_rows_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let corpus = dir.path().join("corpus");
+        let config = quadruped_synth::CorpusConfig {
+            minutes: 0.5,
+            seed: 4,
+            clip_seconds: 15.0,
+            threads: 1,
+            ..Default::default()
+        };
+        quadruped_synth::write_corpus(&config, &corpus, &|_| {}).unwrap();
+        let clips: Vec<PathBuf> = (0..2).map(|i| corpus.join(format!("synth_{i:04}.bvh"))).collect();
+        let (gen_dir, contact_dir) = (dir.path().join("gen"), dir.path().join("contacts"));
+        run(synth_args(&clips, gen_dir.clone(), false)).unwrap();
+        run(synth_args(&clips, contact_dir.clone(), true)).unwrap();
+        // The phase's source changes nothing in the rows.
+        for f in ["input.f32", "output.f32"] {
+            assert!(std::fs::read(gen_dir.join(f)).unwrap() == std::fs::read(contact_dir.join(f)).unwrap(), "{f}");
+        }
+        let (m, mc) = (manifest(&gen_dir), manifest(&contact_dir));
+        assert_eq!(m["phase_file"], "phase.f32");
+        assert!(m["phase_source"].as_str().unwrap().starts_with("generator"), "{}", m["phase_source"]);
+        assert!(mc["phase_source"].as_str().unwrap().starts_with("contacts"), "{}", mc["phase_source"]);
+        let rows = m["rows"].as_u64().unwrap() as usize;
+        let (x, phase, contact_phase) = (
+            read_f32(&gen_dir.join("input.f32")),
+            read_f32(&gen_dir.join("phase.f32")),
+            read_f32(&contact_dir.join("phase.f32")),
+        );
+        assert_eq!((phase.len(), contact_phase.len()), (rows * 2, rows * 2));
+        assert!(contact_phase.chunks(2).all(|p| (0.0..1.0).contains(&p[0]) && (0.0..0.5).contains(&p[1])));
+        assert!(contact_phase != phase, "contacts are not the ground truth's bytes");
+        let entries = m["clips"].as_array().unwrap();
+        assert_eq!(entries.len(), 4);
+        for (e, ec) in entries.iter().zip(mc["clips"].as_array().unwrap()) {
+            assert_eq!((e["phase"].as_str(), ec["phase"].as_str()), (Some("file"), Some("contacts")));
+            let i = entries.iter().position(|x| x["source"] == e["source"]).unwrap() / 2;
+            let frames = e["frames"].as_u64().unwrap() as usize;
+            let file = PhaseFile::read_csv(&corpus.join(format!("synth_{i:04}.phase.csv")), frames).unwrap();
+            // A mirrored clip takes the right fore paw's phase: its own left fore paw.
+            let side = if e["mirrored"].as_bool().unwrap() { &file.right_fore } else { &file.left_fore };
+            let (start, end) = (e["row_start"].as_u64().unwrap() as usize, e["row_end"].as_u64().unwrap() as usize);
+            let first = e["first_frame"].as_u64().unwrap() as usize;
+            for r in start..end {
+                let t = first + r - start;
+                assert_eq!((phase[2 * r], phase[2 * r + 1]), (side.phase[t], side.increment(t)), "row {r}");
+            }
+        }
+        // The rows are the features' encoding, as before the phase existed.
+        let path = &clips[0];
+        let clip = load_mann_clip(path, None).unwrap();
+        let labels = ActionLabels::read_csv(&path.with_extension("labels.csv"), clip.fps, clip.frames()).unwrap();
+        let labelled = LabelledClip::with_labels(clip, labels);
+        let features = labelled.features();
+        let mut row = vec![0.0; INPUT_DIM];
+        for (r, t) in features.row_frames().enumerate() {
+            encode_input(&features.input(t), &mut row).unwrap();
+            assert!(x[r * INPUT_DIM..(r + 1) * INPUT_DIM] == row[..], "row {r}");
+        }
+        // A broken phase file is an error naming it and its line.
+        let bad = corpus.join("synth_0001.phase.csv");
+        let mut lines: Vec<String> = std::fs::read_to_string(&bad).unwrap().lines().map(String::from).collect();
+        lines[6] = "5,1.500000,0.100000".into();
+        std::fs::write(&bad, lines.join("\n")).unwrap();
+        let err = format!("{:#}", run(synth_args(&clips, dir.path().join("bad"), false)).unwrap_err());
+        assert!(err.contains("synth_0001.phase.csv:7") && err.contains("`1.500000` is not a phase"), "{err}");
     }
 
     #[test]
@@ -314,6 +460,7 @@ mod tests {
             output: out.clone(),
             export_txt: false,
             auto_labels: false,
+            contact_phase: false,
         });
         assert!(format!("{:#}", err.unwrap_err()).contains("bad.bvh:4"));
         assert!(!out.join("manifest.json").exists() && !out.join("input.f32").exists());
