@@ -113,7 +113,7 @@ fn write_fuzz_corpus() {
         mann_train::ClipRows { name: "a".into(), rows: 0..5 },
         mann_train::ClipRows { name: "b".into(), rows: 5..12 },
     ];
-    let d = mann_train::Dataset { inputs: 4, outputs: 3, x, y, clips };
+    let d = mann_train::Dataset { inputs: 4, outputs: 3, x, y, clips, phase: None };
     let cfg = mann_train::TrainConfig { epochs: 3, ..mann_tests::tiny_train_config() };
     let mut t = mann_train::Trainer::new(cfg, &d).unwrap();
     t.train(Some(3), &AtomicBool::new(false), |_| {}, |_| Ok(())).unwrap();

@@ -415,6 +415,9 @@ mod tests {
                 assert_eq!((phase[2 * r], phase[2 * r + 1]), (side.phase[t], side.increment(t)), "row {r}");
             }
         }
+        // The trainer reads it back as the dataset's phase.
+        let (data, _) = mann_train::Dataset::load(&gen_dir).unwrap();
+        assert_eq!(data.phase.as_deref(), Some(&phase[..]));
         // The rows are the features' encoding, as before the phase existed.
         let path = &clips[0];
         let clip = load_mann_clip(path, None).unwrap();

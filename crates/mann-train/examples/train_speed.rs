@@ -15,7 +15,7 @@ fn main() {
     let x: Vec<f32> = (0..rows * 480).map(|_| rng.uniform()).collect();
     let y: Vec<f32> = (0..rows * 363).map(|_| rng.uniform()).collect();
     let clips = (0..8).map(|i| ClipRows { name: format!("c{i}"), rows: i * 1024..(i + 1) * 1024 }).collect();
-    let data = Dataset { inputs: 480, outputs: 363, x, y, clips };
+    let data = Dataset { inputs: 480, outputs: 363, x, y, clips, phase: None };
     let cfg = TrainConfig { experts, hidden, epochs: 1000, validation_fraction: 0.0, ..Default::default() };
     let mut t = Trainer::new(cfg, &data).unwrap();
     t.set_threads(*args.get(3).unwrap_or(&2)).unwrap();

@@ -1,5 +1,6 @@
 //! Training rows in memory: inputs X (N × I) and outputs Y (N × O), with the
-//! clip each row came from so that validation can hold out whole clips.
+//! clip each row came from so that validation can hold out whole clips, and
+//! optionally each row's gait phase (for phase-functioned networks).
 
 use std::ops::Range;
 
@@ -19,6 +20,10 @@ pub struct Dataset {
     pub x: Vec<f32>,
     pub y: Vec<f32>,
     pub clips: Vec<ClipRows>,
+    /// Per row (N × 2): the gait phase of its input frame in [0, 1) and the
+    /// increment to the next frame in cycles per frame, in [0, 0.5). `None`
+    /// for datasets made without phase (enough for MANN).
+    pub phase: Option<Vec<f32>>,
 }
 
 /// Which rows train and which validate.
@@ -32,6 +37,12 @@ pub struct Split {
 impl Dataset {
     pub fn rows(&self) -> usize {
         self.x.len().checked_div(self.inputs).unwrap_or(0)
+    }
+
+    /// Row `row`'s (phase, increment), if the dataset has phase.
+    pub fn row_phase(&self, row: usize) -> Option<(f32, f32)> {
+        let p = self.phase.as_ref()?;
+        Some((*p.get(2 * row)?, *p.get(2 * row + 1)?))
     }
 
     /// Sizes agree, clips tile the rows in order, every value is finite.
@@ -68,6 +79,12 @@ impl Dataset {
         if let Some(i) = self.y.iter().position(|v| !ok(v)) {
             let (r, c, v) = (i / self.outputs, i % self.outputs, self.y[i]);
             return bad(format!("output row {r}, column {c} is {v:e}: not a finite number of magnitude ≤ 1e6"));
+        }
+        if let Some(p) = &self.phase {
+            if p.len() != 2 * n {
+                return bad(format!("{} phase values for {n} rows; expected 2 a row", p.len()));
+            }
+            check_phase(p).map_err(TrainError::Dataset)?;
         }
         Ok(())
     }
@@ -111,6 +128,20 @@ impl Dataset {
         held.sort();
         Ok(Split { train, validation, validation_clips: held })
     }
+}
+
+/// Every row's phase in [0, 1) and increment finite in [0, 0.5), or what is
+/// wrong with the first row that is not.
+fn check_phase(phase: &[f32]) -> Result<(), String> {
+    for (r, p) in phase.chunks_exact(2).enumerate() {
+        if !(p[0].is_finite() && (0.0..1.0).contains(&p[0])) {
+            return Err(format!("row {r}: phase {} is outside [0, 1)", p[0]));
+        }
+        if !(p[1].is_finite() && (0.0..0.5).contains(&p[1])) {
+            return Err(format!("row {r}: phase increment {} is not in [0, 0.5) cycles per frame", p[1]));
+        }
+    }
+    Ok(())
 }
 
 /// The clip a row group belongs to for splitting: a mirrored copy named
@@ -159,7 +190,14 @@ mod tests {
                 c
             })
             .collect();
-        Dataset { inputs: 2, outputs: 1, x: (0..2 * n).map(|v| v as f32).collect(), y: vec![0.5; n], clips }
+        Dataset {
+            inputs: 2,
+            outputs: 1,
+            x: (0..2 * n).map(|v| v as f32).collect(),
+            y: vec![0.5; n],
+            clips,
+            phase: None,
+        }
     }
 
     #[test]
@@ -187,6 +225,22 @@ mod tests {
         let mut d = toy(&[("a", 3)]);
         d.x[1] = f32::NAN;
         assert!(d.validate().unwrap_err().to_string().contains("row 0, column 1"));
+        let mut d = toy(&[("a", 3)]);
+        d.phase = Some(vec![0.0, 0.1, 0.1, 0.1, 0.2, 0.0]);
+        d.validate().unwrap();
+        assert_eq!(d.row_phase(1), Some((0.1, 0.1)));
+        d.phase = Some(vec![0.0, 0.1]);
+        assert!(d.validate().unwrap_err().to_string().contains("2 phase values for 3 rows"));
+        for (bad, what) in [(1.0, "row 1: phase 1"), (-0.1, "row 1: phase -0.1"), (f32::NAN, "row 1: phase NaN")] {
+            d.phase = Some(vec![0.0, 0.1, bad, 0.1, 0.2, 0.0]);
+            let e = d.validate().unwrap_err().to_string();
+            assert!(e.contains(what), "{e}");
+        }
+        for bad in [0.5, -0.01, f32::INFINITY] {
+            d.phase = Some(vec![0.0, 0.1, 0.1, 0.1, 0.2, bad]);
+            let e = d.validate().unwrap_err().to_string();
+            assert!(e.contains("row 2: phase increment"), "{e}");
+        }
     }
 
     #[test]
@@ -212,6 +266,12 @@ pub struct Manifest {
     pub output_file: String,
     pub dtype: String,
     pub clips: Vec<ManifestClip>,
+    /// Rows × 2 float32 of (phase, increment); absent in datasets without phase.
+    #[serde(default)]
+    pub phase_file: Option<String>,
+    /// Where the phase comes from (free text, e.g. `generator: …`, `contacts: …`).
+    #[serde(default)]
+    pub phase_source: Option<String>,
 }
 
 #[derive(Debug, Clone, serde::Deserialize)]
@@ -226,7 +286,7 @@ pub struct ManifestClip {
 /// Largest `manifest.json` read (bytes).
 pub const MAX_MANIFEST_BYTES: u64 = 64 << 20;
 
-/// Largest row file (`input.f32`, `output.f32`) read: 4 GiB, about 2 million
+/// Largest row file (`input.f32`, `output.f32`, `phase.f32`) read: 4 GiB, about 2 million
 /// rows of the paper's 480 inputs. Training holds the rows twice (raw and
 /// normalised), so this is also what bounds the trainer's memory.
 pub const MAX_ROW_FILE_BYTES: u64 = 4 << 30;
@@ -340,6 +400,15 @@ impl Dataset {
         };
         let x = read("input_file", &manifest.input_file, manifest.input_dim)?;
         let y = read("output_file", &manifest.output_file, manifest.output_dim)?;
+        let phase = match &manifest.phase_file {
+            Some(name) => {
+                let phase = read("phase_file", name, 2)?;
+                // Named by its file: the in-memory check below would only say "dataset".
+                check_phase(&phase).map_err(|m| err(dir.join(name), m))?;
+                Some(phase)
+            }
+            None => None,
+        };
         let clips = manifest
             .clips
             .iter()
@@ -348,7 +417,7 @@ impl Dataset {
                 rows: c.row_start..c.row_end,
             })
             .collect();
-        let data = Dataset { inputs: manifest.input_dim, outputs: manifest.output_dim, x, y, clips };
+        let data = Dataset { inputs: manifest.input_dim, outputs: manifest.output_dim, x, y, clips, phase };
         data.validate().map_err(|e| err(mpath, e.to_string()))?;
         Ok((data, manifest))
     }

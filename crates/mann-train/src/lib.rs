@@ -14,7 +14,7 @@
 //! let x: Vec<f32> = (0..rows * inputs).map(|i| ((i * 37) % 11) as f32 / 5.0 - 1.0).collect();
 //! let y: Vec<f32> = x.chunks(inputs).flat_map(|r| [r[0] * r[1], r[2] - r[3]]).collect();
 //! let clips = (0..4).map(|c| ClipRows { name: format!("clip{c}"), rows: c * 20..(c + 1) * 20 }).collect();
-//! let data = Dataset { inputs, outputs, x, y, clips };
+//! let data = Dataset { inputs, outputs, x, y, clips, phase: None };
 //!
 //! // A tiny network gated by inputs 0 and 1; one clip of four validates.
 //! let config = TrainConfig {

@@ -681,7 +681,7 @@ mod tests {
         let x: Vec<f32> = (0..n * 3).map(|i| (i as f32 * 0.37).sin()).collect();
         let y: Vec<f32> = (0..n * 2).map(|i| (i as f32 * 0.11).cos()).collect();
         let clips = vec![ClipRows { name: "a".into(), rows: 0..20 }, ClipRows { name: "b".into(), rows: 20..40 }];
-        Dataset { inputs: 3, outputs: 2, x, y, clips }
+        Dataset { inputs: 3, outputs: 2, x, y, clips, phase: None }
     }
 
     fn config() -> TrainConfig {

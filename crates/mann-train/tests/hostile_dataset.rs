@@ -88,3 +88,60 @@ fn rows_with_absurd_values_are_rejected() {
     let e = Dataset::load(dir.path()).unwrap_err().to_string();
     assert!(e.contains("row 2, column 1") && e.contains("1e6"), "{e}");
 }
+
+/// Six rows of (phase, increment), row 3 replaced by `row3` when given.
+fn write_phase(dir: &Path, row3: Option<[f32; 2]>) {
+    let mut rows: Vec<[f32; 2]> = (0..6).map(|r| [r as f32 * 0.1, 0.1]).collect();
+    if let Some(r) = row3 {
+        rows[3] = r;
+    }
+    std::fs::write(dir.join("phase.f32"), rows.iter().flatten().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())
+        .unwrap();
+}
+
+#[test]
+fn phase_loads_when_the_manifest_names_it_and_not_otherwise() {
+    let dir = tempfile::tempdir().unwrap();
+    write_dataset(dir.path(), |_| {});
+    write_phase(dir.path(), None);
+    // Without `phase_file` the file beside it is not read: datasets without phase load as before.
+    let (d, m) = Dataset::load(dir.path()).unwrap();
+    assert!(d.phase.is_none() && m.phase_file.is_none());
+    write_dataset(dir.path(), |m| {
+        m["phase_file"] = "phase.f32".into();
+        m["phase_source"] = "contacts: test".into();
+    });
+    let (d, m) = Dataset::load(dir.path()).unwrap();
+    assert_eq!(m.phase_source.as_deref(), Some("contacts: test"));
+    assert_eq!(d.phase.as_ref().map(Vec::len), Some(12));
+    assert_eq!(d.row_phase(4), Some((0.4, 0.1)));
+}
+
+#[test]
+fn bad_phase_files_are_errors_naming_the_file_and_row() {
+    let with_phase = |m: &mut serde_json::Value| m["phase_file"] = "phase.f32".into();
+    for (row3, what) in [
+        ([1.0, 0.1], "row 3: phase 1 is outside [0, 1)"),
+        ([-0.2, 0.1], "row 3: phase -0.2"),
+        ([f32::NAN, 0.1], "row 3: phase NaN"),
+        ([0.3, 0.5], "row 3: phase increment 0.5"),
+        ([0.3, -0.1], "row 3: phase increment -0.1"),
+        ([0.3, f32::INFINITY], "row 3: phase increment inf"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        write_dataset(dir.path(), with_phase);
+        write_phase(dir.path(), Some(row3));
+        let e = Dataset::load(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("phase.f32") && e.contains(what), "{row3:?}: {e}");
+    }
+    // Sizes are checked before reading, like the row files; the name stays in the folder.
+    let dir = tempfile::tempdir().unwrap();
+    write_dataset(dir.path(), with_phase);
+    std::fs::write(dir.path().join("phase.f32"), [0u8; 40]).unwrap();
+    let e = Dataset::load(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("phase.f32") && e.contains("40 bytes") && e.contains("6 rows of 2"), "{e}");
+    let e = load_error(|m| m["phase_file"] = "../phase.f32".into());
+    assert!(e.contains("manifest.json") && e.contains("phase_file"), "{e}");
+    let e = load_error(with_phase);
+    assert!(e.contains("phase.f32"), "missing file: {e}");
+}

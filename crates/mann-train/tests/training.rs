@@ -20,7 +20,7 @@ fn toy() -> Dataset {
         x.extend(row);
     }
     let clips = (0..6).map(|c| ClipRows { name: format!("clip{c}"), rows: c * 100..(c + 1) * 100 }).collect();
-    Dataset { inputs: i, outputs: o, x, y, clips }
+    Dataset { inputs: i, outputs: o, x, y, clips, phase: None }
 }
 
 fn config(epochs: usize) -> TrainConfig {
