@@ -146,7 +146,9 @@ impl GaitPhase {
             let secs = (b - a) as f32 / fps;
             let (p, q) = (hips_xz[a], hips_xz[b]);
             let speed = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt() / secs;
-            if secs < rules.min_stride_s || secs > rules.max_stride_s || !(speed >= rules.min_speed_mps) {
+            // A NaN speed (broken clip) is no stride either.
+            let stride = (rules.min_stride_s..=rules.max_stride_s).contains(&secs) && speed >= rules.min_speed_mps;
+            if !stride {
                 continue;
             }
             for (k, v) in phase[a..b].iter_mut().enumerate() {
