@@ -27,6 +27,7 @@ fn synth_clip(frames: usize) -> (Clip, quadruped_synth::Take) {
     take.clip.translations.truncate(frames * n);
     take.clip.rotations.truncate(frames * n);
     take.labels.truncate(frames);
+    take.phase.truncate(frames);
     (take.clip.clone(), take)
 }
 
@@ -275,6 +276,21 @@ fn labels_csv_mutations_never_panic() {
         write(&path, c);
         let frames = if rng.below(4) == 0 { rng.below(40) } else { 20 };
         motion::ActionLabels::read_csv(&path, 60.0, frames).is_ok()
+    });
+    assert!(ok > 0 && ok < total, "{ok} of {total}");
+}
+
+#[test]
+fn phase_csv_mutations_never_panic() {
+    let (_, take) = synth_clip(20);
+    let csv = take.phase_file().to_csv();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("clip.phase.csv");
+    let mut rng = Rng::new(10);
+    let (ok, total) = run_cases("phase csv", cases(&[csv.into_bytes()], 2500, 11, false), PER_CASE, |c| {
+        write(&path, c);
+        let frames = if rng.below(4) == 0 { rng.below(40) } else { 20 };
+        motion::PhaseFile::read_csv(&path, frames).is_ok()
     });
     assert!(ok > 0 && ok < total, "{ok} of {total}");
 }

@@ -1,5 +1,6 @@
 //! `mann synth`: generate the procedural dog's training corpus (BVH clips
-//! with `<clip>.labels.csv`) and report its mode mix and quality.
+//! with `<clip>.labels.csv` and `<clip>.phase.csv`) and report its mode mix
+//! and quality.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -8,8 +8,9 @@
 //! paws and swing arcs, `motion`'s leg IK ([`motion::LegIk`]),
 //! footfall-coupled body motion, head stabilisation and a lagging tail. The
 //! output is an ordinary [`motion::Clip`] (local rotations over the MANN rest
-//! offsets, so bone lengths are exact) with ground-truth labels and contacts
-//! ([`Take`]); [`write_corpus`] writes many takes as BVH and label files, and
+//! offsets, so bone lengths are exact) with ground-truth labels, contacts
+//! and gait phase ([`Take`]); [`write_corpus`] writes many takes as BVH,
+//! label and phase files, and
 //! [`measure`] checks a take's quality.
 //!
 //! ```
