@@ -10,7 +10,7 @@ fuzz_target!(|data: &[u8]| {
     let x: Vec<f32> = (0..n * 4).map(|i| (i as f32 * 0.37).sin()).collect();
     let y: Vec<f32> = (0..n * 3).map(|i| (i as f32 * 0.11).sin()).collect();
     let clips = vec![ClipRows { name: "a".into(), rows: 0..5 }, ClipRows { name: "b".into(), rows: 5..12 }];
-    let d = Dataset { inputs: 4, outputs: 3, x, y, clips };
+    let d = Dataset { inputs: 4, outputs: 3, x, y, clips, phase: None };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.checkpoint.safetensors");
     std::fs::write(&path, data).unwrap();
