@@ -49,6 +49,11 @@ pub struct Args {
     /// Folder of the terrain scripts [default: assets/scripts/eval/terrain of this workspace].
     #[arg(long, requires = "terrain")]
     pub terrain_scripts: Option<PathBuf>,
+    /// Weight of the predicted joint positions in the network's pose state
+    /// (0: integrate the predicted velocities only, 1: take the predicted
+    /// positions; the controller's default 0.5 is the original's).
+    #[arg(long, default_value_t = controller::constants::POSE_BLEND, conflicts_with = "terrain")]
+    pub pose_blend: f32,
 }
 
 /// One frame of a rollout.
@@ -247,12 +252,14 @@ fn evaluate_model(
     references: Option<&BTreeMap<String, Pose>>,
     long_run_s: f32,
     corpus: &Value,
+    pose_blend: f32,
 ) -> anyhow::Result<Value> {
     let load = crate::assets::character;
-    let mut ik = load(model, CharacterOptions::default())?;
-    let mut raw = load(model, CharacterOptions { ik: false, ..Default::default() })?;
+    let base = CharacterOptions { pose_blend, ..Default::default() };
+    let mut ik = load(model, base)?;
+    let mut raw = load(model, CharacterOptions { ik: false, ..base })?;
     // The network alone: no paw locking, no bone-length fixing.
-    let mut net = load(model, CharacterOptions { ik: false, fixed_bone_lengths: false, ..Default::default() })?;
+    let mut net = load(model, CharacterOptions { ik: false, fixed_bone_lengths: false, ..base })?;
     let (mut stances_net, mut stances_post) = (GaitTable::default(), GaitTable::default());
     let k = ik.gating_weights().len();
     let (mut slip_ik, mut slip_raw) = (PawSlip::default(), PawSlip::default());
@@ -400,6 +407,7 @@ fn evaluate_model(
     let mean = |x: (f64, usize)| if x.1 == 0 { f64::NAN } else { x.0 / x.1 as f64 };
     Ok(json!({
         "model": model.to_string(),
+        "pose_blend": pose_blend,
         "experts": k,
         "hidden": ik.model().config().hidden,
         "slip_cm_per_s": {
@@ -441,6 +449,11 @@ fn markdown(r: &Value) -> String {
     let mut s = String::new();
     let g = |p: &str| r.pointer(p).cloned().unwrap_or(Value::Null);
     s += &format!("### {} (K = {}, H = {})\n\n", g("/model").as_str().unwrap_or("?"), g("/experts"), g("/hidden"));
+    if let Some(b) =
+        g("/pose_blend").as_f64().filter(|b| (*b - f64::from(controller::constants::POSE_BLEND)).abs() > 1e-6)
+    {
+        s += &format!("Pose blend {b:.2} (the network's state takes this share of its predicted positions).\n\n");
+    }
     s += "| measure | with IK | without IK |\n| --- | ---: | ---: |\n";
     s += &format!(
         "| paw slip in contact (cm/s) | {} | {} |\n",
@@ -567,7 +580,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut results = Vec::new();
     for m in &models {
         tracing::info!("evaluating {} on {} scripts and {} s of random input", m, scripts.len(), a.long_run_s);
-        let r = evaluate_model(m, &scripts, references.as_ref(), a.long_run_s, &corpus)?;
+        if !(0.0..=1.0).contains(&a.pose_blend) {
+            bail!("--pose-blend {} is not in [0, 1]", a.pose_blend);
+        }
+        let r = evaluate_model(m, &scripts, references.as_ref(), a.long_run_s, &corpus, a.pose_blend)?;
         print!("{}", markdown(&r));
         results.push(r);
     }

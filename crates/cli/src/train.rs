@@ -64,6 +64,29 @@ pub struct Args {
     pub validation: f64,
     #[arg(long, default_value_t = 1234)]
     pub seed: u64,
+    /// Loss weight of the four paws' position and velocity outputs (24 of
+    /// the 363; the others weigh 1). The validation loss stays unweighted.
+    #[arg(long, default_value_t = 1.0)]
+    pub paw_weight: f32,
+    /// Standard deviation of Gaussian noise added to the normalised inputs of training rows.
+    #[arg(long, default_value_t = 0.0)]
+    pub input_noise: f32,
+}
+
+/// Output weights with `paw` on the paws' position and velocity values
+/// (empty when `paw` is 1: the plain loss).
+fn paw_weights(paw: f32) -> Vec<f32> {
+    if paw == 1.0 {
+        return Vec::new();
+    }
+    let paws = motion::skeleton::mann::PAWS;
+    motion::features::output_names()
+        .iter()
+        .map(|n| {
+            let paw_value = n.group == "joint" && paws.contains(&n.item) && matches!(n.field, "position" | "velocity");
+            if paw_value { paw } else { 1.0 }
+        })
+        .collect()
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -98,6 +121,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         },
         validation_fraction: a.validation,
         seed: a.seed,
+        output_weights: paw_weights(a.paw_weight),
+        input_noise: a.input_noise,
         ..Default::default()
     };
     let mut trainer = if a.resume {
@@ -270,5 +295,20 @@ mod tests {
         let c = portable_command(args.map(String::from));
         assert_eq!(c, "mann train ds -o dog.safetensors --epochs 3 --output=m.safetensors");
         assert_eq!(file_name(std::path::Path::new("a/b/")), "b");
+    }
+
+    #[test]
+    fn the_paw_weight_lands_on_the_paws_position_and_velocity_only() {
+        assert!(paw_weights(1.0).is_empty(), "weight 1 is the plain loss");
+        let w = paw_weights(3.0);
+        let names = motion::features::output_names();
+        assert_eq!(w.len(), names.len());
+        assert_eq!(w.iter().filter(|&&v| v == 3.0).count(), 24, "4 paws × (position, velocity) × 3");
+        for (n, v) in names.iter().zip(&w) {
+            let s = n.to_string();
+            let paw = (s.contains("HandSite]") || s.contains("FootSite]"))
+                && (s.contains(".position.") || s.contains(".velocity."));
+            assert_eq!(*v == 3.0, paw, "{s}");
+        }
     }
 }

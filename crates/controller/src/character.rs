@@ -80,11 +80,16 @@ pub struct CharacterOptions {
     /// Show bones with the skeleton's lengths (directions from the network).
     pub fixed_bone_lengths: bool,
     pub post: PostSettings,
+    /// Weight of the predicted position in the network's own pose state:
+    /// each joint becomes lerp(old + velocity·dt, predicted, `pose_blend`)
+    /// (0: velocities integrated only, 1: predicted positions only;
+    /// default [`POSE_BLEND`](constants::POSE_BLEND), the original's 0.5).
+    pub pose_blend: f32,
 }
 
 impl Default for CharacterOptions {
     fn default() -> Self {
-        CharacterOptions { ik: true, fixed_bone_lengths: true, post: PostSettings::default() }
+        CharacterOptions { ik: true, fixed_bone_lengths: true, post: PostSettings::default(), pose_blend: POSE_BLEND }
     }
 }
 
@@ -600,14 +605,16 @@ impl Character {
         }
     }
 
-    /// The network's pose: each joint half its integrated velocity, half the
-    /// predicted position; axes and velocities as predicted.
+    /// The network's pose: each joint its integrated velocity blended with
+    /// the predicted position (by `pose_blend`, half and half by default);
+    /// axes and velocities as predicted.
     fn integrate_pose(&mut self, current_root: &RootFrame, predicted: &[JointPose; JOINTS]) {
         self.net_prev_positions = self.net.positions;
+        let blend = self.options.pose_blend.clamp(0.0, 1.0);
         let n = &mut self.net;
         for (j, local) in predicted.iter().enumerate() {
             let world = features::joint_from_local(current_root, local);
-            n.positions[j] = (n.positions[j] + world.velocity / FPS).lerp(world.position, POSE_BLEND);
+            n.positions[j] = (n.positions[j] + world.velocity / FPS).lerp(world.position, blend);
             n.forwards[j] = world.forward.try_normalize().unwrap_or(n.forwards[j]);
             n.ups[j] = world.up.try_normalize().unwrap_or(n.ups[j]);
             n.velocities[j] = world.velocity;

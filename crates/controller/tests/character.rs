@@ -123,6 +123,26 @@ fn rollouts_are_deterministic() {
 }
 
 #[test]
+fn the_pose_blend_mixes_integrated_velocity_and_predicted_position() {
+    // Same state (reset with the default blend), then one step at three blends.
+    let s = ControlSignal { move_dir: Vec2::Y, turn: 0.0, gait: Gait::Trot, action: None };
+    let step = |blend: f32| {
+        let mut c = random_character(12);
+        assert_eq!(c.options().pose_blend, controller::constants::POSE_BLEND);
+        c.options_mut().pose_blend = blend;
+        c.step(&s);
+        c.network_joint_positions().to_vec()
+    };
+    let (integrated, predicted, quarter) = (step(0.0), step(1.0), step(0.25));
+    let apart: f32 = integrated.iter().zip(&predicted).map(|(a, b)| (*a - *b).length()).sum();
+    assert!(apart > 1e-3, "velocity and position predictions of an untrained net disagree ({apart})");
+    for j in 0..27 {
+        let want = integrated[j].lerp(predicted[j], 0.25);
+        assert!((quarter[j] - want).length() < 1e-5, "joint {j}: {} vs {want}", quarter[j]);
+    }
+}
+
+#[test]
 fn ik_and_bone_length_switches_change_only_the_display() {
     let mut a = random_character(11);
     let mut b = random_character(11);

@@ -219,14 +219,28 @@ pub fn forward(p: &MannParameters, x: &[f32], rows: usize, masks: &MaskView<'_>,
 /// of the whole batch when these rows are one thread's share of it, so that
 /// the shares' gradients add up to the batch mean's.
 pub fn loss(p: &MannParameters, y: &[f32], rows: usize, batch_rows: usize, ws: &mut Workspace) -> f32 {
+    weighted_loss(p, y, &[], rows, batch_rows, ws)
+}
+
+/// [`loss`] with a weight per output dimension, `mean(w·(ŷ − y)²)`
+/// (`weights` empty: all 1, the plain mean squared error).
+pub fn weighted_loss(
+    p: &MannParameters,
+    y: &[f32],
+    weights: &[f32],
+    rows: usize,
+    batch_rows: usize,
+    ws: &mut Workspace,
+) -> f32 {
     let o = p.config.outputs;
     let pred = &ws.s[2][..rows * o];
     let scale = 2.0 / (batch_rows * o) as f32;
     let mut sum = 0.0f64;
-    for ((d, &p), &t) in ws.d_s[..rows * o].iter_mut().zip(pred).zip(y) {
+    for (i, ((d, &p), &t)) in ws.d_s[..rows * o].iter_mut().zip(pred).zip(y).enumerate() {
         let e = p - t;
-        sum += (e * e) as f64;
-        *d = scale * e;
+        let w = if weights.is_empty() { 1.0 } else { weights[i % o] };
+        sum += (w * e * e) as f64;
+        *d = scale * w * e;
     }
     (sum / (rows * o) as f64) as f32
 }

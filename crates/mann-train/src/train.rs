@@ -31,6 +31,15 @@ pub struct TrainConfig {
     /// Share of rows held out (as whole clips) for validation.
     pub validation_fraction: f64,
     pub seed: u64,
+    /// Loss weight of each output dimension (empty: all 1). Training
+    /// minimises `mean(w·(ŷ − y)²)`; the validation loss stays the plain
+    /// mean squared error, so runs with different weights compare.
+    #[serde(default)]
+    pub output_weights: Vec<f32>,
+    /// Standard deviation of Gaussian noise added to every normalised input
+    /// of a training row (0: none; validation rows are never noised).
+    #[serde(default)]
+    pub input_noise: f32,
 }
 
 impl Default for TrainConfig {
@@ -47,6 +56,8 @@ impl Default for TrainConfig {
             optimizer: AdamWrConfig::default(),
             validation_fraction: 0.1,
             seed: 1234,
+            output_weights: Vec::new(),
+            input_noise: 0.0,
         }
     }
 }
@@ -61,6 +72,14 @@ impl TrainConfig {
         }
         if !(self.keep_prob > 0.0 && self.keep_prob <= 1.0) {
             return bad(format!("keep probability {} is not in (0, 1]", self.keep_prob));
+        }
+        if !self.output_weights.iter().all(|w| w.is_finite() && *w >= 0.0 && *w <= 1e6)
+            || (!self.output_weights.is_empty() && self.output_weights.iter().all(|w| *w == 0.0))
+        {
+            return bad("output weights must be finite, in [0, 10⁶], and not all zero".into());
+        }
+        if !(self.input_noise.is_finite() && (0.0..=10.0).contains(&self.input_noise)) {
+            return bad(format!("input noise {} is not in [0, 10]", self.input_noise));
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {
             return bad(format!("validation share {} is not in [0, 1)", self.validation_fraction));
@@ -82,6 +101,15 @@ impl TrainConfig {
         }
         Ok(())
     }
+}
+
+/// Output weights, if given, must name every output dimension.
+fn check_weights(config: &TrainConfig, outputs: usize) -> Result<(), TrainError> {
+    let n = config.output_weights.len();
+    if n != 0 && n != outputs {
+        return Err(TrainError::Config(format!("{n} output weights for {outputs} output dimensions")));
+    }
+    Ok(())
 }
 
 /// Lengths of the trainable tensors of `c` (in `TRAINABLE_NAMES` order),
@@ -193,6 +221,7 @@ impl Trainer {
             gating_indices: config.gating_indices.clone(),
         };
         model.validate().map_err(|e| TrainError::Config(format!("network: {e}")))?;
+        check_weights(&config, data.outputs)?;
         let split = data.split(config.validation_fraction, config.seed)?;
         if split.train.is_empty() {
             return Err(TrainError::Dataset("no training rows".into()));
@@ -369,6 +398,8 @@ impl Trainer {
                 let n = chunk.len();
                 let masks = Masks::sample(&c, b, cfg.keep_prob, &mut masks_rng);
                 let (params, x, y, fused) = (&self.params, &self.x, &self.y, self.fused);
+                // Noise per row and batch position, so it does not depend on the thread count.
+                let noise_seed = rng.state ^ (i as u64).wrapping_mul(0xA24B_AED4_963E_E407);
                 let used = n.div_ceil(share);
                 let loss_sum: f64 = self.pool.install(|| {
                     use rayon::prelude::*;
@@ -380,9 +411,17 @@ impl Trainer {
                             let m = rows.len();
                             gather(x, c.inputs, rows, &mut w.x);
                             gather(y, c.outputs, rows, &mut w.y);
+                            if cfg.input_noise > 0.0 {
+                                for (r, row) in w.x[..m * c.inputs].chunks_exact_mut(c.inputs).enumerate() {
+                                    let at = (t * share + r) as u64;
+                                    let mut g = Rng::new(noise_seed ^ at.wrapping_mul(0x9FB2_1C65_1E98_DF25));
+                                    row.iter_mut().for_each(|v| *v += cfg.input_noise * g.normal());
+                                }
+                            }
                             let view = masks.view(&c, t * share..t * share + m);
                             network::forward(params, &w.x[..m * c.inputs], m, &view, &mut w.ws);
-                            let l = network::loss(params, &w.y[..m * c.outputs], m, n, &mut w.ws);
+                            let (wy, weights) = (&w.y[..m * c.outputs], &cfg.output_weights);
+                            let l = network::weighted_loss(params, wy, weights, m, n, &mut w.ws);
                             network::backward_impl(params, m, &view, &mut w.ws, &mut w.grads, !fused);
                             l as f64 * m as f64
                         })
@@ -541,6 +580,7 @@ impl Trainer {
             Ok(v.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
         };
         state.config.validate().map_err(|e| file_err(e.to_string()))?;
+        check_weights(&state.config, data.outputs).map_err(|e| file_err(e.to_string()))?;
         state.model.validate().map_err(|e| file_err(e.to_string()))?;
         if (state.model.experts, state.model.hidden) != (state.config.experts, state.config.hidden) {
             return Err(file_err("the model sizes disagree with the training settings".into()));

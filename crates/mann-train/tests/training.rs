@@ -35,6 +35,8 @@ fn config(epochs: usize) -> TrainConfig {
         optimizer: mann_train::AdamWrConfig { learning_rate: 3e-3, ..Default::default() },
         validation_fraction: 0.2,
         seed: 9,
+        output_weights: vec![],
+        input_noise: 0.0,
     }
 }
 
@@ -166,4 +168,64 @@ fn fused_expert_update_matches_the_general_one() {
         let (va, vb) = (general.validation_loss().unwrap(), fused.validation_loss().unwrap());
         assert!((va - vb).abs() < 1e-3 * va.max(1e-3), "{threads} threads: {va} vs {vb}");
     }
+}
+
+/// Mean squared error of output `dim` on the validation rows, in units of
+/// that output's variance (the runtime network, denormalised outputs).
+fn held_out_error(t: &Trainer, data: &Dataset, dim: usize) -> f32 {
+    let net = Mann::new(t.params(), Precision::F32).unwrap();
+    let (mut y, mut g, mut s) = (vec![0.0; data.outputs], vec![0.0; 3], net.scratch());
+    let rows = t.validation_rows_list();
+    let std = t.params().y_std[dim];
+    let mut sum = 0.0;
+    for &r in rows {
+        net.evaluate(&data.x[r * data.inputs..(r + 1) * data.inputs], &mut y, &mut g, &mut s).unwrap();
+        sum += ((y[dim] - data.y[r * data.outputs + dim]) / std).powi(2);
+    }
+    sum / rows.len() as f32
+}
+
+#[test]
+fn output_weights_decide_which_outputs_are_learnt() {
+    let data = toy();
+    let stop = AtomicBool::new(false);
+    let train = |weights: Vec<f32>| {
+        let mut t = Trainer::new(TrainConfig { output_weights: weights, ..config(8) }, &data).unwrap();
+        t.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+        t
+    };
+    let plain = train(vec![]);
+    let ignored = train(vec![1.0, 1.0, 1.0, 1.0, 0.0]);
+    let (learnt, unlearnt) = (held_out_error(&plain, &data, 4), held_out_error(&ignored, &data, 4));
+    assert!(learnt < 0.5, "output 4 is learnt with weight 1 ({learnt})");
+    assert!(unlearnt > 2.0 * learnt, "weight 0 leaves output 4 unlearnt ({unlearnt} vs {learnt})");
+    assert!(held_out_error(&ignored, &data, 0) < 0.5, "the other outputs are still learnt");
+    // The validation loss stays the plain mean squared error over all outputs.
+    assert!(ignored.validation_loss().unwrap() > plain.validation_loss().unwrap());
+    // A weight per output, or none.
+    let e = Trainer::new(TrainConfig { output_weights: vec![1.0; 4], ..config(1) }, &data).err().unwrap();
+    assert!(e.to_string().contains("4 output weights for 5"), "{e}");
+    assert!(Trainer::new(TrainConfig { output_weights: vec![0.0; 5], ..config(1) }, &data).is_err());
+    assert!(Trainer::new(TrainConfig { output_weights: vec![f32::NAN; 5], ..config(1) }, &data).is_err());
+}
+
+#[test]
+fn input_noise_is_reproducible_and_survives_a_resume() {
+    let data = toy();
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("n.checkpoint.safetensors");
+    let stop = AtomicBool::new(false);
+    let noisy = || TrainConfig { input_noise: 0.3, ..config(3) };
+    let mut clean = Trainer::new(config(3), &data).unwrap();
+    clean.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+    let mut straight = Trainer::new(noisy(), &data).unwrap();
+    straight.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+    assert_ne!(straight.params(), clean.params(), "noise changes what is learnt");
+    let mut first = Trainer::new(noisy(), &data).unwrap();
+    assert!(!first.train(Some(30), &stop, |_| {}, |_| Ok(())).unwrap());
+    first.save_checkpoint(&ckpt).unwrap();
+    let mut resumed = Trainer::resume(&ckpt, &data).unwrap();
+    resumed.train(None, &stop, |_| {}, |_| Ok(())).unwrap();
+    assert_eq!(resumed.params(), straight.params(), "the same noise after a resume");
+    assert!(Trainer::new(TrainConfig { input_noise: -1.0, ..config(1) }, &data).is_err());
 }
