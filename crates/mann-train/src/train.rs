@@ -212,26 +212,11 @@ pub const NO_PHASE_HELP: &str = "a PFNN needs the phase of every row (phase.f32 
     listed as `phase_file` in manifest.json); `mann dataset` writes it: build the dataset again with it";
 
 /// The dataset's phase column (rows × 2: phase in [0, 1), increment per
-/// frame), checked, for a PFNN.
+/// frame) for a PFNN; its size and values are `Dataset::validate`'s checks.
 fn phase_of(data: &Dataset) -> Result<&[f32], TrainError> {
     let Some(phase) = data.phase.as_deref() else {
         return Err(TrainError::Dataset(format!("no phase: {NO_PHASE_HELP}")));
     };
-    let n = data.rows();
-    if phase.len() != n * 2 {
-        return Err(TrainError::Dataset(format!(
-            "the phase has {} values; expected 2 for each of the {n} rows",
-            phase.len()
-        )));
-    }
-    for (r, pv) in phase.chunks_exact(2).enumerate() {
-        if !(0.0..1.0).contains(&pv[0]) {
-            return Err(TrainError::Dataset(format!("phase row {r} is {}: not in [0, 1)", pv[0])));
-        }
-        if !(pv[1].is_finite() && pv[1].abs() <= crate::MAX_ABS_ROW_VALUE) {
-            return Err(TrainError::Dataset(format!("phase increment of row {r} is {}: not a finite number", pv[1])));
-        }
-    }
     Ok(phase)
 }
 

@@ -146,7 +146,7 @@ fn bad_phase_rows_and_settings_are_named() {
     assert!(e.contains("row 42") && e.contains("[0, 1)"), "{e}");
     let mut data = toy();
     data.phase.as_mut().unwrap().pop();
-    assert!(Trainer::new(config(1), &data).err().unwrap().to_string().contains("2 for each"));
+    assert!(Trainer::new(config(1), &data).err().unwrap().to_string().contains("expected 2 a row"));
     let e = Trainer::new(TrainConfig { experts: 8, ..config(1) }, &toy()).err().unwrap().to_string();
     assert!(e.contains("4 control points"), "{e}");
 }
