@@ -12,6 +12,10 @@
 //! A path from the environment that does not exist is an error naming the
 //! variable, never a silent fall-back to the built-in one.
 //!
+//! The default evaluation scripts of `mann eval` (`assets/scripts/eval`)
+//! are built in as well ([`EVAL_SCRIPTS`], [`TERRAIN_EVAL_SCRIPTS`]);
+//! `--scripts` / `--terrain-scripts` override them.
+//!
 //! The bytes live in this one small crate, used only by the two binaries,
 //! so that the libraries and their test binaries stay 22 MB lighter.
 
@@ -26,6 +30,46 @@ use mann_core::io::LoadOptions;
 pub static MODEL: &[u8] = include_bytes!("../../../assets/models/dog.safetensors");
 /// The built-in character's bytes (`assets/dog.glb`).
 pub static DOG: &[u8] = include_bytes!("../../../assets/dog.glb");
+
+/// The evaluation scripts `mann eval` runs by default, by file stem in
+/// name order: the `*.json` files of `assets/scripts/eval` (flat ground).
+/// `--scripts DIR` overrides them. A test keeps this list equal to the folder.
+pub static EVAL_SCRIPTS: EmbeddedScripts = EmbeddedScripts {
+    folder: "assets/scripts/eval",
+    scripts: &[
+        ("actions", include_str!("../../../assets/scripts/eval/actions.json")),
+        ("gaits", include_str!("../../../assets/scripts/eval/gaits.json")),
+        ("jump", include_str!("../../../assets/scripts/eval/jump.json")),
+        ("steer", include_str!("../../../assets/scripts/eval/steer.json")),
+    ],
+};
+
+/// The scripts of `mann eval --terrain` (`assets/scripts/eval/terrain`);
+/// `--terrain-scripts DIR` overrides them.
+pub static TERRAIN_EVAL_SCRIPTS: EmbeddedScripts = EmbeddedScripts {
+    folder: "assets/scripts/eval/terrain",
+    scripts: &[
+        ("canter", include_str!("../../../assets/scripts/eval/terrain/canter.json")),
+        ("ramp", include_str!("../../../assets/scripts/eval/terrain/ramp.json")),
+        ("trot", include_str!("../../../assets/scripts/eval/terrain/trot.json")),
+        ("walk", include_str!("../../../assets/scripts/eval/terrain/walk.json")),
+    ],
+};
+
+/// A folder of control scripts (JSON text) built into the binary.
+#[derive(Debug)]
+pub struct EmbeddedScripts {
+    /// The workspace folder they were copied from.
+    pub folder: &'static str,
+    /// (file stem, JSON text), in name order.
+    pub scripts: &'static [(&'static str, &'static str)],
+}
+
+impl fmt::Display for EmbeddedScripts {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "built-in scripts ({})", self.folder)
+    }
+}
 
 /// The two things a run needs and can take from outside.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -257,6 +301,26 @@ mod tests {
         let file = renderer::Model::load(root.join(Asset::Character.builtin_file())).unwrap();
         assert_eq!(dog.nodes.len(), file.nodes.len());
         assert_eq!(dog.primitives[0].vertices.len(), file.primitives[0].vertices.len());
+    }
+
+    #[test]
+    fn the_built_in_eval_scripts_are_the_workspace_folders() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        for embedded in [&EVAL_SCRIPTS, &TERRAIN_EVAL_SCRIPTS] {
+            let dir = root.join(embedded.folder);
+            let mut files: Vec<(String, String)> = std::fs::read_dir(&dir)
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.extension().is_some_and(|x| x == "json"))
+                .map(|p| (p.file_stem().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).unwrap()))
+                .collect();
+            files.sort();
+            let built_in: Vec<(String, String)> =
+                embedded.scripts.iter().map(|(n, t)| (n.to_string(), t.to_string())).collect();
+            // A script added to (or removed from) the folder must be added here too.
+            assert_eq!(built_in, files, "{}", dir.display());
+        }
+        assert_eq!(EVAL_SCRIPTS.to_string(), "built-in scripts (assets/scripts/eval)");
     }
 
     #[test]

@@ -23,7 +23,7 @@ pub struct Args {
     /// Models to evaluate (files or AI4Animation folders; repeatable) [default: $MANN_MODEL, else the built-in dog model].
     #[arg(long)]
     pub model: Vec<PathBuf>,
-    /// Folder of evaluation scripts [default: assets/scripts/eval of this workspace].
+    /// Folder of evaluation scripts [default: the built-in copies of assets/scripts/eval].
     #[arg(long)]
     pub scripts: Option<PathBuf>,
     /// Real key poses [default: $MANN_SHARED_DATA/poses/reference-poses.json].
@@ -46,7 +46,7 @@ pub struct Args {
     /// terrain scripts on it and on flat ground.
     #[command(flatten)]
     pub terrain: TerrainArgs,
-    /// Folder of the terrain scripts [default: assets/scripts/eval/terrain of this workspace].
+    /// Folder of the terrain scripts [default: the built-in copies of assets/scripts/eval/terrain].
     #[arg(long, requires = "terrain")]
     pub terrain_scripts: Option<PathBuf>,
 }
@@ -545,7 +545,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.terrain.terrain.is_some() {
         return crate::terrain_eval::run(&a);
     }
-    let scripts = read_scripts(a.scripts.as_deref(), "assets/scripts/eval")?;
+    let (scripts, from) = read_scripts(a.scripts.as_deref(), &mann_builtin::EVAL_SCRIPTS)?;
     let references = match a
         .reference_poses
         .clone()
@@ -566,7 +566,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let corpus = stances::default_corpus_table(a.corpus_minutes, a.corpus_seed).to_json();
     let mut results = Vec::new();
     for m in &models {
-        tracing::info!("evaluating {} on {} scripts and {} s of random input", m, scripts.len(), a.long_run_s);
+        tracing::info!(
+            "evaluating {} on {} scripts from {from} and {} s of random input",
+            m,
+            scripts.len(),
+            a.long_run_s
+        );
         let r = evaluate_model(m, &scripts, references.as_ref(), a.long_run_s, &corpus)?;
         print!("{}", markdown(&r));
         results.push(r);
@@ -579,15 +584,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 }
 
 /// The `*.json` control scripts of `dir`, by file stem in name order;
-/// without `dir`, the workspace's `default` folder (beside the sources when
-/// run from a checkout, else relative to the current directory).
-pub(crate) fn read_scripts(dir: Option<&Path>, default: &str) -> anyhow::Result<Vec<(String, Script)>> {
-    let dir = dir.map(Path::to_path_buf).unwrap_or_else(|| {
-        let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(default);
-        if ws.exists() { ws } else { PathBuf::from(default) }
-    });
-    let entries =
-        std::fs::read_dir(&dir).with_context(|| format!("cannot read the script folder {}", dir.display()))?;
+/// without `dir`, the copies built into the binary (`mann_builtin`), so an
+/// installed `mann eval` runs from any folder. Also says where they came from.
+pub(crate) fn read_scripts(
+    dir: Option<&Path>,
+    built_in: &mann_builtin::EmbeddedScripts,
+) -> anyhow::Result<(Vec<(String, Script)>, String)> {
+    let Some(dir) = dir else {
+        let mut scripts = Vec::new();
+        for (name, text) in built_in.scripts {
+            let script = Script::from_json_str(text)
+                .with_context(|| format!("the built-in script {}/{name}.json", built_in.folder))?;
+            scripts.push((name.to_string(), script));
+        }
+        return Ok((scripts, built_in.to_string()));
+    };
+    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read the script folder {}", dir.display()))?;
     let mut paths: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "json"))
@@ -601,5 +613,5 @@ pub(crate) fn read_scripts(dir: Option<&Path>, default: &str) -> anyhow::Result<
     if scripts.is_empty() {
         bail!("{}: no *.json scripts", dir.display());
     }
-    Ok(scripts)
+    Ok((scripts, dir.display().to_string()))
 }

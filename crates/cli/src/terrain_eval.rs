@@ -362,7 +362,7 @@ fn markdown(r: &Value, terrain: &str) -> String {
 /// The terrain evaluation (`mann eval --terrain …`).
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let Some(terrain) = a.terrain.load()? else { bail!("--terrain: no terrain given") };
-    let scripts = crate::eval::read_scripts(a.terrain_scripts.as_deref(), "assets/scripts/eval/terrain")?;
+    let (scripts, from) = crate::eval::read_scripts(a.terrain_scripts.as_deref(), &mann_builtin::TERRAIN_EVAL_SCRIPTS)?;
     let models: Vec<_> = if a.model.is_empty() {
         vec![crate::assets::model_source(None)]
     } else {
@@ -370,7 +370,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     };
     let mut results = Vec::new();
     for m in &models {
-        tracing::info!("evaluating {} on {} with {} scripts", m, a.terrain.describe(), scripts.len());
+        tracing::info!("evaluating {} on {} with {} scripts from {from}", m, a.terrain.describe(), scripts.len());
         let r = evaluate_model(m, &terrain, &scripts)?;
         print!("{}", markdown(&r, &a.terrain.describe()));
         results.push(r);
