@@ -18,7 +18,7 @@ use winit::window::{Window, WindowId};
 
 use crate::Args;
 use crate::camera_rig::{CameraPreset, CameraRig, Subject};
-use crate::gfx::{Drawn, EguiFrame, Gfx, Scene};
+use crate::gfx::{self, Drawn, EguiFrame, Gfx, Scene};
 use crate::panels::{Panels, Requests, StatusLine, ViewOptions};
 use crate::sim::{self, Sim};
 use controller::Key;
@@ -226,6 +226,7 @@ impl App {
         let view = &mut self.panels.view;
         (view.render, view.render_note, view.max_samples) =
             (gfx.render_settings(), gfx.render_note.clone(), gfx.max_samples());
+        view.panel_hz = self.args.panel_hz.unwrap_or_else(|| gfx.default_panel_hz());
         let mut gfx = gfx;
         gfx.take_panel_fill(&self.egui_ctx);
         let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
@@ -285,13 +286,9 @@ impl App {
         let output = ctx.run_ui(input, |ui| requests = self.panels.ui(ui, &mut self.sim, &mut self.camera));
         let w = self.window.as_mut().expect("window exists");
         w.gfx.set_render_settings(self.panels.view.render);
+        w.gfx.set_panel_hz(self.panels.view.panel_hz);
         w.egui.handle_platform_output(&w.gfx.window, output.platform_output);
         let pixels_per_point = output.pixels_per_point;
-        let jobs = ctx.tessellate(output.shapes, pixels_per_point);
-        let egui_frame = EguiFrame { jobs, textures: output.textures_delta, pixels_per_point };
-        let ui_done = Instant::now();
-
-        build_lines(&mut self.lines, &self.sim, &self.panels.view.options, &self.paws);
         let vp = self.panels.viewport.rect;
         let viewport_px = if vp.is_positive() {
             [
@@ -303,6 +300,20 @@ impl App {
         } else {
             [0.0, 0.0, wpx as f32, hpx as f32]
         };
+        let due = self.args.exit_after_s.is_some_and(|t| self.sim.time_s >= t as f64);
+        let screenshot = if due { self.args.screenshot.as_deref() } else { None };
+        // Between redraws of the panels only the shapes over the scene are
+        // tessellated and drawn (`Gfx::panels_due`); a screenshot shows them fresh.
+        let panels = screenshot.is_some() || w.gfx.panels_due(gfx::visible_rect(viewport_px));
+        let mut shapes = output.shapes;
+        if !panels {
+            shapes.retain(|s| gfx::over_viewport(s.clip_rect, vp));
+        }
+        let jobs = ctx.tessellate(shapes, pixels_per_point);
+        let egui_frame = EguiFrame { jobs, textures: output.textures_delta, pixels_per_point, viewport: vp, panels };
+        let ui_done = Instant::now();
+
+        build_lines(&mut self.lines, &self.sim, &self.panels.view.options, &self.paws);
         let root = self.sim.character.root_position();
         let scene = Scene {
             camera: &self.camera.camera,
@@ -312,8 +323,6 @@ impl App {
             lines: &self.lines,
             focus: Vec3::new(root.x, self.ground_y + 0.35, root.z),
         };
-        let due = self.args.exit_after_s.is_some_and(|t| self.sim.time_s >= t as f64);
-        let screenshot = if due { self.args.screenshot.as_deref() } else { None };
         let drawn = w.gfx.draw(&scene, egui_frame, screenshot)?;
         if matches!(drawn, Drawn::Frame) {
             if self.stats.frames > 0 {

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Instant;
 
 use anyhow::{Context as _, anyhow};
 use glam::{Mat4, Vec3};
@@ -26,6 +27,38 @@ pub struct EguiFrame {
     pub jobs: Vec<egui::ClippedPrimitive>,
     pub textures: egui::TexturesDelta,
     pub pixels_per_point: f32,
+    /// The scene's viewport (egui points): shapes over it are drawn every
+    /// frame, the others (the panels) may come from the panel cache.
+    pub viewport: egui::Rect,
+    /// `jobs` hold the panels too (redraw the cache), not only the shapes
+    /// over the viewport (see [`Gfx::panels_due`]).
+    pub panels: bool,
+}
+
+/// Whether an egui shape or primitive with this clip rectangle is drawn
+/// over the scene's viewport (else it lies on the panels beside it).
+pub fn over_viewport(clip: egui::Rect, viewport: egui::Rect) -> bool {
+    clip.intersect(viewport).is_positive()
+}
+
+/// The part of the window the scene is drawn in, in whole pixels, from the
+/// viewport in physical pixels (min x, min y, max x, max y).
+pub fn visible_rect(viewport_px: [f32; 4]) -> [u32; 4] {
+    let [x0, y0, x1, y1] = viewport_px;
+    [x0.max(0.0).floor() as u32, y0.max(0.0).floor() as u32, x1.max(0.0).ceil() as u32, y1.max(0.0).ceil() as u32]
+}
+
+/// The panels as last rasterised: on a software rasteriser egui's panels
+/// (text, plots) cost about as much as the scene, so they are redrawn into
+/// this texture only a few times a second and copied into every frame
+/// around the scene (a copy is a memcpy; shapes over the viewport are drawn
+/// every frame on top).
+struct PanelCache {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    /// The visible rectangle the panels were drawn around.
+    around: [u32; 4],
+    drawn_at: Option<Instant>,
 }
 
 /// The scene of one frame.
@@ -73,7 +106,18 @@ pub struct Gfx {
     panel_fill: Vec3,
     /// The adapter is a software rasteriser (lavapipe, WARP, …).
     software: bool,
+    /// Seconds between redraws of the panels (0: every frame; see [`PanelCache`]).
+    panel_period_s: f32,
+    /// The surface can be copied into (the panel cache needs it).
+    can_copy_in: bool,
+    panel_cache: Option<PanelCache>,
+    /// The egui primitives' clip rectangles while some are hidden for a pass.
+    clips: Vec<egui::Rect>,
 }
+
+/// How often the panels are redrawn on a software rasteriser by default:
+/// the plots still move smoothly, and most frames only copy them.
+pub const SOFTWARE_PANEL_HZ: f32 = 15.0;
 
 impl Gfx {
     /// Opens the GPU for `window` and binds `character` to the network's
@@ -103,6 +147,10 @@ impl Gfx {
         }
         let info = gpu.adapter.get_info();
         let software = renderer::is_software_adapter(&info);
+        let can_copy_in = software && caps.usages.contains(wgpu::TextureUsages::COPY_DST);
+        if can_copy_in {
+            surface.config.usage |= wgpu::TextureUsages::COPY_DST;
+        }
         if software {
             // A software rasteriser has no display refresh to wait for: waiting
             // for the previous present only idles the cores (measured: +2 fps on lavapipe).
@@ -139,6 +187,10 @@ impl Gfx {
             render_note,
             panel_fill: Vec3::ZERO,
             software,
+            panel_period_s: 0.0,
+            can_copy_in,
+            panel_cache: None,
+            clips: Vec::new(),
         })
     }
 
@@ -155,6 +207,33 @@ impl Gfx {
             // rasteriser pays for each one (measured: +2 fps on lavapipe).
             ctx.tessellation_options_mut(|o| o.feathering = false);
         }
+    }
+
+    /// How often the panels are redrawn by default: [`SOFTWARE_PANEL_HZ`] on
+    /// a software rasteriser, every frame (0) on a GPU.
+    pub fn default_panel_hz(&self) -> f32 {
+        if self.can_copy_in { SOFTWARE_PANEL_HZ } else { 0.0 }
+    }
+
+    /// Redraw the panels at most `hz` times a second (0: every frame, as
+    /// also where the surface cannot be copied into).
+    pub fn set_panel_hz(&mut self, hz: f32) {
+        self.panel_period_s = if hz > 0.0 && hz.is_finite() && self.can_copy_in { 1.0 / hz } else { 0.0 };
+        if self.panel_period_s == 0.0 {
+            self.panel_cache = None;
+        }
+    }
+
+    /// Whether this frame must draw the panels (else only the shapes over
+    /// the viewport need tessellating): always without the cache, else when
+    /// the cache is older than the period, another size, or was drawn
+    /// around another `visible` rectangle (see [`visible_rect`]).
+    pub fn panels_due(&self, visible: [u32; 4]) -> bool {
+        let Some(cache) = self.panel_cache.as_ref().filter(|_| self.panel_period_s > 0.0) else { return true };
+        let (w, h) = self.size_px();
+        cache.around != visible
+            || (cache.texture.width(), cache.texture.height()) != (w, h)
+            || cache.drawn_at.is_none_or(|t| t.elapsed().as_secs_f32() >= self.panel_period_s)
     }
 
     /// The render settings in force (see [`Renderer::settings`]).
@@ -223,7 +302,7 @@ impl Gfx {
     /// Draws the scene and the panels; with `screenshot`, also writes the
     /// composited frame to that PNG before presenting it.
     pub fn draw(&mut self, scene: &Scene, egui: EguiFrame, screenshot: Option<&Path>) -> anyhow::Result<Drawn> {
-        let EguiFrame { jobs, mut textures, pixels_per_point } = egui;
+        let EguiFrame { mut jobs, mut textures, pixels_per_point, viewport, panels } = egui;
         self.present();
         let frame = match self.surface.acquire(&self.gpu.device) {
             Acquired::Frame(f) => f,
@@ -263,8 +342,7 @@ impl Gfx {
             ground: true,
         };
         // The panels cover the rest of the window: the scene is drawn where it is seen.
-        let [x0, y0, x1, y1] = scene.viewport_px;
-        let visible = [x0.max(0.0).floor() as u32, y0.max(0.0).floor() as u32, x1.ceil() as u32, y1.ceil() as u32];
+        let visible = visible_rect(scene.viewport_px);
         self.renderer.set_visible_rect(Some(visible), self.panel_fill);
         let device = &self.gpu.device;
         let queue = &self.gpu.queue;
@@ -278,6 +356,18 @@ impl Gfx {
         }
         let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [w, h], pixels_per_point };
         let extra = self.egui_renderer.update_buffers(device, queue, &mut encoder, &jobs, &screen);
+        if self.panel_period_s > 0.0 {
+            if panels {
+                let format = self.surface.format();
+                let cache = PanelCache::ensure(&mut self.panel_cache, device, format, w, h, visible);
+                let fill = self.panel_fill;
+                let target = PanelTarget { cache, fill, clips: &mut self.clips };
+                draw_panels(&self.egui_renderer, target, &mut encoder, &mut jobs, &screen, viewport, visible);
+            }
+            if let Some(cache) = &self.panel_cache {
+                copy_around(&mut encoder, &cache.texture, &frame.texture, cache.around);
+            }
+        }
         {
             let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("egui"),
@@ -369,6 +459,113 @@ fn drain(textures: &mut egui::TexturesDelta, renderer: &mut egui_wgpu::Renderer,
     }
     for id in textures.free.drain() {
         renderer.free_texture(&id);
+    }
+}
+
+impl PanelCache {
+    /// The cache for a `w`×`h` target (made or remade at that size).
+    fn ensure(
+        slot: &mut Option<PanelCache>,
+        device: &wgpu::Device,
+        format: wgpu::TextureFormat,
+        w: u32,
+        h: u32,
+        visible: [u32; 4],
+    ) -> &mut PanelCache {
+        if slot.as_ref().is_some_and(|c| (c.texture.width(), c.texture.height()) != (w, h)) {
+            *slot = None;
+        }
+        slot.get_or_insert_with(|| {
+            let texture = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("panel cache"),
+                size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            });
+            let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+            PanelCache { texture, view, around: visible, drawn_at: None }
+        })
+    }
+}
+
+/// Where [`draw_panels`] draws: the cache, the panels' fill (linear RGB)
+/// and a buffer for the primitives' clip rectangles.
+struct PanelTarget<'a> {
+    cache: &'a mut PanelCache,
+    fill: Vec3,
+    clips: &'a mut Vec<egui::Rect>,
+}
+
+/// Rasterises the primitives beside the viewport into the panel cache
+/// (cleared to the panels' fill), and leaves in `jobs` only those over the
+/// viewport for the window pass: a hidden primitive gets an empty clip
+/// rectangle, which egui-wgpu skips while keeping its buffers in step.
+fn draw_panels(
+    egui_renderer: &egui_wgpu::Renderer,
+    target: PanelTarget,
+    encoder: &mut wgpu::CommandEncoder,
+    jobs: &mut [egui::ClippedPrimitive],
+    screen: &egui_wgpu::ScreenDescriptor,
+    viewport: egui::Rect,
+    visible: [u32; 4],
+) {
+    let PanelTarget { cache, fill, clips } = target;
+    clips.clear();
+    clips.extend(jobs.iter().map(|j| j.clip_rect));
+    for j in jobs.iter_mut() {
+        if over_viewport(j.clip_rect, viewport) {
+            j.clip_rect = egui::Rect::ZERO;
+        }
+    }
+    let clear = wgpu::Color { r: fill.x as f64, g: fill.y as f64, b: fill.z as f64, a: 1.0 };
+    let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some("egui panels"),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: &cache.view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations { load: wgpu::LoadOp::Clear(clear), store: wgpu::StoreOp::Store },
+        })],
+        depth_stencil_attachment: None,
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    });
+    egui_renderer.render(&mut pass.forget_lifetime(), jobs, screen);
+    for (j, clip) in jobs.iter_mut().zip(clips.iter()) {
+        j.clip_rect = if over_viewport(*clip, viewport) { *clip } else { egui::Rect::ZERO };
+    }
+    cache.around = visible;
+    cache.drawn_at = Some(Instant::now());
+}
+
+/// Copies everything of `from` outside the rectangle `around` (min x, min y,
+/// max x, max y) into `to` (same size and format).
+fn copy_around(encoder: &mut wgpu::CommandEncoder, from: &wgpu::Texture, to: &wgpu::Texture, around: [u32; 4]) {
+    let (w, h) = (to.width().min(from.width()), to.height().min(from.height()));
+    let [x0, y0, x1, y1] = [around[0].min(w), around[1].min(h), around[2].min(w), around[3].min(h)];
+    // Left and right strips at full height, above and below the rectangle between them.
+    for [x, y, cw, ch] in
+        [[0, 0, x0, h], [x1, 0, w - x1, h], [x0, 0, x1.saturating_sub(x0), y0], [x0, y1, x1.saturating_sub(x0), h - y1]]
+    {
+        if cw == 0 || ch == 0 {
+            continue;
+        }
+        let at = |texture| wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d { x, y, z: 0 },
+            aspect: wgpu::TextureAspect::All,
+        };
+        encoder.copy_texture_to_texture(
+            at(from),
+            at(to),
+            wgpu::Extent3d { width: cw, height: ch, depth_or_array_layers: 1 },
+        );
     }
 }
 

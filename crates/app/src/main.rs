@@ -43,6 +43,11 @@ pub struct Args {
     /// lavapipe, full ones on a GPU), low or high. The View panel changes them live.
     #[arg(long, default_value = "auto")]
     pub quality: renderer::Quality,
+    /// Redraw the panels at most this many times a second, copying them into
+    /// the frames between (0: every frame) [default: 15 on a software
+    /// rasteriser, 0 on a GPU]. The View panel changes it live.
+    #[arg(long, value_parser = parse_panel_hz)]
+    pub panel_hz: Option<f32>,
     /// Window size, WIDTHxHEIGHT (logical pixels).
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),
@@ -72,6 +77,13 @@ impl Args {
     /// Where the character comes from: `--character`, else `MANN_CHARACTER`, else built in.
     pub fn character_source(&self) -> mann_builtin::Source {
         mann_builtin::Source::resolve(mann_builtin::Asset::Character, self.character.as_deref())
+    }
+}
+
+fn parse_panel_hz(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(hz) if hz.is_finite() && (0.0..=240.0).contains(&hz) => Ok(hz),
+        _ => Err(format!("panel rate '{s}' must be a number of redraws per second from 0 (every frame) to 240")),
     }
 }
 

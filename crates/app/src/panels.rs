@@ -255,11 +255,14 @@ pub struct ViewPanel {
     pub render_note: String,
     /// The most MSAA samples the window's format allows.
     pub max_samples: u32,
+    /// Panel redraws per second (0: every frame); between them the last
+    /// ones are copied into the frame (see `gfx::PanelCache`).
+    pub panel_hz: f32,
 }
 
 impl ViewPanel {
     pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, requests: &mut Requests) {
-        let Self { options, render, render_note, max_samples } = self;
+        let Self { options, render, render_note, max_samples, panel_hz } = self;
         ui.horizontal_wrapped(|ui| {
             ui.checkbox(&mut options.mesh, "mesh");
             ui.checkbox(&mut options.skeleton, "skeleton");
@@ -291,6 +294,10 @@ impl ViewPanel {
         }
         egui::CollapsingHeader::new("Rendering").id_salt("view rendering").default_open(false).show(ui, |ui| {
             render_settings_ui(ui, render, *max_samples);
+            ui.add(egui::Slider::new(panel_hz, 0.0..=60.0).step_by(1.0).text("panel redraws/s")).on_hover_text(
+                "0: every frame. Fewer: the panels are copied between redraws, which a software renderer \
+                 draws much faster (the scene keeps its own rate)",
+            );
         });
     }
 }
@@ -775,6 +782,39 @@ mod tests {
         pass(&ctx, &mut panels, &mut sim, &mut camera, vec![press(false, to)]);
         assert!(camera.camera.yaw_rad < yaw - 0.2, "dragging right orbits left: yaw {yaw} → {}", camera.camera.yaw_rad);
         assert_eq!(camera.preset(), CameraPreset::Free, "a drag in a preset is a free orbit");
+    }
+
+    #[test]
+    fn between_panel_redraws_little_is_left_to_draw_over_the_viewport() {
+        let Some(mut sim) = sim() else { return };
+        for _ in 0..120 {
+            sim.step();
+        }
+        let ctx = egui::Context::default();
+        let mut panels = Panels::new("model".into(), "character".into());
+        let mut camera = CameraRig::new(renderer::OrbitCamera::default());
+        pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new());
+        let input =
+            RawInput { screen_rect: Some(Rect::from_min_size(Pos2::ZERO, vec2(1280.0, 720.0))), ..RawInput::default() };
+        let output = ctx.run_ui(input, |ui| {
+            panels.ui(ui, &mut sim, &mut camera);
+        });
+        let viewport = panels.viewport.rect;
+        let jobs = ctx.tessellate(output.shapes, 1.0);
+        let vertices = |over: bool| -> usize {
+            jobs.iter()
+                .filter(|j| crate::gfx::over_viewport(j.clip_rect, viewport) == over)
+                .map(|j| match &j.primitive {
+                    egui::epaint::Primitive::Mesh(m) => m.vertices.len(),
+                    egui::epaint::Primitive::Callback(_) => 0,
+                })
+                .sum()
+        };
+        let (beside, over) = (vertices(false), vertices(true));
+        // The panels (text, plot lines, footfall bars) are what the cache
+        // saves; over the viewport there is only its hint line.
+        assert!(beside > 5000, "panel vertices: {beside}");
+        assert!(over > 0 && over * 10 < beside, "over the viewport {over}, beside it {beside}");
     }
 
     #[test]
