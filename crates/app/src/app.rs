@@ -28,7 +28,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Everything the command line names is loaded before a window opens,
     // so a bad path is a plain error message.
     let (model_source, character_source) = (args.model_source(), args.character_source());
-    let model = sim::load_model_from(&model_source)?;
+    let model = sim::load_model_as(&model_source, args.precision)?;
     let character = mann_builtin::load_character(&character_source)
         .with_context(|| format!("loading character {character_source}"))?;
     let script = match &args.script {
@@ -380,7 +380,7 @@ impl App {
         if let Some(path) = requests.load_model {
             let source = mann_builtin::Source::from_text(mann_builtin::Asset::Model, &path.to_string_lossy());
             self.panels.files.status =
-                Some(match sim::load_model_from(&source).and_then(|m| self.sim.replace_model(m)) {
+                Some(match sim::load_model_as(&source, self.args.precision).and_then(|m| self.sim.replace_model(m)) {
                     Ok(()) => {
                         if let Some(w) = &mut self.window {
                             w.gfx.align_to_standing(self.sim.character.standing_world_matrices());

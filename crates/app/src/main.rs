@@ -48,6 +48,10 @@ pub struct Args {
     /// rasteriser, 0 on a GPU]. The View panel changes it live.
     #[arg(long, value_parser = parse_panel_hz)]
     pub panel_hz: Option<f32>,
+    /// Storage precision of the network's expert weights: f32, or f16 (half
+    /// the bytes to stream per step; the arithmetic stays f32).
+    #[arg(long, default_value = "f32")]
+    pub precision: mann_core::Precision,
     /// Window size, WIDTHxHEIGHT (logical pixels).
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),

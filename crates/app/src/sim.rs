@@ -48,11 +48,17 @@ pub struct LoadedModel {
 }
 
 /// Loads the model from where the command line, the environment or the
-/// built-in copy says (see `mann_builtin`).
+/// built-in copy says (see `mann_builtin`), its f32 expert weights kept in f32.
 pub fn load_model_from(source: &mann_builtin::Source) -> anyhow::Result<LoadedModel> {
+    load_model_as(source, mann_core::Precision::F32)
+}
+
+/// [`load_model_from`], the expert weights stored in `precision`
+/// (`--precision f16`: half the bytes to stream per step).
+pub fn load_model_as(source: &mann_builtin::Source, precision: mann_core::Precision) -> anyhow::Result<LoadedModel> {
     let Some(path) = source.path() else {
         let params = mann_builtin::load_model(source)?;
-        let mann = mann_core::Mann::new(&params, mann_core::Precision::F32)
+        let mann = mann_core::Mann::new(&params, precision)
             .with_context(|| format!("building the network of the {source}"))?;
         let name = source.asset().builtin_name().to_string();
         let [first_layer, _, _] = params.experts;
@@ -60,11 +66,15 @@ pub fn load_model_from(source: &mann_builtin::Source) -> anyhow::Result<LoadedMo
     };
     // A missing path says whether the flag or the environment named it.
     source.check_exists()?;
-    load_model(path)
+    load_model_with(path, precision)
 }
 
 /// Loads a project safetensors file or an AI4Animation parameter folder.
 pub fn load_model(path: &Path) -> anyhow::Result<LoadedModel> {
+    load_model_with(path, mann_core::Precision::F32)
+}
+
+fn load_model_with(path: &Path, precision: mann_core::Precision) -> anyhow::Result<LoadedModel> {
     if !path.exists() {
         anyhow::bail!(
             "no model at {}: pass --model with a project .safetensors file or an AI4Animation parameter folder",
@@ -72,7 +82,7 @@ pub fn load_model(path: &Path) -> anyhow::Result<LoadedModel> {
         );
     }
     let params = mann_core::io::load_model(path).with_context(|| format!("loading model {}", path.display()))?;
-    let mann = mann_core::Mann::new(&params, mann_core::Precision::F32)
+    let mann = mann_core::Mann::new(&params, precision)
         .with_context(|| format!("building the network of {}", path.display()))?;
     let file_bytes = if path.is_dir() {
         std::fs::read_dir(path).map(|d| d.filter_map(|e| e.ok()?.metadata().ok()).map(|m| m.len()).sum()).unwrap_or(0)
