@@ -464,14 +464,14 @@ fn drain(textures: &mut egui::TexturesDelta, renderer: &mut egui_wgpu::Renderer,
 
 impl PanelCache {
     /// The cache for a `w`×`h` target (made or remade at that size).
-    fn ensure(
-        slot: &mut Option<PanelCache>,
+    fn ensure<'a>(
+        slot: &'a mut Option<PanelCache>,
         device: &wgpu::Device,
         format: wgpu::TextureFormat,
         w: u32,
         h: u32,
         visible: [u32; 4],
-    ) -> &mut PanelCache {
+    ) -> &'a mut PanelCache {
         if slot.as_ref().is_some_and(|c| (c.texture.width(), c.texture.height()) != (w, h)) {
             *slot = None;
         }

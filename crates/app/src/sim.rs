@@ -49,6 +49,7 @@ pub struct LoadedModel {
 
 /// Loads the model from where the command line, the environment or the
 /// built-in copy says (see `mann_builtin`), its f32 expert weights kept in f32.
+#[cfg(test)]
 pub fn load_model_from(source: &mann_builtin::Source) -> anyhow::Result<LoadedModel> {
     load_model_as(source, mann_core::Precision::F32)
 }
@@ -70,6 +71,7 @@ pub fn load_model_as(source: &mann_builtin::Source, precision: mann_core::Precis
 }
 
 /// Loads a project safetensors file or an AI4Animation parameter folder.
+#[cfg(test)]
 pub fn load_model(path: &Path) -> anyhow::Result<LoadedModel> {
     load_model_with(path, mann_core::Precision::F32)
 }
