@@ -26,9 +26,15 @@ fn eval_runs_its_built_in_scripts_from_any_folder_and_scripts_overrides_them() {
     let tmp = tempfile::tempdir().unwrap();
     let quick = ["--long-run-s", "2", "--corpus-minutes", "0.3"];
 
-    let out =
-        mann().arg("eval").arg("--model").arg(&model).args(quick).args(["-o", "flat.json"]).current_dir(tmp.path());
-    let out = out.output().unwrap();
+    let out = mann()
+        .arg("eval")
+        .arg("--model")
+        .arg(&model)
+        .args(quick)
+        .args(["-o", "flat.json"])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(stderr(&out).contains("4 scripts from built-in scripts (assets/scripts/eval)"), "{}", stderr(&out));
     let report = json(&tmp.path().join("flat.json"));
