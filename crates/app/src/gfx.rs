@@ -117,7 +117,7 @@ pub struct Gfx {
 
 /// How often the panels are redrawn on a software rasteriser by default:
 /// the plots still move smoothly, and most frames only copy them.
-pub const SOFTWARE_PANEL_HZ: f32 = 15.0;
+pub const SOFTWARE_PANEL_HZ: f32 = 10.0;
 
 impl Gfx {
     /// Opens the GPU for `window` and binds `character` to the network's

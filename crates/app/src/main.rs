@@ -44,7 +44,7 @@ pub struct Args {
     #[arg(long, default_value = "auto")]
     pub quality: renderer::Quality,
     /// Redraw the panels at most this many times a second, copying them into
-    /// the frames between (0: every frame) [default: 15 on a software
+    /// the frames between (0: every frame) [default: 10 on a software
     /// rasteriser, 0 on a GPU]. The View panel changes it live.
     #[arg(long, value_parser = parse_panel_hz)]
     pub panel_hz: Option<f32>,
