@@ -43,6 +43,15 @@ pub struct Args {
     /// lavapipe, full ones on a GPU), low or high. The View panel changes them live.
     #[arg(long, default_value = "auto")]
     pub quality: renderer::Quality,
+    /// Redraw the panels at most this many times a second, copying them into
+    /// the frames between (0: every frame) [default: 10 on a software
+    /// rasteriser, 0 on a GPU]. The View panel changes it live.
+    #[arg(long, value_parser = parse_panel_hz)]
+    pub panel_hz: Option<f32>,
+    /// Storage precision of the network's expert weights: f32, or f16 (half
+    /// the bytes to stream per step; the arithmetic stays f32).
+    #[arg(long, default_value = "f32")]
+    pub precision: mann_core::Precision,
     /// Window size, WIDTHxHEIGHT (logical pixels).
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),
@@ -72,6 +81,13 @@ impl Args {
     /// Where the character comes from: `--character`, else `MANN_CHARACTER`, else built in.
     pub fn character_source(&self) -> mann_builtin::Source {
         mann_builtin::Source::resolve(mann_builtin::Asset::Character, self.character.as_deref())
+    }
+}
+
+fn parse_panel_hz(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(hz) if hz.is_finite() && (0.0..=240.0).contains(&hz) => Ok(hz),
+        _ => Err(format!("panel rate '{s}' must be a number of redraws per second from 0 (every frame) to 240")),
     }
 }
 
