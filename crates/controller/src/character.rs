@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use glam::{Mat4, Quat, Vec2, Vec3};
-use mann_core::{Mann, Precision, Scratch};
+use mann_core::{Mann, Precision, Scratch, ShapeError};
 use motion::features::{
     self, CURRENT_SAMPLE, FUTURE_SAMPLES, FutureSample, INPUT_DIM, InputFeatures, OUTPUT_DIM, OutputFeatures,
     RootUpdate, SAMPLE_STEP, SCHEMA, TRAJECTORY_SAMPLES, TrajectorySample,
@@ -118,16 +118,54 @@ struct NetPose {
     velocities: [Vec3; JOINTS],
 }
 
+/// A frame whose network output could not be used: the character keeps
+/// its previous trajectory and pose (post-processing still runs, the frame
+/// counts) and says which stage refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum StepRejected {
+    /// The input row could not be encoded (e.g. a row slice of the wrong length).
+    #[error("the network input could not be encoded")]
+    Encode,
+    /// The network was not evaluated (wrong buffer sizes, or the crowd's evaluation failed).
+    #[error("network evaluation failed: {0}")]
+    Evaluate(ShapeError),
+    /// The output row could not be decoded.
+    #[error("the network output could not be decoded")]
+    Decode,
+    /// The output is not finite or beyond any plausible value (e.g. untrained weights).
+    #[error("the network output is not finite or out of range")]
+    Diverged,
+}
+
+/// A frame that was applied.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Frames stepped since the last reset, this one included.
+    pub frame: u64,
+    /// Wall time of this frame's network evaluation (ms; a crowd's share per dog).
+    pub network_ms: f32,
+    /// Wall time of this frame's post-processing (ms).
+    pub postprocess_ms: f32,
+}
+
 /// One MANN-driven dog.
+#[derive(Clone)]
 pub struct Character {
-    model: Mann,
+    /// Shared: a crowd holds one copy of the weights.
+    model: Arc<Mann>,
     scratch: Scratch,
     options: CharacterOptions,
     rig: Rig,
     parents: [Option<usize>; JOINTS],
+    /// The input row of the one-dog [`Character::step`] (the model's row length).
     input: Vec<f32>,
     output: Vec<f32>,
+    /// Gating weights of the last applied frame.
     gating: Vec<f32>,
+    /// [`Character::step`]'s evaluation target, copied to `gating` when applied.
+    gating_eval: Vec<f32>,
+    /// Why the last `prepare` failed, until `apply` completes that frame.
+    pending: Option<StepRejected>,
     points: Box<[TrajectoryPoint; POINTS]>,
     target_direction: Vec3,
     target_velocity: Vec3,
@@ -184,19 +222,24 @@ fn turn_right(v: Vec3, deg: f32) -> Vec3 {
 
 impl Character {
     /// Wraps a network that follows the `mann-2018` schema (480 inputs, 363
-    /// outputs, the 27 MANN joints); any other model is an error naming the mismatch.
-    pub fn new(model: Mann, options: CharacterOptions) -> Result<Character, ControllerError> {
+    /// outputs, the 27 MANN joints); any other model is an error naming the
+    /// mismatch. The network is shared, never copied: pass an `Arc<Mann>`
+    /// to give many characters one set of weights (a `Mann` is wrapped).
+    pub fn new(model: impl Into<Arc<Mann>>, options: CharacterOptions) -> Result<Character, ControllerError> {
+        let model = model.into();
         check_model(&model)?;
-        let k = model.config().experts;
+        let (i, o, k) = row_sizes(&model);
         let mut c = Character {
             scratch: model.scratch(),
             model,
             options,
             rig: Rig::mann(),
             parents: [None; JOINTS],
-            input: vec![0.0; INPUT_DIM],
-            output: vec![0.0; OUTPUT_DIM],
+            input: vec![0.0; i],
+            output: vec![0.0; o],
             gating: vec![1.0 / k as f32; k],
+            gating_eval: vec![1.0 / k as f32; k],
+            pending: None,
             points: Box::new([TrajectoryPoint::standing(Vec3::ZERO, Vec3::Z); POINTS]),
             target_direction: Vec3::Z,
             target_velocity: Vec3::ZERO,
@@ -271,7 +314,8 @@ impl Character {
         let k = self.gating.len() as f32;
         self.gating.fill(1.0 / k);
         for _ in 0..WARMUP_FRAMES {
-            self.step(&ControlSignal::IDLE);
+            // A rejected warm-up frame keeps the mean pose; `rejected_frames` is cleared below.
+            let _ = self.step(&ControlSignal::IDLE);
         }
         self.recentre();
         // Paws of the settled idle pose stand on the ground: their mean height is the ground level.
@@ -320,12 +364,197 @@ impl Character {
         }
     }
 
-    /// Exactly one 60 Hz frame. Allocates nothing.
-    pub fn step(&mut self, control: &ControlSignal) {
+    /// Exactly one 60 Hz frame: [`prepare`](Self::prepare), evaluate this
+    /// character's network, [`apply`](Self::apply). Allocates nothing. A
+    /// frame whose output is unusable is reported (and counted in
+    /// [`rejected_frames`](Self::rejected_frames)); the dog then keeps its
+    /// previous trajectory and pose.
+    pub fn step(&mut self, control: &ControlSignal) -> Result<StepReport, StepRejected> {
+        let mut input = std::mem::take(&mut self.input);
+        let prepared = self.prepare(control, &mut input);
+        self.input = input;
+        if prepared.is_err() {
+            return self.apply(&[], &[]);
+        }
+        let started = Instant::now();
+        let evaluated = self.model.evaluate(&self.input, &mut self.output, &mut self.gating_eval, &mut self.scratch);
+        self.last_network_ms = started.elapsed().as_secs_f32() * 1000.0;
+        if let Err(e) = evaluated {
+            self.pending = None;
+            return self.finish(Err(StepRejected::Evaluate(e)));
+        }
+        let (output, gating) = (std::mem::take(&mut self.output), std::mem::take(&mut self.gating_eval));
+        let applied = self.apply(&output, &gating);
+        (self.output, self.gating_eval) = (output, gating);
+        applied
+    }
+
+    /// The first half of a frame: the control signal becomes the future
+    /// trajectory and action weights, and the network input is encoded into
+    /// `row` ([`input_len`](Self::input_len) values, e.g. one row of a
+    /// crowd's batch). Allocates nothing. Follow with exactly one
+    /// [`apply`](Self::apply) (or [`skip_network`](Self::skip_network)); if
+    /// this fails, `row` is zeroed (harmless to evaluate) and the `apply`
+    /// that completes the frame reports the failure.
+    pub fn prepare(&mut self, control: &ControlSignal, row: &mut [f32]) -> Result<(), StepRejected> {
         self.predict_trajectory(control);
-        self.animate();
+        let current_root = self.points[ROOT_POINT].root();
+        let previous_root = self.points[ROOT_POINT - 1].root();
+        let input = self.network_input(&current_root, &previous_root);
+        let encoded = if row.len() == self.input.len() {
+            features::encode_input(&input, &mut row[..INPUT_DIM]).map_err(|_| StepRejected::Encode)
+        } else {
+            Err(StepRejected::Encode)
+        };
+        if encoded.is_err() {
+            row.fill(0.0);
+        }
+        self.pending = encoded.clone().err();
+        encoded
+    }
+
+    /// The second half of a frame: the network's `output` row
+    /// ([`output_len`](Self::output_len) values) and `gating` weights
+    /// ([`experts`](Self::experts) values) for the input the last
+    /// [`prepare`](Self::prepare) wrote move the root, the trajectory and the
+    /// network's pose; then post-processing. Allocates nothing. An output
+    /// that cannot be used (or a failed `prepare`) completes the frame
+    /// without it and is returned as the error.
+    pub fn apply(&mut self, output: &[f32], gating: &[f32]) -> Result<StepReport, StepRejected> {
+        let outcome = match self.pending.take() {
+            Some(failed) => Err(failed),
+            None => self.animate(output, gating),
+        };
+        self.finish(outcome)
+    }
+
+    /// Completes a prepared frame without a network output (e.g. the
+    /// crowd's evaluation failed): as a rejected [`apply`](Self::apply).
+    pub fn skip_network(&mut self, reason: StepRejected) -> StepRejected {
+        self.pending = None;
+        match self.finish(Err(reason)) {
+            Err(reason) => reason,
+            Ok(_) => unreachable!("finish keeps the outcome"),
+        }
+    }
+
+    /// Post-processing and the frame count, whatever the network did.
+    fn finish(&mut self, outcome: Result<(), StepRejected>) -> Result<StepReport, StepRejected> {
         self.postprocess();
         self.frame += 1;
+        if let Err(e) = &outcome {
+            if self.rejected_frames == 0 {
+                tracing::warn!("frame {} rejected ({e}); keeping the previous state", self.frame);
+            }
+            self.rejected_frames += 1;
+        }
+        outcome.map(|()| StepReport {
+            frame: self.frame,
+            network_ms: self.last_network_ms,
+            postprocess_ms: self.last_postprocess_ms,
+        })
+    }
+
+    /// Bytes one character of `model` holds: its own struct plus its heap
+    /// (trajectory, rows, the one-dog scratch); the network is shared and
+    /// not counted. An upper estimate (the scratch rounded up to whole chunks).
+    pub fn bytes_for(model: &Mann) -> usize {
+        let c = model.config();
+        let pad = |v: usize| v.div_ceil(16) * 16 + 16;
+        let rows = c.inputs + c.outputs + 2 * c.experts;
+        let scratch = pad(c.inputs) + 2 * pad(c.hidden) + c.experts * pad(c.hidden.max(c.outputs))
+            + pad(c.gating_inputs()) + 2 * pad(c.gating_hidden) + pad(c.experts);
+        std::mem::size_of::<Character>() + std::mem::size_of::<[TrajectoryPoint; POINTS]>() + (rows + scratch) * 4
+    }
+
+    /// The network time a crowd attributes to this dog's last frame.
+    pub(crate) fn set_last_network_ms(&mut self, ms: f32) {
+        self.last_network_ms = ms;
+    }
+
+    /// Values of the network's input row (the model's; 480 for `mann-2018`).
+    pub fn input_len(&self) -> usize {
+        self.input.len()
+    }
+    /// Values of the network's output row (the model's; 363 for `mann-2018`).
+    pub fn output_len(&self) -> usize {
+        self.output.len()
+    }
+    /// Number of experts K (gating weights per frame).
+    pub fn experts(&self) -> usize {
+        self.gating.len()
+    }
+
+    /// Replaces the network (e.g. a newly trained model) from the next
+    /// frame on; the dog keeps its place, trajectory and pose, which the new
+    /// network continues from. A model that does not fit is an error and
+    /// the old one stays.
+    pub fn set_model(&mut self, model: impl Into<Arc<Mann>>) -> Result<(), ControllerError> {
+        let model = model.into();
+        check_model(&model)?;
+        let (i, o, k) = row_sizes(&model);
+        if k != self.gating.len() {
+            self.gating = vec![1.0 / k as f32; k];
+        }
+        self.gating_eval = self.gating.clone();
+        self.input = vec![0.0; i];
+        self.output = vec![0.0; o];
+        self.scratch = model.scratch();
+        self.model = model;
+        self.pending = None;
+        Ok(())
+    }
+
+    /// Teleports the dog: root at `position` (its height ignored: the
+    /// ground decides) facing `facing` (horizontal), trajectory and the
+    /// network's pose moved along; held paws let go.
+    pub fn place(&mut self, position: Vec3, facing: Vec3) {
+        let facing = horizontal(facing).try_normalize().unwrap_or(Vec3::Z);
+        let root = self.points[ROOT_POINT];
+        let turn = Quat::from_rotation_arc(horizontal(root.direction).try_normalize().unwrap_or(Vec3::Z), facing);
+        let pivot = horizontal(root.position);
+        let target = horizontal(position);
+        let point = |p: Vec3| turn * (p - pivot) + target;
+        for p in self.points.iter_mut() {
+            p.position = point(p.position);
+            p.direction = turn * p.direction;
+            p.velocity = turn * p.velocity;
+        }
+        self.target_direction = turn * self.target_direction;
+        self.held_heading = self.held_heading.map(|h| turn * h);
+        self.target_velocity = turn * self.target_velocity;
+        for j in 0..JOINTS {
+            self.net.positions[j] = point(self.net.positions[j]);
+            self.net.forwards[j] = turn * self.net.forwards[j];
+            self.net.ups[j] = turn * self.net.ups[j];
+            self.net.velocities[j] = turn * self.net.velocities[j];
+            self.net_prev_positions[j] = point(self.net_prev_positions[j]);
+        }
+        self.locks = [PawLock::default(); 4];
+        self.ground.reset();
+        self.postprocess();
+    }
+
+    /// Shifts the dog horizontally by `offset` (a crowd keeping dogs apart
+    /// or inside the world): trajectory, network pose, held paws and the
+    /// displayed pose move together, so nothing jumps. Allocates nothing.
+    pub fn translate(&mut self, offset: Vec3) {
+        let d = horizontal(offset);
+        if !d.is_finite() || d == Vec3::ZERO {
+            return;
+        }
+        for p in self.points.iter_mut() {
+            p.position += d;
+        }
+        for j in 0..JOINTS {
+            self.net.positions[j] += d;
+            self.net_prev_positions[j] += d;
+            self.positions[j] += d;
+            self.matrices[j].w_axis += d.extend(0.0);
+        }
+        for lock in &mut self.locks {
+            lock.translate(Vec2::new(d.x, d.z));
+        }
     }
 
     fn curvature(&self) -> f32 {
@@ -482,12 +711,11 @@ impl Character {
         }
     }
 
-    /// The original's `Animate`: evaluates the network and moves the root,
-    /// the trajectory and the network's pose by its prediction.
-    fn animate(&mut self) {
+    /// The original's `Animate`: moves the root, the trajectory and the
+    /// network's pose by the network's prediction, if usable.
+    fn animate(&mut self, output: &[f32], gating: &[f32]) -> Result<(), StepRejected> {
         let current_root = self.points[ROOT_POINT].root();
-        let previous_root = self.points[ROOT_POINT - 1].root();
-        let Some(prediction) = self.evaluate_network(&current_root, &previous_root) else { return };
+        let prediction = self.check_output(output, gating)?;
         // Past: shift by one frame.
         self.points.copy_within(1..=ROOT_POINT, 0);
         let root_step = self.move_root(&current_root, &prediction.root_update);
@@ -495,6 +723,7 @@ impl Character {
         self.carry_future(&next_root, root_step);
         self.correct_future(&next_root, &prediction.trajectory);
         self.integrate_pose(&current_root, &prediction.joints);
+        Ok(())
     }
 
     /// The network input: every 10th trajectory point in the current root,
@@ -524,28 +753,20 @@ impl Character {
         input
     }
 
-    /// Encodes the input, evaluates the network and decodes its output;
-    /// `None` (the frame is skipped) when evaluation fails or diverges.
-    fn evaluate_network(&mut self, current_root: &RootFrame, previous_root: &RootFrame) -> Option<OutputFeatures> {
-        let input = self.network_input(current_root, previous_root);
-        features::encode_input(&input, &mut self.input).ok()?;
-        let started = Instant::now();
-        let evaluated = self.model.evaluate(&self.input, &mut self.output, &mut self.gating, &mut self.scratch);
-        self.last_network_ms = started.elapsed().as_secs_f32() * 1000.0;
-        if let Err(e) = evaluated {
-            tracing::error!("network evaluation failed: {e}");
-            return None;
+    /// Checks and decodes the network's output; takes its gating weights.
+    fn check_output(&mut self, output: &[f32], gating: &[f32]) -> Result<OutputFeatures, StepRejected> {
+        let check = |buffer, expected, found| {
+            if expected == found { Ok(()) } else { Err(StepRejected::Evaluate(ShapeError { buffer, expected, found })) }
+        };
+        check("output", self.output.len(), output.len())?;
+        check("gating", self.gating.len(), gating.len())?;
+        // A diverging network (e.g. untrained weights) must not poison the state.
+        if !output.iter().chain(gating).all(|v| v.is_finite() && v.abs() < MAX_OUTPUT_MAGNITUDE) {
+            return Err(StepRejected::Diverged);
         }
-        // A diverging network (e.g. untrained weights) must not poison the
-        // state: such a frame is skipped and counted.
-        if !self.output.iter().all(|v| v.is_finite() && v.abs() < MAX_OUTPUT_MAGNITUDE) {
-            if self.rejected_frames == 0 {
-                tracing::warn!("network output is not finite or out of range; keeping the previous state");
-            }
-            self.rejected_frames += 1;
-            return None;
-        }
-        features::decode_output(&self.output).ok()
+        let prediction = features::decode_output(&output[..OUTPUT_DIM]).map_err(|_| StepRejected::Decode)?;
+        self.gating.copy_from_slice(gating);
+        Ok(prediction)
     }
 
     /// Moves the current point by the predicted root update, damped while
@@ -673,7 +894,8 @@ impl Character {
     pub fn options_mut(&mut self) -> &mut CharacterOptions {
         &mut self.options
     }
-    pub fn model(&self) -> &Mann {
+    /// The shared network.
+    pub fn model(&self) -> &Arc<Mann> {
         &self.model
     }
     /// The 27 joints in network order.
@@ -757,8 +979,9 @@ impl Character {
     pub fn frame(&self) -> u64 {
         self.frame
     }
-    /// Frames whose network output was not finite or out of range and was
-    /// ignored, since the last reset (0 for a sound model).
+    /// Frames that were rejected ([`StepRejected`]: mostly network output
+    /// that was not finite or out of range) since the last reset (0 for a
+    /// sound model).
     pub fn rejected_frames(&self) -> u64 {
         self.rejected_frames
     }
@@ -839,7 +1062,13 @@ fn predicted_in_world(
     )
 }
 
-fn check_model(model: &Mann) -> Result<(), ControllerError> {
+/// Input row, output row and gating lengths of a model's frame.
+fn row_sizes(model: &Mann) -> (usize, usize, usize) {
+    let c = model.config();
+    (c.inputs, c.outputs, c.experts)
+}
+
+pub(crate) fn check_model(model: &Mann) -> Result<(), ControllerError> {
     let c = model.config();
     if c.inputs != INPUT_DIM || c.outputs != OUTPUT_DIM {
         return Err(ControllerError::Schema(format!(

@@ -196,6 +196,13 @@ impl PawLock {
         self.detector.contact()
     }
 
+    /// Moves the held anchor (and the paw's memory) with a character that
+    /// is shifted as a whole.
+    pub fn translate(&mut self, d: Vec2) {
+        self.anchor += d;
+        self.last_free += d;
+    }
+
     /// The detector.
     pub fn detector(&self) -> &PawContact {
         &self.detector

@@ -35,19 +35,23 @@ use std::path::{Path, PathBuf};
 
 mod character;
 mod contact;
+pub mod crowd;
 mod gamepad;
 mod ground;
 mod input;
 mod post;
 mod script;
+pub mod steering;
 mod trajectory;
 
-pub use character::{Character, CharacterOptions, constants};
+pub use character::{Character, CharacterOptions, StepRejected, StepReport, constants};
+pub use crowd::{Crowd, CrowdReport, CrowdSettings, MAX_DOGS};
 pub use contact::{ContactRules, PawContact, PawLock};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
 pub use input::{ControlSignal, Gait, Key, Keyboard};
 pub use motion::{Action, ContactThresholds};
 pub use post::PostSettings;
+pub use steering::Behaviour;
 pub use script::{Command, MAX_SCRIPT_BYTES, MAX_SCRIPT_DURATION_S, Script, ScriptError};
 pub use terrain::Terrain;
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
@@ -65,6 +69,10 @@ pub enum ControllerError {
         "no model at {path}: pass a model file or AI4Animation folder (the built-in one is assets/models/dog.safetensors)"
     )]
     MissingModel { path: PathBuf },
+    #[error("a crowd of {dogs} dogs is more than the {max} a crowd holds")]
+    TooManyDogs { dogs: usize, max: usize },
+    #[error("cannot start the crowd's evaluation threads: {0}")]
+    Threads(std::io::Error),
 }
 
 /// Path of the built-in model relative to the workspace root.
