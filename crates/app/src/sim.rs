@@ -347,7 +347,7 @@ impl Sim {
         if let Some(g) = self.ui.gait {
             signal.gait = g;
         }
-        self.character.step(&signal);
+        let _ = self.character.step(&signal);
         self.last_signal = signal;
         self.source = source;
         self.time_s += STEP_S;

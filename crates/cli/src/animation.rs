@@ -246,7 +246,7 @@ impl<'a> Run<'a> {
     ) -> anyhow::Result<renderer::image::RgbaImage> {
         let target_steps = ((t_s * FPS).round() as usize).max(1);
         while self.steps < target_steps {
-            self.character.step(&self.script.signal_at(self.steps as f32 / FPS));
+            let _ = self.character.step(&self.script.signal_at(self.steps as f32 / FPS));
             self.steps += 1;
             // The camera eases after the dog at the loop's rate, so the
             // motion is the same at any --fps.

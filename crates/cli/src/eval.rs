@@ -85,7 +85,7 @@ fn rollout(c: &mut Character, script: &Script) -> Vec<Frame> {
     (0..n)
         .map(|f| {
             let s = script.signal_at(f as f32 / FPS);
-            c.step(&s);
+            let _ = c.step(&s);
             record(c, s)
         })
         .collect()
@@ -216,17 +216,17 @@ fn probe(c: &mut Character) -> (f32, f32) {
     let trot = ControlSignal { move_dir: Vec2::Y, turn: 0.0, gait: Gait::Trot, action: None };
     let mut speed = 0.0;
     for f in 0..240 {
-        c.step(&trot);
+        let _ = c.step(&trot);
         if f >= 120 {
             speed += c.speed_mps() / 120.0;
         }
     }
     for _ in 0..120 {
-        c.step(&ControlSignal::IDLE);
+        let _ = c.step(&ControlSignal::IDLE);
     }
     let sit = ControlSignal { action: Some(Action::Sit), ..ControlSignal::IDLE };
     for _ in 0..240 {
-        c.step(&sit);
+        let _ = c.step(&sit);
     }
     (speed, c.joint_positions()[0].y)
 }
@@ -369,7 +369,7 @@ fn evaluate_model(
     let (mut finite, mut hips_sum, mut hips_sq) = (true, 0.0f64, 0.0f64);
     let mut first_bad = None;
     for (f, s) in signals.iter().enumerate() {
-        ik.step(s);
+        let _ = ik.step(s);
         let ok = ik.joint_positions().iter().all(|p| p.is_finite() && p.abs().max_element() < 1e4)
             && ik.gating_weights().iter().all(|g| g.is_finite());
         if !ok && finite {

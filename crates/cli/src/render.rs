@@ -236,7 +236,7 @@ fn rollout_pose(
     // Frame f shows the state after the step at f / 60 s (as in `mann rollout`).
     let frames = ((t_s * FPS).round() as usize).max(1);
     for f in 0..frames {
-        character.step(&script.signal_at(f as f32 / FPS));
+        let _ = character.step(&script.signal_at(f as f32 / FPS));
     }
     tracing::info!(frames, model = %model, root = ?character.root_position(), "rolled out");
     let t = character.trajectory();

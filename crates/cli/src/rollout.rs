@@ -114,7 +114,7 @@ pub fn rollout_to_csv(character: &mut Character, script: &Script, path: &Path) -
     let frames = (script.duration_s() * FPS).round() as usize;
     let mut line = String::with_capacity(4096);
     for f in 0..frames {
-        character.step(&script.signal_at(f as f32 / FPS));
+        let _ = character.step(&script.signal_at(f as f32 / FPS));
         line.clear();
         row(&mut line, f, character);
         writeln!(w, "{line}")?;

@@ -42,7 +42,7 @@ fn rollout(c: &mut Character, script: &Script) -> Run {
     let n = (script.duration_s() * FPS).round() as usize;
     let (mut poses, mut contacts) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for f in 0..n {
-        c.step(&script.signal_at(f as f32 / FPS));
+        let _ = c.step(&script.signal_at(f as f32 / FPS));
         let mut p = [Vec3::ZERO; 27];
         p.copy_from_slice(c.joint_positions());
         poses.push(p);

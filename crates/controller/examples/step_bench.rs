@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for f in 0..frames {
             let s = &signals[(f / 300) % signals.len()];
             let t = Instant::now();
-            c.step(s);
+            let _ = c.step(s);
             step_ms.push(t.elapsed().as_secs_f64() * 1e3);
             net_ms.push(c.last_network_ms() as f64);
         }
@@ -60,9 +60,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut flat_ms, mut hills_ms) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
     for f in 0..frames {
         let s = &signals[(f / 300) % signals.len()];
-        c.step(s);
+        let _ = c.step(s);
         flat_ms.push(c.last_postprocess_ms() as f64);
-        hills.step(s);
+        let _ = hills.step(s);
         hills_ms.push(hills.last_postprocess_ms() as f64);
     }
     flat_ms.sort_by(f64::total_cmp);

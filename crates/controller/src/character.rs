@@ -462,8 +462,12 @@ impl Character {
         let c = model.config();
         let pad = |v: usize| v.div_ceil(16) * 16 + 16;
         let rows = c.inputs + c.outputs + 2 * c.experts;
-        let scratch = pad(c.inputs) + 2 * pad(c.hidden) + c.experts * pad(c.hidden.max(c.outputs))
-            + pad(c.gating_inputs()) + 2 * pad(c.gating_hidden) + pad(c.experts);
+        let scratch = pad(c.inputs)
+            + 2 * pad(c.hidden)
+            + c.experts * pad(c.hidden.max(c.outputs))
+            + pad(c.gating_inputs())
+            + 2 * pad(c.gating_hidden)
+            + pad(c.experts);
         std::mem::size_of::<Character>() + std::mem::size_of::<[TrajectoryPoint; POINTS]>() + (rows + scratch) * 4
     }
 

@@ -45,14 +45,14 @@ pub mod steering;
 mod trajectory;
 
 pub use character::{Character, CharacterOptions, StepRejected, StepReport, constants};
-pub use crowd::{Crowd, CrowdReport, CrowdSettings, MAX_DOGS};
 pub use contact::{ContactRules, PawContact, PawLock};
+pub use crowd::{Crowd, CrowdReport, CrowdSettings, MAX_DOGS};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
 pub use input::{ControlSignal, Gait, Key, Keyboard};
 pub use motion::{Action, ContactThresholds};
 pub use post::PostSettings;
-pub use steering::Behaviour;
 pub use script::{Command, MAX_SCRIPT_BYTES, MAX_SCRIPT_DURATION_S, Script, ScriptError};
+pub use steering::Behaviour;
 pub use terrain::Terrain;
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 

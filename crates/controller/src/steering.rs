@@ -113,7 +113,8 @@ impl Steering {
         };
         let pace = uniform(&mut rng, 0.7, 1.0);
         // Pack slots on a ring 1.5–5 m around the leader, mostly behind and beside it.
-        let angle = uniform(&mut rng, 0.55, 1.45) * std::f32::consts::PI * if rng.next_u32() & 1 == 0 { 1.0 } else { -1.0 };
+        let angle =
+            uniform(&mut rng, 0.55, 1.45) * std::f32::consts::PI * if rng.next_u32() & 1 == 0 { 1.0 } else { -1.0 };
         let radius = uniform(&mut rng, 1.5, 5.0);
         let pack_slot = Vec2::new(angle.sin(), angle.cos()) * radius;
         let mut s = Steering {
@@ -343,7 +344,9 @@ mod tests {
     fn same_seed_same_signals_other_seed_differs() {
         let run = |seed| {
             let mut s = Steering::new(seed, 3);
-            (0..600).map(|_| s.control(&dog(0.0, 0.0), &[], None, Behaviour::Wander, &WORLD, 1.0 / 60.0)).collect::<Vec<_>>()
+            (0..600)
+                .map(|_| s.control(&dog(0.0, 0.0), &[], None, Behaviour::Wander, &WORLD, 1.0 / 60.0))
+                .collect::<Vec<_>>()
         };
         assert_eq!(run(1), run(1));
         assert_ne!(run(1), run(2));

@@ -17,13 +17,13 @@ fn step_allocates_nothing() {
         ControlSignal::IDLE,
     ];
     // Warm up (lazy feature detection and the like), then count.
-    c.step(&signals[0]);
+    let _ = c.step(&signals[0]);
     for ik in [true, false] {
         c.options_mut().ik = ik;
         c.options_mut().fixed_bone_lengths = ik;
         let counted = allocation_counter::measure(|| {
             for i in 0..400 {
-                c.step(&signals[(i / 100) % signals.len()]);
+                let _ = c.step(&signals[(i / 100) % signals.len()]);
             }
         });
         let n = counted.count_total;
@@ -35,7 +35,7 @@ fn step_allocates_nothing() {
         c.options_mut().ik = ik;
         let counted = allocation_counter::measure(|| {
             for i in 0..400 {
-                c.step(&signals[(i / 100) % signals.len()]);
+                let _ = c.step(&signals[(i / 100) % signals.len()]);
             }
         });
         let n = counted.count_total;

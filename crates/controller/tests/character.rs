@@ -54,7 +54,7 @@ fn the_standing_pose_is_the_pose_right_after_reset() {
     assert_eq!(standing, c.joint_world_matrices(), "new() resets");
     let mut state = 5;
     for _ in 0..120 {
-        c.step(&random_signal(&mut state));
+        let _ = c.step(&random_signal(&mut state));
     }
     assert_ne!(c.joint_world_matrices(), &standing[..], "the dog moved");
     assert_eq!(c.standing_world_matrices(), &standing[..], "steps keep the standing pose");
@@ -98,7 +98,7 @@ fn long_random_rollout_stays_finite() {
         if f % 120 == 0 {
             signal = random_signal(&mut state);
         }
-        c.step(&signal);
+        let _ = c.step(&signal);
         let finite = c.joint_positions().iter().all(|p| p.is_finite())
             && c.gating_weights().iter().all(|g| g.is_finite())
             && c.root_position().is_finite()
@@ -115,7 +115,7 @@ fn rollouts_are_deterministic() {
         let mut c = random_character(9);
         let s = ControlSignal { move_dir: Vec2::Y, turn: 0.3, gait: Gait::Trot, action: None };
         for _ in 0..300 {
-            c.step(&s);
+            let _ = c.step(&s);
         }
         c.joint_positions().to_vec()
     };
@@ -130,8 +130,8 @@ fn ik_and_bone_length_switches_change_only_the_display() {
     b.options_mut().fixed_bone_lengths = false;
     let s = ControlSignal { move_dir: Vec2::Y, turn: 0.0, gait: Gait::Walk, action: None };
     for _ in 0..200 {
-        a.step(&s);
-        b.step(&s);
+        let _ = a.step(&s);
+        let _ = b.step(&s);
     }
     // The network state (and so the root) is the same: post-processing does not feed back.
     assert_eq!(a.root_position(), b.root_position());
@@ -161,7 +161,7 @@ fn runs_the_ai4animation_reference_folder() {
     assert_eq!(c.gating_weights().len(), 4);
     let s = ControlSignal { move_dir: Vec2::Y, turn: 0.0, gait: Gait::Trot, action: None };
     for _ in 0..600 {
-        c.step(&s);
+        let _ = c.step(&s);
     }
     // Random weights may diverge; the loop must stay finite regardless.
     assert!(c.joint_positions().iter().all(|p| p.is_finite()), "{} frames rejected", c.rejected_frames());

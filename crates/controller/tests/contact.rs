@@ -203,11 +203,11 @@ fn the_built_in_model_plants_its_paws_at_a_walk() {
     let walk = ControlSignal { move_dir: Vec2::Y, gait: Gait::Walk, ..ControlSignal::IDLE };
     // 2 s to settle into the walk, then 4 s measured.
     for _ in 0..120 {
-        c.step(&walk);
+        let _ = c.step(&walk);
     }
     let mut frames = Vec::new();
     for _ in 0..240 {
-        c.step(&walk);
+        let _ = c.step(&walk);
         frames.push(LEGS.map(|leg| c.joint_positions()[leg.site]));
     }
     for (i, leg) in LEGS.iter().enumerate() {

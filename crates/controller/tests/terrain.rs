@@ -39,7 +39,7 @@ type Pose = [Vec3; 27];
 fn run(c: &mut Character, signal: &ControlSignal, frames: usize) -> (Vec<Pose>, Vec<[bool; 4]>) {
     let (mut poses, mut contacts) = (Vec::new(), Vec::new());
     for _ in 0..frames {
-        c.step(signal);
+        let _ = c.step(signal);
         let mut p = [Vec3::ZERO; 27];
         p.copy_from_slice(c.joint_positions());
         poses.push(p);

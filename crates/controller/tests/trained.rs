@@ -34,7 +34,7 @@ fn request(action: Action) -> ControlSignal {
 
 fn run(c: &mut Character, s: &ControlSignal, frames: usize) {
     for _ in 0..frames {
-        c.step(s);
+        let _ = c.step(s);
     }
 }
 
@@ -43,7 +43,7 @@ fn trot_reaches_90_percent_of_its_speed_within_1_5_s() {
     let Some(mut c) = character(true) else { return };
     run(&mut c, &ControlSignal::IDLE, 60);
     let reached = (1..=180).find(|_| {
-        c.step(&TROT);
+        let _ = c.step(&TROT);
         c.speed_mps() >= 0.9 * Gait::Trot.speed_mps()
     });
     let t = reached.map(|f| f as f32 / 60.0);
@@ -96,7 +96,7 @@ fn paw_locking_keeps_slip_below_2_cm_per_s() {
         let (mut sum, mut n) = (0.0f32, 0usize);
         let mut prev: Option<([Vec3; 4], [bool; 4])> = None;
         for f in 0..1200 {
-            c.step(&script.signal_at(f as f32 / 60.0));
+            let _ = c.step(&script.signal_at(f as f32 / 60.0));
             let paws = motion::skeleton::mann::PAWS.map(|j| c.joint_positions()[j]);
             let contacts = c.contacts();
             if let Some((pp, pc)) = prev {
@@ -132,7 +132,7 @@ fn experts_are_used_differently_per_mode() {
         let k = c.gating_weights().len();
         let mut m = vec![0.0f32; k];
         for _ in 0..120 {
-            c.step(s);
+            let _ = c.step(s);
             m.iter_mut().zip(c.gating_weights()).for_each(|(a, g)| *a += g / 120.0);
         }
         m
@@ -167,7 +167,7 @@ fn ten_minutes_of_random_input_stay_stable() {
                 action,
             };
         }
-        c.step(&s);
+        let _ = c.step(&s);
         let root = c.root_position();
         let ok = c.joint_positions().iter().all(|p| p.is_finite() && (*p - root).length() < 3.0);
         assert!(ok, "pose exploded or NaN at frame {f}");
@@ -197,7 +197,7 @@ fn turn_plus_one_turns_right() {
     let jump = ControlSignal { action: Some(Action::Jump), ..ControlSignal::IDLE };
     let mut jumped_at = None;
     for f in 0..240 {
-        c.step(&jump);
+        let _ = c.step(&jump);
         if c.action_weights()[Action::Jump.index()] > 0.5 {
             jumped_at = Some((f, c.speed_mps()));
             break;
