@@ -401,7 +401,8 @@ impl Character {
         let current_root = self.points[ROOT_POINT].root();
         let previous_root = self.points[ROOT_POINT - 1].root();
         let input = self.network_input(&current_root, &previous_root);
-        let encoded = if row.len() == self.input.len() {
+        // (`step` lends its own row here, so the length comes from the model.)
+        let encoded = if row.len() == self.model.config().inputs {
             features::encode_input(&input, &mut row[..INPUT_DIM]).map_err(|_| StepRejected::Encode)
         } else {
             Err(StepRejected::Encode)
@@ -478,11 +479,11 @@ impl Character {
 
     /// Values of the network's input row (the model's; 480 for `mann-2018`).
     pub fn input_len(&self) -> usize {
-        self.input.len()
+        self.model.config().inputs
     }
     /// Values of the network's output row (the model's; 363 for `mann-2018`).
     pub fn output_len(&self) -> usize {
-        self.output.len()
+        self.model.config().outputs
     }
     /// Number of experts K (gating weights per frame).
     pub fn experts(&self) -> usize {
@@ -762,7 +763,7 @@ impl Character {
         let check = |buffer, expected, found| {
             if expected == found { Ok(()) } else { Err(StepRejected::Evaluate(ShapeError { buffer, expected, found })) }
         };
-        check("output", self.output.len(), output.len())?;
+        check("output", self.model.config().outputs, output.len())?;
         check("gating", self.gating.len(), gating.len())?;
         // A diverging network (e.g. untrained weights) must not poison the state.
         if !output.iter().chain(gating).all(|v| v.is_finite() && v.abs() < MAX_OUTPUT_MAGNITUDE) {
