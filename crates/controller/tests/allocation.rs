@@ -43,3 +43,30 @@ fn step_allocates_nothing() {
     }
     assert_eq!(c.frame(), 1601);
 }
+
+/// A crowd frame (steering, prepare, one batch evaluation, apply, keeping
+/// dogs apart) allocates nothing either, on the calling thread or with workers.
+#[test]
+fn crowd_step_allocates_nothing() {
+    let p = MannParameters::random(MannConfig::paper_io(4, 64), 9);
+    let model = std::sync::Arc::new(Mann::new(&p, Precision::F32).unwrap());
+    let mut leader = Character::new(model.clone(), CharacterOptions::default()).unwrap();
+    for threads in [1, 2] {
+        let settings = controller::CrowdSettings { threads, ..Default::default() };
+        let mut crowd = controller::Crowd::new(model.clone(), CharacterOptions::default(), settings).unwrap();
+        crowd.resize(16, glam::Vec3::ZERO).unwrap();
+        crowd.set_terrain(Some(std::sync::Arc::new(controller::Terrain::built_in(terrain::BuiltIn::Hills))));
+        let trot = ControlSignal { move_dir: Vec2::Y, turn: 0.2, gait: Gait::Trot, action: None };
+        crowd.step(Some(&leader));
+        let counted = allocation_counter::measure(|| {
+            for i in 0..300 {
+                let _ = leader.step(&trot);
+                let behaviour = if i < 150 { controller::Behaviour::Follow } else { controller::Behaviour::Wander };
+                crowd.set_behaviour(behaviour);
+                crowd.step(Some(&leader));
+            }
+        });
+        let n = counted.count_total;
+        assert_eq!(n, 0, "300 crowd frames ({threads} threads) allocated {n} times");
+    }
+}

@@ -1,0 +1,204 @@
+//! The crowd: one network shared by every dog, one batch evaluation per
+//! frame, deterministic steering that keeps dogs apart, varied and inside
+//! the world; and the two halves of a frame equal to `step`.
+
+use std::sync::Arc;
+
+use controller::{
+    Action, Behaviour, Character, CharacterOptions, ControlSignal, ControllerError, Crowd, CrowdSettings, Gait,
+    MAX_DOGS, StepRejected,
+};
+use glam::{Vec2, Vec3};
+use mann_core::{Mann, MannConfig, MannParameters, Precision};
+
+fn small_model(seed: u64) -> Arc<Mann> {
+    Arc::new(Mann::new(&MannParameters::random(MannConfig::paper_io(4, 32), seed), Precision::F32).unwrap())
+}
+
+/// The built-in (trained) model, if present.
+fn built_in() -> Option<Arc<Mann>> {
+    let path = controller::default_model_path();
+    if !path.exists() {
+        eprintln!("skipped: no built-in model at {}", path.display());
+        return None;
+    }
+    let params = mann_core::io::load_model(&path).expect("the built-in model loads");
+    Some(Arc::new(Mann::new(&params, Precision::F32).unwrap()))
+}
+
+fn roots(crowd: &Crowd) -> Vec<Vec3> {
+    crowd.dogs().iter().map(Character::root_position).collect()
+}
+
+fn run(model: &Arc<Mann>, seed: u64, threads: usize, dogs: usize, frames: usize) -> Vec<Vec3> {
+    let settings = CrowdSettings { seed, threads, behaviour: Behaviour::Wander, ..CrowdSettings::default() };
+    let mut crowd = Crowd::new(model.clone(), CharacterOptions::default(), settings).unwrap();
+    crowd.resize(dogs, Vec3::ZERO).unwrap();
+    for _ in 0..frames {
+        crowd.step(None);
+    }
+    roots(&crowd)
+}
+
+#[test]
+fn a_crowd_is_deterministic_for_a_seed_and_a_thread_count() {
+    let model = small_model(3);
+    for threads in [1, 2] {
+        let a = run(&model, 11, threads, 6, 90);
+        let b = run(&model, 11, threads, 6, 90);
+        assert_eq!(a, b, "{threads} threads");
+        let c = run(&model, 12, threads, 6, 90);
+        assert_ne!(a, c, "{threads} threads: another seed gives another crowd");
+    }
+}
+
+#[test]
+fn prepare_then_apply_is_step() {
+    let model = small_model(5);
+    let mut a = Character::new(model.clone(), CharacterOptions::default()).unwrap();
+    let mut b = a.clone();
+    // One network for both: shared, not copied.
+    assert!(Arc::ptr_eq(a.model(), b.model()));
+    let mut scratch = model.scratch();
+    let mut row = vec![0.0; b.input_len()];
+    let mut out = vec![0.0; b.output_len()];
+    let mut gate = vec![0.0; b.experts()];
+    let s = ControlSignal { move_dir: Vec2::new(0.2, 1.0), turn: 0.3, gait: Gait::Trot, action: None };
+    for _ in 0..60 {
+        let ra = a.step(&s);
+        b.prepare(&s, &mut row).unwrap();
+        model.evaluate(&row, &mut out, &mut gate, &mut scratch).unwrap();
+        let rb = b.apply(&out, &gate);
+        assert_eq!(ra.is_ok(), rb.is_ok());
+        assert_eq!(a.root_position(), b.root_position());
+        assert_eq!(a.joint_positions(), b.joint_positions());
+        assert_eq!(a.gating_weights(), b.gating_weights());
+    }
+}
+
+#[test]
+fn unusable_frames_are_reported_and_keep_the_state() {
+    let mut c = Character::new(small_model(6), CharacterOptions::default()).unwrap();
+    let (i, o, k) = (c.input_len(), c.output_len(), c.experts());
+    // A row of the wrong length cannot be encoded: zeroed, and the frame's apply says so.
+    let mut short = vec![1.0; i - 1];
+    assert_eq!(c.prepare(&ControlSignal::IDLE, &mut short), Err(StepRejected::Encode));
+    assert!(short.iter().all(|&v| v == 0.0));
+    assert_eq!(c.apply(&vec![0.0; o], &vec![1.0 / k as f32; k]), Err(StepRejected::Encode));
+    // A diverged output leaves root and gating as they were.
+    let mut row = vec![0.0; i];
+    c.prepare(&ControlSignal::IDLE, &mut row).unwrap();
+    let (root, gating) = (c.root_position(), c.gating_weights().to_vec());
+    let mut bad = vec![0.0; o];
+    bad[7] = f32::NAN;
+    assert_eq!(c.apply(&bad, &vec![0.5; k]), Err(StepRejected::Diverged));
+    assert_eq!(c.root_position(), root);
+    assert_eq!(c.gating_weights(), &gating[..]);
+    // Output of the wrong length.
+    c.prepare(&ControlSignal::IDLE, &mut row).unwrap();
+    assert!(matches!(c.apply(&vec![0.0; o + 1], &vec![0.5; k]), Err(StepRejected::Evaluate(_))));
+    assert_eq!(c.rejected_frames(), 3);
+    assert_eq!(c.frame(), 3);
+}
+
+#[test]
+fn crowd_limits_and_model_swaps() {
+    let model = small_model(7);
+    let mut crowd = Crowd::new(model.clone(), CharacterOptions::default(), CrowdSettings::default()).unwrap();
+    assert!(crowd.is_empty());
+    let e = crowd.resize(MAX_DOGS + 1, Vec3::ZERO).unwrap_err();
+    assert!(matches!(e, ControllerError::TooManyDogs { .. }), "{e}");
+    assert!(e.to_string().contains(&MAX_DOGS.to_string()), "{e}");
+    crowd.resize(5, Vec3::new(3.0, 0.0, -2.0)).unwrap();
+    assert_eq!(crowd.len(), 5);
+    for d in crowd.dogs() {
+        assert!(Arc::ptr_eq(d.model(), &model));
+        let p = d.root_position();
+        assert!(Vec2::new(p.x - 3.0, p.z + 2.0).length() <= 6.0 + 1e-3, "spawned at {p}");
+    }
+    crowd.step(None);
+    // A model that does not fit the controller is refused; every dog keeps the old one.
+    let wrong = Arc::new(
+        Mann::new(
+            &MannParameters::random(MannConfig { outputs: 300, ..MannConfig::paper_io(4, 32) }, 1),
+            Precision::F32,
+        )
+        .unwrap(),
+    );
+    assert!(crowd.set_model(wrong).is_err());
+    assert!(crowd.dogs().iter().all(|d| Arc::ptr_eq(d.model(), &model)));
+    // A fitting one (another K) replaces it for every dog.
+    let other = Arc::new(Mann::new(&MannParameters::random(MannConfig::paper_io(6, 32), 2), Precision::F32).unwrap());
+    crowd.set_model(other.clone()).unwrap();
+    assert!(crowd.dogs().iter().all(|d| Arc::ptr_eq(d.model(), &other) && d.gating_weights().len() == 6));
+    let report = crowd.step(None);
+    assert_eq!(report.dogs, 5);
+    assert!(crowd.dogs().iter().all(|d| d.gating_weights().len() == 6));
+    crowd.resize(2, Vec3::ZERO).unwrap();
+    assert_eq!(crowd.step(None).dogs, 2);
+}
+
+/// The built-in model: a pack follows a trotting leader for 15 s, then
+/// wanders for 15 s. Dogs keep apart, stay finite and in the world, move
+/// differently (their expert blends differ), and now and then sit, lie,
+/// stand or jump.
+#[test]
+fn a_pack_follows_keeps_apart_and_varies() {
+    let Some(model) = built_in() else { return };
+    let dogs = 10;
+    let settings = CrowdSettings { seed: 4, threads: 2, world_half_extent_m: 25.0, ..CrowdSettings::default() };
+    let mut crowd = Crowd::new(model.clone(), CharacterOptions::default(), settings).unwrap();
+    let mut leader = Character::new(model, CharacterOptions::default()).unwrap();
+    crowd.resize(dogs, Vec3::ZERO).unwrap();
+    let trot = ControlSignal { move_dir: Vec2::Y, turn: 0.15, gait: Gait::Trot, action: None };
+    let mut min_separation = f32::INFINITY;
+    let mut actions = [0.0f32; 6];
+    let mut blend_spread = 0.0f32;
+    let mut follow_distance = Vec::new();
+    for frame in 0..1800 {
+        let wander = frame >= 900;
+        if wander {
+            crowd.set_behaviour(Behaviour::Wander);
+        } else {
+            leader.step(&trot).unwrap();
+        }
+        let r = crowd.step(if wander { None } else { Some(&leader) });
+        assert_eq!(r.rejected, 0, "frame {frame}");
+        min_separation = min_separation.min(r.min_separation_m);
+        for d in crowd.dogs() {
+            let a = d.action_weights();
+            for (m, v) in actions.iter_mut().zip(a.iter()) {
+                *m = m.max(*v);
+            }
+            let p = d.root_position();
+            assert!(p.is_finite() && p.x.abs() <= 25.0 + 1e-3 && p.z.abs() <= 25.0 + 1e-3, "dog at {p}");
+        }
+        if frame % 60 == 59 {
+            // Expert blends differ between dogs: the largest pairwise L1 distance.
+            let g: Vec<&[f32]> = crowd.dogs().iter().map(|d| d.gating_weights()).collect();
+            for i in 0..g.len() {
+                for j in i + 1..g.len() {
+                    let l1: f32 = g[i].iter().zip(g[j]).map(|(a, b)| (a - b).abs()).sum();
+                    blend_spread = blend_spread.max(l1);
+                }
+            }
+            if (480..900).contains(&frame) {
+                let l = leader.root_position();
+                let mean = crowd.dogs().iter().map(|d| d.root_position().distance(l)).sum::<f32>() / dogs as f32;
+                follow_distance.push(mean);
+            }
+        }
+    }
+    assert!(min_separation >= 0.5, "two dogs came {min_separation} m close");
+    assert!(blend_spread > 0.2, "expert blends in lockstep (largest L1 difference {blend_spread})");
+    // A loose pack: on average within a few metres of the trotting leader.
+    let worst = follow_distance.iter().cloned().fold(0.0f32, f32::max);
+    assert!(worst < 8.0, "the pack trails the leader by {worst} m on average");
+    for a in [Action::Move, Action::Jump] {
+        assert!(actions[a.index()] > 0.5, "no dog did {a:?} (max weight {})", actions[a.index()]);
+    }
+    let resting = [Action::Sit, Action::Lie, Action::Stand].map(|a| actions[a.index()]);
+    assert!(resting.iter().any(|&w| w > 0.5), "no dog sat, lay or stood (max weights {resting:?})");
+    let gaits: std::collections::HashSet<_> = crowd.steering().iter().map(|s| s.gait()).collect();
+    assert!(gaits.len() >= 2, "every dog prefers {gaits:?}");
+}
