@@ -18,16 +18,25 @@ pub fn character_source(flag: Option<&Path>) -> Source {
     Source::resolve(Asset::Character, flag)
 }
 
-/// A character loop around the model from `source`.
-pub fn character(source: &Source, options: CharacterOptions) -> anyhow::Result<Character> {
+/// The runtime network of the model from `source`.
+pub fn network(source: &Source) -> anyhow::Result<mann_core::Mann> {
     let params = mann_builtin::load_model(source)?;
-    let mann = mann_core::Mann::new(&params, mann_core::Precision::F32).map_err(|e| e.at(&source.name()))?;
-    Character::new(mann, options).map_err(|e| match e {
+    Ok(mann_core::Mann::new(&params, mann_core::Precision::F32).map_err(|e| e.at(&source.name()))?)
+}
+
+/// A controller error about the model from `source`, naming it.
+pub fn controller_error(source: &Source, e: ControllerError) -> anyhow::Error {
+    match e {
         ControllerError::Schema(m) => {
             anyhow::anyhow!("{}: model does not fit the controller: {m}", source.name().display())
         }
         other => other.into(),
-    })
+    }
+}
+
+/// A character loop around the model from `source`.
+pub fn character(source: &Source, options: CharacterOptions) -> anyhow::Result<Character> {
+    Character::new(network(source)?, options).map_err(|e| controller_error(source, e))
 }
 
 /// The glTF character from `source`.

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod animation;
 mod assets;
 mod bench;
+mod crowd;
 mod dataset;
 mod eval;
 mod labels;
@@ -55,6 +56,8 @@ enum Command {
     Rollout(rollout::Args),
     /// Measure a model in the character loop (slip, speed, poses, stability, expert use; on a terrain with --terrain).
     Eval(eval::Args),
+    /// Run a crowd of dogs headless at 60 Hz (one batch evaluation per frame): frame times and soak checks.
+    Crowd(crowd::Args),
     /// Write a built-in terrain (hills, steps) as a 16-bit PNG heightmap.
     Terrain(terrain::Args),
 }
@@ -78,5 +81,6 @@ fn main() -> anyhow::Result<()> {
         Command::Rollout(a) => rollout::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Terrain(a) => terrain::run(a),
+        Command::Crowd(a) => crowd::run(a),
     }
 }
