@@ -70,3 +70,22 @@ fn crowd_step_allocates_nothing() {
         assert_eq!(n, 0, "300 crowd frames ({threads} threads) allocated {n} times");
     }
 }
+
+/// `Character::bytes_for` (what `Crowd::bytes_needed` and `mann crowd`'s
+/// memory check count per dog) covers a character's struct and heap: a
+/// clone allocates exactly the heap.
+#[test]
+fn a_characters_size_is_what_bytes_for_says() {
+    for (experts, hidden) in [(4, 64), (8, 512)] {
+        let p = MannParameters::random(MannConfig::paper_io(experts, hidden), 1);
+        let model = std::sync::Arc::new(Mann::new(&p, Precision::F32).unwrap());
+        let c = Character::new(model.clone(), CharacterOptions::default()).unwrap();
+        let mut copy = None;
+        let heap = allocation_counter::measure(|| copy = Some(c.clone())).bytes_total as usize;
+        let size = std::mem::size_of::<Character>();
+        let estimate = Character::bytes_for(&model);
+        eprintln!("K {experts} H {hidden}: struct {size} B + heap {heap} B = {} B; bytes_for {estimate} B", size + heap);
+        assert!(heap > 0);
+        assert!(estimate >= size + heap && estimate <= (size + heap) * 5 / 4, "{estimate} vs {size} + {heap}");
+    }
+}
