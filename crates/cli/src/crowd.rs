@@ -203,14 +203,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut outside = 0usize;
     let world = crowd.world();
     let mut line = String::with_capacity(1 << 16);
+    let mut pack = Vec::with_capacity(a.dogs);
     for f in 0..frames {
         if INTERRUPTED.load(Ordering::SeqCst) {
             bar.abandon();
             bail!("interrupted after {f} frames{}", if a.output.is_some() { ": no CSV was written" } else { "" });
         }
         if let Some((c, s)) = &mut leader {
+            // The leader wanders, minding the pack as a walker would.
+            pack.clear();
+            pack.extend(
+                crowd.dogs().iter().map(|d| DogState::from_world(d.root_position(), d.root_direction(), d.speed_mps())),
+            );
             let me = DogState::from_world(c.root_position(), c.root_direction(), c.speed_mps());
-            let signal = s.control(&me, &[], None, Behaviour::Wander, &world, 1.0 / FPS);
+            let signal = s.control(&me, &pack, None, Behaviour::Wander, &world, 1.0 / FPS);
             let _ = c.step(&signal);
         }
         let r = crowd.step(leader.as_ref().map(|(c, _)| c));

@@ -220,14 +220,11 @@ impl Crowd {
         for (state, dog) in self.states.iter_mut().zip(&self.dogs) {
             *state = DogState::from_world(dog.root_position(), dog.root_direction(), dog.speed_mps());
         }
-        for (p, s) in self.positions.iter_mut().zip(&self.states) {
-            *p = s.position;
-        }
         let mut max_stuck_s = 0.0f32;
         for i in 0..n {
             let s = &mut self.steering[i];
             self.signals[i] =
-                s.control(&self.states[i], &self.positions, leader_state.as_ref(), self.settings.behaviour, &world, dt);
+                s.control(&self.states[i], &self.states, leader_state.as_ref(), self.settings.behaviour, &world, dt);
             max_stuck_s = max_stuck_s.max(s.stuck_s());
         }
         let steered = Instant::now();
@@ -299,7 +296,7 @@ impl Crowd {
                 if let Some(l) = leader {
                     let away = self.positions[i] - l.position;
                     let d = away.length();
-                    if d < min {
+                    if d < min - 1e-4 {
                         let dir = if d > 1e-5 { away / d } else { Vec2::X };
                         self.positions[i] += dir * (min - d);
                         pairs += 1;
@@ -309,7 +306,7 @@ impl Crowd {
                 for j in i + 1..n {
                     let away = self.positions[i] - self.positions[j];
                     let d = away.length();
-                    if d < min {
+                    if d < min - 1e-4 {
                         // Coincident dogs part along a fixed, index-dependent direction (deterministic).
                         let dir = if d > 1e-5 { away / d } else { Vec2::from_angle(i as f32 * 2.4) };
                         let half = dir * ((min - d) * 0.5);

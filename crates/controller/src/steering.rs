@@ -31,6 +31,12 @@ pub const SEPARATION_RADIUS_M: f32 = 1.6;
 /// A dog wanting to move this slowly for this long is stuck (m/s, s).
 const STUCK_SPEED_MPS: f32 = 0.12;
 const STUCK_AFTER_S: f32 = 2.5;
+/// How far ahead separation looks at where the dogs are going (s).
+const LOOK_AHEAD_S: f32 = 0.5;
+/// Pack places: spiral spacing (m), and how far behind the leader the
+/// pack's centre lies (m).
+const PACK_SPACING_M: f32 = 1.1;
+const PACK_BEHIND_M: f32 = 1.5;
 /// Within this distance of the world's edge, dogs turn back inward (m).
 const EDGE_MARGIN_M: f32 = 6.0;
 
@@ -112,11 +118,15 @@ impl Steering {
             _ => Gait::Trot,
         };
         let pace = uniform(&mut rng, 0.7, 1.0);
-        // Pack slots on a ring 1.5–5 m around the leader, mostly behind and beside it.
-        let angle =
-            uniform(&mut rng, 0.55, 1.45) * std::f32::consts::PI * if rng.next_u32() & 1 == 0 { 1.0 } else { -1.0 };
-        let radius = uniform(&mut rng, 1.5, 5.0);
-        let pack_slot = Vec2::new(angle.sin(), angle.cos()) * radius;
+        // Pack places on a sunflower spiral behind the leader: about 2 m
+        // apart whatever the pack's size, so resting dogs do not jostle (the
+        // outer ones further behind); a little jitter so the pack does not
+        // look like a pattern.
+        let i = (index % crate::crowd::MAX_DOGS) as f32;
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        let r = PACK_SPACING_M * (i + 1.5).sqrt();
+        let jitter = Vec2::new(uniform(&mut rng, -0.3, 0.3), uniform(&mut rng, -0.3, 0.3));
+        let pack_slot = Vec2::from_angle(i * golden) * r + jitter - Vec2::new(0.0, PACK_BEHIND_M + 0.5 * r);
         let mut s = Steering {
             mode: Mode::Pause,
             mode_left_s: 0.0,
@@ -178,13 +188,13 @@ impl Steering {
         self.mode_left_s = seconds;
     }
 
-    /// This frame's control signal. `neighbours` are the other dogs'
-    /// positions (the dog itself may be among them: it is skipped by
-    /// distance), `leader` the user's dog. Allocates nothing.
+    /// This frame's control signal. `neighbours` are the other dogs (the
+    /// dog itself may be among them: it is skipped by distance), `leader`
+    /// the user's dog. Allocates nothing.
     pub fn control(
         &mut self,
         me: &DogState,
-        neighbours: &[Vec2],
+        neighbours: &[DogState],
         leader: Option<&DogState>,
         behaviour: Behaviour,
         world: &WorldBound,
@@ -237,15 +247,25 @@ impl Steering {
         // Separation: neighbours inside the radius push, harder the closer.
         let mut push = Vec2::ZERO;
         let mut crowded = 0.0f32;
-        let others = neighbours.iter().copied().chain(leader.map(|l| l.position));
-        for other in others {
-            let away = me.position - other;
-            let d2 = away.length_squared();
-            if d2 > 1e-8 && d2 < SEPARATION_RADIUS_M * SEPARATION_RADIUS_M {
-                let d = d2.sqrt();
+        let mut brake = 0.0f32;
+        let my_velocity = me.heading * me.speed_mps;
+        for other in neighbours.iter().chain(leader) {
+            let now = me.position - other.position;
+            if now.length_squared() < 1e-8 || now.length_squared() > 9.0 * SEPARATION_RADIUS_M * SEPARATION_RADIUS_M {
+                continue; // itself, or far away
+            }
+            // The network answers with a lag: look at where both will be shortly, too.
+            let soon = now + (my_velocity - other.heading * other.speed_mps) * LOOK_AHEAD_S;
+            let away = if soon.length_squared() < now.length_squared() { soon } else { now };
+            let d = away.length();
+            if d < SEPARATION_RADIUS_M {
                 let w = (SEPARATION_RADIUS_M - d) / SEPARATION_RADIUS_M;
-                push += away / d * w * 2.0;
+                push += away / d.max(1e-3) * w * 4.0;
                 crowded = crowded.max(w);
+                // Someone ahead: slow down rather than walk into them.
+                if me.heading.dot(-now) > 0.0 {
+                    brake = brake.max(w);
+                }
             }
         }
         // The world's edge: turn back inward before reaching it.
@@ -259,7 +279,7 @@ impl Steering {
         }
         if push.length_squared() > 0.04 {
             goal = goal.normalize_or_zero() * deflection.max(0.3) + push;
-            deflection = deflection.max(crowded * 0.6).max(0.35);
+            deflection = (deflection.max(crowded * 0.6) * (1.0 - 0.7 * brake)).max(0.3);
             // Being jostled interrupts an action.
             if crowded > 0.5 {
                 action = None;
@@ -356,7 +376,7 @@ mod tests {
     fn a_close_neighbour_pushes_away() {
         let mut s = Steering::new(0, 0);
         // The neighbour 0.4 m to the dog's right (−x for a +z heading): it should turn left (negative turn).
-        let c = s.control(&dog(0.0, 0.0), &[Vec2::new(-0.4, 0.0)], None, Behaviour::Wander, &WORLD, 1.0 / 60.0);
+        let c = s.control(&dog(0.0, 0.0), &[dog(-0.4, 0.0)], None, Behaviour::Wander, &WORLD, 1.0 / 60.0);
         assert!(c.turn < 0.0, "{c:?}");
         assert!(c.move_dir.y > 0.0, "{c:?}");
     }

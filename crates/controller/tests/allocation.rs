@@ -84,7 +84,10 @@ fn a_characters_size_is_what_bytes_for_says() {
         let heap = allocation_counter::measure(|| copy = Some(c.clone())).bytes_total as usize;
         let size = std::mem::size_of::<Character>();
         let estimate = Character::bytes_for(&model);
-        eprintln!("K {experts} H {hidden}: struct {size} B + heap {heap} B = {} B; bytes_for {estimate} B", size + heap);
+        eprintln!(
+            "K {experts} H {hidden}: struct {size} B + heap {heap} B = {} B; bytes_for {estimate} B",
+            size + heap
+        );
         assert!(heap > 0);
         assert!(estimate >= size + heap && estimate <= (size + heap) * 5 / 4, "{estimate} vs {size} + {heap}");
     }
