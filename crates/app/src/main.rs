@@ -10,6 +10,7 @@ mod camera_rig;
 mod footfall;
 mod gfx;
 mod panels;
+mod pick;
 mod record;
 mod sim;
 mod weights;
