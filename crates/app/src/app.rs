@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use renderer::lines::colors;
 use renderer::{DebugLines, Model, OrbitCamera};
 use winit::application::ApplicationHandler;
@@ -20,6 +20,7 @@ use crate::Args;
 use crate::camera_rig::{CameraPreset, CameraRig, Subject};
 use crate::gfx::{Drawn, EguiFrame, Gfx, Scene};
 use crate::panels::{Panels, Requests, StatusLine, ViewOptions};
+use crate::pick;
 use crate::sim::{self, Sim};
 use controller::Key;
 
@@ -38,6 +39,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut sim = Sim::new(model, script)?;
     let terrain = sim::TerrainChoice::from_args(&args.terrain, args.terrain_extent_m, args.terrain_height_m)?;
     sim.set_terrain(sim::load_terrain(&terrain)?);
+    sim.set_crowd_behaviour(args.crowd_behaviour);
+    if let Some(r) = args.crowd_spawn_radius_m {
+        if !(r.is_finite() && r > 0.0) {
+            anyhow::bail!("--crowd-spawn-radius-m {r}: expected a positive distance in metres");
+        }
+        sim.crowd.set_spawn_radius_m(r);
+    }
+    sim.set_crowd_size(args.crowd).context("--crowd")?;
     let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
     event_loop.set_control_flow(ControlFlow::Poll);
     // The Files panel shows where each came from (a path, or "built-in model (…)").
@@ -57,11 +66,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         paws: [None; 4],
         error: None,
         ground_y: 0.0,
+        spheres: Vec::new(),
     };
     app.paws = motion::rig::find_paw_sites(app.sim.character.joint_names());
     // Until paws are in contact, the ground under the root.
-    let root = app.sim.character.root_position();
-    app.ground_y = app.sim.terrain().map_or(0.0, |t| t.height(root.x, root.z));
+    app.ground_y = ground_under_root(&app.sim);
     app.panels.weights.open = app.args.weights;
     if let Some(preset) = app.args.camera {
         app.camera.select(preset);
@@ -90,6 +99,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "real_time_factor": app.sim.real_time_factor(),
             "dropped_s": app.sim.dropped_s,
             "network_ms_per_step": s.network_ms_sum / s.steps.max(1) as f64,
+            "dogs": app.sim.crowd.len(),
+            "crowd_behaviour": behaviour_name(app.sim.crowd.settings().behaviour),
+            "crowd_ms_per_step": s.crowd_ms_sum / s.steps.max(1) as f64,
+            "crowd_network_ms_per_step": s.crowd_network_ms_sum / s.steps.max(1) as f64,
+            "selected": match app.sim.selection() {
+                sim::Selection::User => serde_json::Value::Null,
+                sim::Selection::Crowd(i) => i.into(),
+            },
             "mean_sim_ms": s.sim_s_sum * 1e3 / timed,
             "mean_present_ms": s.present_s_sum * 1e3 / timed,
             "mean_ui_ms": s.ui_s_sum * 1e3 / timed,
@@ -119,6 +136,9 @@ struct RunStats {
     wall_s: f64,
     steps: u64,
     network_ms_sum: f64,
+    /// The crowd's whole step and its network part, summed over steps.
+    crowd_ms_sum: f64,
+    crowd_network_ms_sum: f64,
     /// Where a frame's time goes on the main thread: simulation steps,
     /// presenting the last frame (waiting for the GPU to finish it), the egui
     /// pass with tessellation, and drawing (record and submit).
@@ -146,6 +166,8 @@ struct App {
     /// The ground under the dog as its paws show it (`sim::ground_under_paws`):
     /// the camera and the shadow follow it over terrain.
     ground_y: f32,
+    /// Bounding spheres of the dogs for picking (the user's first), reused.
+    spheres: Vec<(Vec3, f32)>,
 }
 
 impl ApplicationHandler for App {
@@ -192,6 +214,9 @@ impl ApplicationHandler for App {
                 && !(response.consumed || self.egui_ctx.egui_wants_keyboard_input())
                 && let PhysicalKey::Code(code) = key.physical_key
             {
+                if code == KeyCode::Escape {
+                    self.select(sim::Selection::User);
+                }
                 camera_key(&mut self.camera, code);
             }
         }
@@ -303,11 +328,12 @@ impl App {
         } else {
             [0.0, 0.0, wpx as f32, hpx as f32]
         };
-        let root = self.sim.character.root_position();
+        let root = self.sim.watched().root_position();
         let scene = Scene {
             camera: &self.camera.camera,
             viewport_px,
             joint_world: self.sim.character.joint_world_matrices(),
+            crowd: self.sim.crowd.dogs(),
             show_mesh: self.panels.view.options.mesh,
             lines: &self.lines,
             focus: Vec3::new(root.x, self.ground_y + 0.35, root.z),
@@ -343,12 +369,21 @@ impl App {
         self.stats.network_ms_sum += ms as f64 * steps as f64;
         let timings = &mut self.panels.network.timings;
         timings.network_ms += (ms - timings.network_ms) * 0.05;
+        let (crowd_ms, crowd_nn_ms) = if self.sim.crowd.is_empty() {
+            (0.0, 0.0)
+        } else {
+            (self.sim.crowd_report.total_ms, self.sim.crowd_report.network_ms)
+        };
+        self.stats.crowd_ms_sum += crowd_ms as f64 * steps as f64;
+        self.stats.crowd_network_ms_sum += crowd_nn_ms as f64 * steps as f64;
+        timings.crowd_ms += (crowd_ms - timings.crowd_ms) * 0.05;
+        timings.crowd_network_ms += (crowd_nn_ms - timings.crowd_network_ms) * 0.05;
     }
 
     fn update_camera(&mut self, dt_s: f32) {
         let stick = self.sim.gamepads.camera_stick();
         self.camera.orbit(-stick.x * 2.0 * dt_s, stick.y * 1.5 * dt_s);
-        let c = &self.sim.character;
+        let c = self.sim.watched();
         self.ground_y = sim::ground_under_paws(
             c.joint_positions(),
             c.standing_world_matrices(),
@@ -361,6 +396,22 @@ impl App {
     }
 
     fn act_on(&mut self, requests: Requests) {
+        if let Some(dogs) = requests.crowd_size
+            && let Err(e) = self.sim.set_crowd_size(dogs)
+        {
+            self.panels.files.status = Some(StatusLine::error(format!("{e:#}")));
+        }
+        if requests.respawn_crowd
+            && let Err(e) = self.sim.respawn_crowd()
+        {
+            self.panels.files.status = Some(StatusLine::error(format!("{e:#}")));
+        }
+        if let Some(at) = requests.pick {
+            self.pick(at);
+        }
+        if let Some(selection) = requests.select {
+            self.select(selection);
+        }
         if requests.single_step {
             self.sim.step();
             self.count_steps(1);
@@ -405,6 +456,30 @@ impl App {
 }
 
 impl App {
+    /// Shows `selection` in the views and the camera (which blends over to it).
+    fn select(&mut self, selection: sim::Selection) {
+        if self.sim.select(selection) {
+            // The new dog's ground until its paws say otherwise.
+            self.ground_y = ground_under_root(&self.sim);
+        }
+    }
+
+    /// Selects the dog under the click at `at` (egui points), nearest to the
+    /// camera; a click on no dog changes nothing.
+    fn pick(&mut self, at: egui::Pos2) {
+        let r = self.panels.viewport.rect;
+        let Some(ray) = pick::ray_through(&self.camera.camera, [r.min.x, r.min.y, r.max.x, r.max.y], Vec2::new(at.x, at.y))
+        else {
+            return;
+        };
+        self.spheres.clear();
+        self.spheres.push(pick::bounding_sphere(self.sim.character.joint_positions()));
+        self.spheres.extend(self.sim.crowd.dogs().iter().map(|d| pick::bounding_sphere(d.joint_positions())));
+        if let Some((i, _)) = pick::nearest_hit(&ray, self.spheres.iter().copied()) {
+            self.select(if i == 0 { sim::Selection::User } else { sim::Selection::Crowd(i - 1) });
+        }
+    }
+
     /// Loads `choice` and puts the dog and the renderer on it; on error the
     /// Files panel says why and the current terrain stays.
     fn switch_terrain(&mut self, choice: sim::TerrainChoice) {
@@ -426,9 +501,13 @@ impl App {
     }
 }
 
+/// Colour of the ring under the selected dog (while there is a crowd).
+const SELECTED: glam::Vec4 = glam::Vec4::new(1.0, 0.95, 0.3, 1.0);
+
+/// The debug lines of the watched dog, and a ring under it when it is one among many.
 fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Option<usize>; 4]) {
     lines.clear();
-    let c = &sim.character;
+    let c = sim.watched();
     // Lines on the ground lie on the terrain (the trajectory the network
     // sees is flat).
     let ground = |x: f32, z: f32| sim.terrain().map_or(0.0, |t| t.height(x, z));
@@ -455,6 +534,12 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
         lines.arrow(root, c.target_velocity(), c.target_velocity().length() * 0.5, colors::VELOCITY);
         lines.arrow(root, c.target_direction(), 0.5, colors::TARGET);
     }
+    if !sim.crowd.is_empty() {
+        let root = c.root_position();
+        let y = ground(root.x, root.z) + 0.01;
+        lines.ring(Vec3::new(root.x, y, root.z), 0.55, SELECTED);
+        lines.ring(Vec3::new(root.x, y, root.z), 0.6, SELECTED);
+    }
     if view.contacts {
         let positions = c.joint_positions();
         let contacts = c.contacts();
@@ -472,13 +557,26 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
 /// What the camera presets frame: the dog's body above its root, and its heading.
 /// What the camera looks at: 0.35 m above the ground under the dog's paws.
 fn camera_subject(sim: &Sim, ground_y: f32) -> Subject {
-    let c = &sim.character;
+    let c = sim.watched();
     let root = c.root_position();
     let t = c.trajectory();
     Subject {
         focus: Vec3::new(root.x, ground_y + 0.35, root.z),
         forward: c.root_direction(),
         velocity: t.velocity(t.current()),
+    }
+}
+
+/// The terrain's height under the watched dog's root (0 on flat ground).
+fn ground_under_root(sim: &Sim) -> f32 {
+    let root = sim.watched().root_position();
+    sim.terrain().map_or(0.0, |t| t.height(root.x, root.z))
+}
+
+fn behaviour_name(b: controller::Behaviour) -> &'static str {
+    match b {
+        controller::Behaviour::Follow => "follow",
+        controller::Behaviour::Wander => "wander",
     }
 }
 

@@ -62,6 +62,15 @@ pub struct Args {
     /// With a PNG --terrain: the height of pixel value 65535 (m).
     #[arg(long)]
     pub terrain_height_m: Option<f32>,
+    /// Start with a crowd of this many dogs besides yours (0 to 256; the Crowd panel changes it).
+    #[arg(long, default_value_t = 0, value_parser = parse_crowd)]
+    pub crowd: usize,
+    /// What the crowd does: follow (your dog, as a loose pack) or wander.
+    #[arg(long, default_value = "follow", value_parser = parse_behaviour)]
+    pub crowd_behaviour: controller::Behaviour,
+    /// The crowd's dogs appear within this distance of yours (m) [default: 6].
+    #[arg(long)]
+    pub crowd_spawn_radius_m: Option<f32>,
 }
 
 impl Args {
@@ -84,6 +93,22 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
         return Err(format!("size {w}x{h} must be between 64x64 and 8192x8192"));
     }
     Ok((w, h))
+}
+
+fn parse_crowd(s: &str) -> Result<usize, String> {
+    let n: usize = s.parse().map_err(|_| format!("'{s}' is not a number of dogs"))?;
+    if n > sim::MAX_CROWD {
+        return Err(format!("{n} dogs: the crowd has at most {}", sim::MAX_CROWD));
+    }
+    Ok(n)
+}
+
+fn parse_behaviour(s: &str) -> Result<controller::Behaviour, String> {
+    match s {
+        "follow" => Ok(controller::Behaviour::Follow),
+        "wander" => Ok(controller::Behaviour::Wander),
+        _ => Err(format!("crowd behaviour '{s}' is not follow or wander")),
+    }
 }
 
 /// Mesa's software rasterisers (lavapipe, llvmpipe) take their number of
@@ -132,6 +157,10 @@ mod tests {
         let m = sim::load_model_from(&Source::BuiltIn(Asset::Model)).unwrap();
         assert_eq!(m.name, "built-in model");
         assert_eq!(m.file_bytes, mann_builtin::MODEL.len() as u64);
+        let a = Args::try_parse_from(["mann-demo", "--crowd", "16", "--crowd-behaviour", "wander"]).unwrap();
+        assert_eq!((a.crowd, a.crowd_behaviour), (16, controller::Behaviour::Wander));
+        assert!(Args::try_parse_from(["mann-demo", "--crowd", "1000000"]).is_err(), "an absurd crowd");
+        assert!(Args::try_parse_from(["mann-demo", "--crowd-behaviour", "dance"]).is_err());
         let env = Source::resolve_with(Asset::Model, None, Some("/nonexistent/m.safetensors".into()));
         let e = sim::load_model_from(&env).err().unwrap().to_string();
         assert!(e.contains("MANN_MODEL=/nonexistent/m.safetensors"), "{e}");

@@ -12,9 +12,9 @@ use renderer::{GroundStyle, RenderSettings, ShadowFilter, SkyStyle};
 
 use crate::camera_rig::{CameraPreset, CameraRig};
 use crate::footfall::FootfallPanel;
-use crate::sim::{HISTORY_S, InputSource, Sim, TerrainChoice};
+use crate::sim::{HISTORY_S, InputSource, MAX_CROWD, Selection, Sim, TerrainChoice};
 use crate::weights::WeightsView;
-use controller::Gait;
+use controller::{Behaviour, Gait};
 
 /// What the user asked for this frame (done by the app after the UI pass).
 #[derive(Debug, Default, PartialEq)]
@@ -26,6 +26,14 @@ pub struct Requests {
     pub reset: bool,
     /// Switch the ground (View: flat / hills / steps; Files: a heightmap PNG).
     pub terrain: Option<TerrainChoice>,
+    /// Crowd: grow or shrink to this many dogs.
+    pub crowd_size: Option<usize>,
+    /// Crowd: spawn the dogs anew around the user's dog.
+    pub respawn_crowd: bool,
+    /// Show another dog (the Crowd panel's list or *your dog*).
+    pub select: Option<Selection>,
+    /// A click in the scene (egui points): select the dog under it, if any.
+    pub pick: Option<egui::Pos2>,
 }
 
 /// Every panel of the window.
@@ -39,6 +47,7 @@ pub struct Panels {
     pub weights: WeightsView,
     pub viewport: Viewport,
     pub terrain: TerrainPanel,
+    pub crowd: CrowdPanel,
 }
 
 impl Panels {
@@ -54,12 +63,13 @@ impl Panels {
             weights: WeightsView::default(),
             viewport: Viewport::default(),
             terrain: TerrainPanel::default(),
+            crowd: CrowdPanel::default(),
         }
     }
 
     /// The views on screen, by name (for the exit summary and the tests).
     pub fn shown_views(&self) -> Vec<&'static str> {
-        let mut views = vec!["actions", "view", "camera", "network", "files", "experts", "footfall"];
+        let mut views = vec!["actions", "crowd", "view", "camera", "network", "files", "experts", "footfall"];
         if self.weights.open {
             views.push("weights");
         }
@@ -70,12 +80,15 @@ impl Panels {
     /// bottom, the network weights (if shown) at the top right, the scene
     /// viewport in what is left.
     pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, camera: &mut CameraRig) -> Requests {
-        let Self { actions, view, network, files, experts, footfall, weights, viewport, terrain } = self;
+        let Self { actions, view, network, files, experts, footfall, weights, viewport, terrain, crowd } = self;
         let mut requests = Requests::default();
         egui::Panel::left("controls").resizable(true).default_size(300.0).max_size(420.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("MANN dog");
                 egui::CollapsingHeader::new("Actions").default_open(true).show(ui, |ui| actions.ui(ui, sim));
+                egui::CollapsingHeader::new("Crowd")
+                    .default_open(true)
+                    .show(ui, |ui| crowd.ui(ui, sim, &mut requests));
                 egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| {
                     view.ui(ui, sim, &mut requests);
                     terrain.switch_ui(ui, &mut requests);
@@ -106,7 +119,7 @@ impl Panels {
             });
         });
         weights.ui(ui, sim);
-        egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| viewport.ui(ui, camera));
+        egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| viewport.ui(ui, camera, &mut requests));
         requests
     }
 }
@@ -139,8 +152,12 @@ pub struct ActionsPanel;
 
 impl ActionsPanel {
     pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim) {
-        let weights = sim.character.action_weights();
+        // The buttons steer the user's dog; they are lit by the watched dog's weights.
+        let weights = sim.watched().action_weights();
         ui.label("Action (click to hold, again to release)");
+        if let Selection::Crowd(i) = sim.selection() {
+            ui.label(RichText::new(format!("lit by dog {}'s weights; the buttons steer your dog", i + 1)).weak());
+        }
         ui.horizontal_wrapped(|ui| {
             for (i, a) in Action::ALL.iter().enumerate() {
                 let w = weights[i].clamp(0.0, 1.0);
@@ -174,7 +191,7 @@ impl ActionsPanel {
         };
         ui.label(format!(
             "Speed {:.2} m/s · {} · input: {source}",
-            sim.character.speed_mps(),
+            sim.watched().speed_mps(),
             sim.last_signal.gait.name()
         ));
         let mut toggles = sim.keyboard.toggle_actions();
@@ -226,6 +243,97 @@ const CAMERA_HELP: &[(&str, &str)] = &[
     ("mouse drag, wheel", "orbit (free), zoom"),
     ("pad: right stick", "orbit (free)"),
 ];
+
+/// Crowd: how many dogs besides the user's, how they behave, where they
+/// spawn, and which dog the views show. The numbers it shows are the
+/// crowd's own (`Sim::crowd`); it keeps only the list's labels.
+#[derive(Debug, Default)]
+pub struct CrowdPanel {
+    /// "dog 1", "dog 2", …: grown with the crowd, so the list formats nothing per frame.
+    names: Vec<String>,
+}
+
+/// Rows of the dog list shown at once.
+const CROWD_LIST_ROWS: usize = 6;
+
+impl CrowdPanel {
+    pub fn ui(&mut self, ui: &mut Ui, sim: &mut Sim, requests: &mut Requests) {
+        let Self { names } = self;
+        // The app resizes the crowd after the pass.
+        let mut dogs = sim.crowd.len();
+        ui.horizontal(|ui| {
+            ui.label("dogs");
+            let slider = egui::Slider::new(&mut dogs, 0..=MAX_CROWD).clamping(egui::SliderClamping::Always);
+            if ui.add(slider).on_hover_text("dogs besides yours; they share your dog's network").changed() {
+                requests.crowd_size = Some(dogs);
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.label("behaviour");
+            let current = sim.crowd.settings().behaviour;
+            for (b, name, help) in [
+                (Behaviour::Follow, "follow", "a loose pack following your dog"),
+                (Behaviour::Wander, "wander", "each dog its own way"),
+            ] {
+                if ui.selectable_label(current == b, name).on_hover_text(help).clicked() && current != b {
+                    sim.set_crowd_behaviour(b);
+                }
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.label("spawn radius");
+            let mut radius_m = sim.crowd.settings().spawn_radius_m;
+            let slider = egui::Slider::new(&mut radius_m, 1.0..=30.0).suffix(" m");
+            if ui.add(slider).on_hover_text("new dogs appear this close to yours (respawn: all of them)").changed() {
+                sim.crowd.set_spawn_radius_m(radius_m);
+            }
+            if ui.add_enabled(!sim.crowd.is_empty(), egui::Button::new("respawn")).clicked() {
+                requests.respawn_crowd = true;
+            }
+        });
+        let selection = sim.selection();
+        ui.horizontal(|ui| {
+            let shown = match selection {
+                Selection::User => "showing: your dog",
+                Selection::Crowd(i) => names_upto(names, i + 1)[i].as_str(),
+            };
+            ui.label(RichText::new(shown).strong());
+            let back = ui.add_enabled(selection != Selection::User, egui::Button::new("your dog"));
+            if back.on_hover_text("show your dog again (Esc); the keys and pad steer it all along").clicked() {
+                requests.select = Some(Selection::User);
+            }
+        });
+        let n = sim.crowd.len();
+        if n > 0 {
+            let names = names_upto(names, n);
+            let row_h = ui.text_style_height(&egui::TextStyle::Body) + ui.spacing().item_spacing.y;
+            egui::ScrollArea::vertical()
+                .id_salt("crowd list")
+                .max_height(row_h * CROWD_LIST_ROWS as f32)
+                .auto_shrink([false, true])
+                .show_rows(ui, row_h, n + 1, |ui, rows| {
+                    for row in rows {
+                        let (s, name) = match row {
+                            0 => (Selection::User, "your dog (keys, pad)"),
+                            r => (Selection::Crowd(r - 1), names[r - 1].as_str()),
+                        };
+                        if ui.selectable_label(selection == s, name).clicked() {
+                            requests.select = Some(s);
+                        }
+                    }
+                });
+            ui.label(RichText::new("or click a dog in the scene").small());
+        }
+    }
+}
+
+/// `names` holding at least `n` entries "dog 1" … "dog n" (grown, never rebuilt).
+fn names_upto(names: &mut Vec<String>, n: usize) -> &[String] {
+    while names.len() < n {
+        names.push(format!("dog {}", names.len() + 1));
+    }
+    names
+}
 
 /// What the View panel toggles.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -406,6 +514,9 @@ fn render_settings_ui(ui: &mut Ui, render: &mut RenderSettings, max_samples: u32
 pub struct Timings {
     pub frame_ms: f32,
     pub network_ms: f32,
+    /// The crowd's whole step (steering, prepare, network, apply) and its network part.
+    pub crowd_ms: f32,
+    pub crowd_network_ms: f32,
     pub steps_per_s: f32,
     /// Smoothed simulated seconds owed per frame, and dropped per frame by
     /// the catch-up limit: their ratio is the recent real-time factor.
@@ -446,6 +557,17 @@ impl NetworkPanel {
             row("inputs / outputs", format!("{} / {}", m.inputs, m.outputs));
             row("expert weights", format!("{:.1} MB", m.expert_weight_bytes as f64 / 1e6));
             row("ms for NN", format!("{:.3} ms", timings.network_ms));
+            if !sim.crowd.is_empty() {
+                row(
+                    "crowd step",
+                    format!(
+                        "{:.2} ms for {} dogs (NN {:.2} ms)",
+                        timings.crowd_ms,
+                        sim.crowd.len(),
+                        timings.crowd_network_ms
+                    ),
+                );
+            }
             row("frame time", format!("{:.1} ms ({:.0} fps)", timings.frame_ms, 1000.0 / timings.frame_ms.max(0.01)));
             row("sim steps", format!("{:.0} /s", timings.steps_per_s));
             row("real time", format!("{:.0} %", 100.0 * timings.real_time_factor()));
@@ -569,7 +691,14 @@ const MAX_PLOT_POINTS: usize = 300;
 impl ExpertsPanel {
     pub fn ui(&mut self, ui: &mut Ui, sim: &Sim) {
         let Self { lines } = self;
-        ui.strong(format!("Experts: gating weights of the {} experts", sim.history.experts));
+        match sim.selection() {
+            Selection::User => ui.strong(format!("Experts: gating weights of the {} experts", sim.history.experts)),
+            Selection::Crowd(i) => ui.strong(format!(
+                "Experts: gating weights of the {} experts, dog {}",
+                sim.history.experts,
+                i + 1
+            )),
+        };
         let history = &sim.history;
         lines.resize_with(history.experts, Vec::new);
         let now = sim.time_s;
@@ -615,7 +744,7 @@ impl ExpertsPanel {
                     );
                 }
             });
-            let gating = sim.character.gating_weights();
+            let gating = sim.watched().gating_weights();
             let bars: Vec<Bar> = gating
                 .iter()
                 .enumerate()
@@ -653,10 +782,13 @@ impl Default for Viewport {
 }
 
 impl Viewport {
-    pub fn ui(&mut self, ui: &mut Ui, camera: &mut CameraRig) {
+    pub fn ui(&mut self, ui: &mut Ui, camera: &mut CameraRig, requests: &mut Requests) {
         let rect = ui.max_rect();
         self.rect = rect;
-        let response = ui.interact(rect, ui.scope_id().with("viewport"), egui::Sense::drag());
+        let response = ui.interact(rect, ui.scope_id().with("viewport"), egui::Sense::click_and_drag());
+        if response.clicked() {
+            requests.pick = response.interact_pointer_pos();
+        }
         if response.dragged() {
             let d = response.drag_delta();
             camera.orbit(-d.x * 0.008, d.y * 0.008);
@@ -670,7 +802,7 @@ impl Viewport {
         ui.painter().text(
             rect.right_bottom() + egui::vec2(-8.0, -6.0),
             egui::Align2::RIGHT_BOTTOM,
-            "drag: orbit · wheel: zoom · 1–4, C: camera · W A S D Q E: steer",
+            "click: select a dog · drag: orbit · wheel: zoom · 1–4, C: camera · W A S D Q E: steer",
             egui::FontId::proportional(13.0),
             egui::Color32::from_black_alpha(170),
         );
@@ -795,7 +927,7 @@ mod tests {
         assert_eq!(panels.weights.image_size(), [c.inputs / 2, c.hidden / 2], "inputs across, hidden units down");
         assert_eq!(
             panels.shown_views(),
-            ["actions", "view", "camera", "network", "files", "experts", "footfall", "weights"]
+            ["actions", "crowd", "view", "camera", "network", "files", "experts", "footfall", "weights"]
         );
     }
 }

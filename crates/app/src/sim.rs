@@ -8,7 +8,10 @@ use std::sync::Arc;
 use anyhow::Context as _;
 use glam::Mat4;
 
-use controller::{Character, CharacterOptions, ControlSignal, Gait, Gamepads, Keyboard, Script};
+use controller::{
+    Behaviour, Character, CharacterOptions, ControlSignal, Crowd, CrowdReport, CrowdSettings, Gait, Gamepads,
+    Keyboard, Script,
+};
 use motion::Action;
 use terrain::{BuiltIn, Terrain};
 
@@ -176,6 +179,20 @@ impl FootfallHistory {
     }
 }
 
+/// Most dogs the Crowd panel offers (the user's dog not counted).
+pub const MAX_CROWD: usize = 256;
+
+/// Which dog the views (Experts, Actions readout, Footfalls, weights,
+/// camera) show: the user's, or one of the crowd's. The user's dog is
+/// steered by the keys and the pad whatever is selected.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Selection {
+    #[default]
+    User,
+    /// Index into [`Crowd::dogs`].
+    Crowd(usize),
+}
+
 /// Where this frame's control comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum InputSource {
@@ -192,7 +209,13 @@ pub struct UiRequests {
 }
 
 pub struct Sim {
+    /// The user's dog (not part of the crowd: it leads it).
     pub character: Character,
+    /// The other dogs, sharing the user's network; stepped right after the user's dog.
+    pub crowd: Crowd,
+    /// The crowd's last step (timings, rejected frames).
+    pub crowd_report: CrowdReport,
+    selection: Selection,
     pub model_info: ModelSummary,
     pub keyboard: Keyboard,
     pub gamepads: Gamepads,
@@ -239,13 +262,19 @@ impl Sim {
     pub fn new(model: LoadedModel, script: Option<(PathBuf, Script)>) -> anyhow::Result<Sim> {
         let model_info = summary(&model);
         let experts = model_info.experts;
-        let mut character = Character::new(model.mann, CharacterOptions::default())
+        let mann = Arc::new(model.mann);
+        let mut character = Character::new(mann.clone(), CharacterOptions::default())
             .with_context(|| format!("model {}", model_info.path.display()))?;
         character.reset();
+        let crowd = Crowd::new(mann, CharacterOptions::default(), CrowdSettings::default())
+            .with_context(|| format!("a crowd with model {}", model_info.path.display()))?;
         let joints = character.joint_names().len();
         let paws = motion::rig::find_paw_sites(character.joint_names());
         Ok(Sim {
             character,
+            crowd,
+            crowd_report: CrowdReport::default(),
+            selection: Selection::User,
             model_info,
             keyboard: Keyboard::new(),
             gamepads: Gamepads::new(),
@@ -269,13 +298,18 @@ impl Sim {
         })
     }
 
-    /// Swaps in another network; the dog restarts from its rest state.
+    /// Swaps in another network for the user's dog and every dog of the
+    /// crowd (one shared copy), or fails and keeps the old one for all; the
+    /// user's dog restarts from its rest state.
     pub fn replace_model(&mut self, model: LoadedModel) -> anyhow::Result<()> {
         let info = summary(&model);
         let options = *self.character.options();
+        let mann = Arc::new(model.mann);
         let mut character =
-            Character::new(model.mann, options).with_context(|| format!("model {}", info.path.display()))?;
+            Character::new(mann.clone(), options).with_context(|| format!("model {}", info.path.display()))?;
         character.set_terrain(self.character.terrain().cloned());
+        // The crowd last: if it refuses the model, nothing has changed yet.
+        self.crowd.set_model(mann).with_context(|| format!("model {} for the crowd", info.path.display()))?;
         self.character = character;
         self.history = GatingHistory::new(info.experts);
         self.first_layer = model.first_layer;
@@ -285,9 +319,70 @@ impl Sim {
         Ok(())
     }
 
-    /// The ground the dog stands on (`None`: flat); kept across model loads.
+    /// The ground the dogs stand on (`None`: flat); kept across model loads.
     pub fn set_terrain(&mut self, terrain: Option<Arc<Terrain>>) {
+        self.crowd.set_terrain(terrain.clone());
         self.character.set_terrain(terrain);
+    }
+
+    /// The dog the views show.
+    pub fn selection(&self) -> Selection {
+        self.selection
+    }
+
+    /// The selected dog (the user's when the selection no longer exists).
+    pub fn watched(&self) -> &Character {
+        match self.selection {
+            Selection::Crowd(i) => self.crowd.dogs().get(i).unwrap_or(&self.character),
+            Selection::User => &self.character,
+        }
+    }
+
+    /// Shows another dog in the views (a crowd index that does not exist
+    /// selects the user's dog). The histories start over: they are one
+    /// dog's. Returns whether the selection changed.
+    pub fn select(&mut self, selection: Selection) -> bool {
+        let selection = match selection {
+            Selection::Crowd(i) if i >= self.crowd.len() => Selection::User,
+            s => s,
+        };
+        if selection == self.selection {
+            return false;
+        }
+        self.selection = selection;
+        self.history.clear();
+        self.footfalls.clear();
+        true
+    }
+
+    /// Grows or shrinks the crowd to `dogs`, new dogs spawning around the
+    /// user's dog; a selected dog that goes away hands the views back to
+    /// the user's dog.
+    pub fn set_crowd_size(&mut self, dogs: usize) -> anyhow::Result<()> {
+        if dogs > MAX_CROWD {
+            anyhow::bail!("a crowd of {dogs} dogs: at most {MAX_CROWD}");
+        }
+        self.crowd.resize(dogs, self.character.root_position()).with_context(|| format!("a crowd of {dogs} dogs"))?;
+        if let Selection::Crowd(i) = self.selection
+            && i >= dogs
+        {
+            self.select(Selection::User);
+        }
+        Ok(())
+    }
+
+    /// Spawns the crowd anew around the user's dog (same number of dogs).
+    pub fn respawn_crowd(&mut self) -> anyhow::Result<()> {
+        let dogs = self.crowd.len();
+        let selection = self.selection;
+        self.crowd.resize(0, self.character.root_position())?;
+        self.set_crowd_size(dogs)?;
+        self.select(selection);
+        Ok(())
+    }
+
+    pub fn set_crowd_behaviour(&mut self, behaviour: Behaviour) {
+        self.crowd.set_behaviour(behaviour);
     }
 
     pub fn terrain(&self) -> Option<&Arc<Terrain>> {
@@ -347,20 +442,25 @@ impl Sim {
         if let Some(g) = self.ui.gait {
             signal.gait = g;
         }
-        self.character.step(&signal);
+        // A frame the controller rejects keeps the last pose; the next one tries again.
+        let _ = self.character.step(&signal);
+        if !self.crowd.is_empty() {
+            self.crowd_report = self.crowd.step(Some(&self.character));
+        }
         self.last_signal = signal;
         self.source = source;
         self.time_s += STEP_S;
         self.steps += 1;
-        self.history.push(self.time_s, self.character.gating_weights());
-        self.footfalls.push(self.time_s, self.character.contacts(), self.planted_paws());
+        let watched = self.watched();
+        self.history.push(self.time_s, watched.gating_weights());
+        self.footfalls.push(self.time_s, watched.contacts(), self.planted_paws());
         let world: &[Mat4] = self.character.joint_world_matrices();
         self.recorder.push(world, &signal);
     }
 
-    /// Which displayed paw sites touch the ground (the terrain, if any).
+    /// Which displayed paw sites of the watched dog touch the ground (the terrain, if any).
     fn planted_paws(&self) -> [bool; 4] {
-        let c = &self.character;
+        let c = self.watched();
         let positions = c.joint_positions();
         self.paws.map(|paw| {
             paw.is_some_and(|j| {
@@ -556,6 +656,63 @@ mod tests {
         std::fs::remove_file(&bad).ok();
         assert_eq!((sim.time_s, sim.character.root_position(), sim.model_info.name.clone()), before);
         assert_eq!(sim.advance(STEP_S * 1.5), 1, "still steps after the failed loads");
+    }
+
+    #[test]
+    fn a_selected_crowd_dog_feeds_the_views_while_the_keys_steer_the_users_dog() {
+        let Some(model) = built_in() else { return };
+        let mut sim = Sim::new(model, None).unwrap();
+        sim.gamepads = Gamepads::inert();
+        sim.set_crowd_size(3).unwrap();
+        assert_eq!(sim.crowd.len(), 3);
+        for _ in 0..20 {
+            sim.step();
+        }
+        assert!(sim.select(Selection::Crowd(1)));
+        assert!(std::ptr::eq(sim.watched(), &sim.crowd.dogs()[1]));
+        assert_eq!((sim.history.len(), sim.footfalls.len()), (0, 0), "the plots start over for the new dog");
+        let start = sim.character.root_position();
+        sim.keyboard.set(controller::Key::W, true);
+        for _ in 0..60 {
+            sim.step();
+        }
+        assert!(sim.character.root_position().distance(start) > 0.3, "W still moves the user's dog");
+        assert_eq!(sim.history.len(), 60);
+        let (_, newest) = sim.history.get(59);
+        assert_eq!(newest, sim.crowd.dogs()[1].gating_weights(), "the plot shows dog 1's experts");
+        assert_ne!(newest, sim.character.gating_weights(), "not the user's dog's blend");
+        // Shrinking the crowd under the selected dog hands the views back.
+        sim.set_crowd_size(1).unwrap();
+        assert_eq!(sim.selection(), Selection::User);
+        assert!(!sim.select(Selection::Crowd(4)), "no dog 4: the user's dog stays shown");
+        assert!(sim.set_crowd_size(MAX_CROWD + 1).is_err());
+        assert_eq!(sim.crowd.len(), 1, "a refused size keeps the crowd");
+    }
+
+    #[test]
+    fn a_loaded_model_and_terrain_apply_to_every_dog() {
+        let Some(model) = built_in() else { return };
+        let mut sim = Sim::new(model, None).unwrap();
+        sim.gamepads = Gamepads::inert();
+        sim.set_crowd_size(4).unwrap();
+        let hills = load_terrain(&TerrainChoice::BuiltIn(BuiltIn::Hills)).unwrap();
+        sim.set_terrain(hills.clone());
+        assert!(Arc::ptr_eq(sim.crowd.terrain().unwrap(), hills.as_ref().unwrap()));
+        let old = sim.character.model().clone();
+        assert!(Arc::ptr_eq(sim.crowd.model(), &old), "one network for all dogs");
+        let bad = PathBuf::from("/no/such/model.safetensors");
+        assert!(load_model(&bad).and_then(|m| sim.replace_model(m)).is_err());
+        assert!(Arc::ptr_eq(sim.crowd.model(), &old) && Arc::ptr_eq(sim.character.model(), &old), "kept for all");
+        sim.replace_model(built_in().unwrap()).unwrap();
+        let new = sim.character.model().clone();
+        assert!(!Arc::ptr_eq(&new, &old));
+        assert!(Arc::ptr_eq(sim.crowd.model(), &new));
+        assert!(sim.crowd.dogs().iter().all(|d| Arc::ptr_eq(d.model(), &new)), "every dog runs the new network");
+        assert_eq!(sim.crowd.len(), 4);
+        for _ in 0..5 {
+            sim.step();
+        }
+        assert_eq!(sim.crowd_report.rejected, 0);
     }
 
     #[test]

@@ -91,7 +91,7 @@ impl WeightsView {
         }
         let now = ui.input(|i| i.time);
         if now - self.last_update_s >= UPDATE_S && sim.steps != self.last_step {
-            self.update(sim.character.gating_weights());
+            self.update(sim.watched().gating_weights());
             self.last_update_s = now;
             self.last_step = sim.steps;
         }

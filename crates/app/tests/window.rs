@@ -2,7 +2,8 @@
 //! control script on the built-in steps terrain, writes a screenshot of its
 //! window and exits with status 0; the screenshot shows the dog in the
 //! viewport, the panels, the footfall diagram and the network weights, seen
-//! through a camera preset. A bad `--terrain` stops it before any window.
+//! through a camera preset, with a crowd of 16 more dogs following it. A bad
+//! `--terrain` stops it before any window.
 //!
 //! Needs `Xvfb` (apt package `xvfb`) and the built-in model; without them
 //! the test says it is skipped, except in CI (`CI` set), where it fails.
@@ -105,6 +106,8 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
         // The start of `steps` is level and the script stays on it: the
         // terrain's mesh and shader run in the window, the checks hold as on flat ground.
         .args(["--terrain", "steps"])
+        // A crowd close enough to be in the top view's picture.
+        .args(["--crowd", "16", "--crowd-spawn-radius-m", "2.5"])
         .env("DISPLAY", &display.display)
         .env_remove("WAYLAND_DISPLAY")
         .env("XDG_RUNTIME_DIR", &runtime_dir)
@@ -151,6 +154,10 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     assert_eq!(summary["camera"], "top", "{summary}");
     assert!(number("camera_pitch_rad") > 1.2, "the camera does not look down: {summary}");
     assert_eq!(summary["terrain"], "steps", "{summary}");
+    assert_eq!(summary["dogs"], 16, "the crowd: {summary}");
+    assert_eq!(summary["crowd_behaviour"], "follow", "{summary}");
+    assert!(number("crowd_ms_per_step") > 0.0, "the crowd was stepped: {summary}");
+    assert!(views.contains(&"crowd"), "no Crowd panel: {summary}");
 
     let image = image::open(&shot).unwrap_or_else(|e| panic!("{}: {e}", shot.display())).to_rgb8();
     assert_eq!(image.dimensions(), (1280, 720), "the screenshot is not the 1280×720 window");
@@ -183,6 +190,10 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     let view = region(&image, 420, 60, w - 360, h - 240);
     assert!(view.luma_std > 10.0, "the viewport is flat: only the clear colour? (σ {:.1})", view.luma_std);
     assert!(view.warm_share > 0.01, "no dog in the viewport ({:.4} of its pixels are coat-coloured)", view.warm_share);
+    // The crowd: several separate coat-coloured shapes in the viewport (left of the weights).
+    let dogs = warm_blobs(&image, (320, 10, w - 240, h - 220), 120);
+    println!("coat-coloured shapes in the viewport: {dogs}");
+    assert!(dogs >= 3, "a crowd of 16 should put several dogs in the picture, found {dogs} coat-coloured shapes");
 }
 
 #[test]
@@ -241,6 +252,42 @@ fn region(image: &image::RgbImage, x0: u32, y0: u32, x1: u32, y1: u32) -> Stats 
         saturated_share: saturated / n,
         warm_share: warm / n,
     }
+}
+
+/// Connected shapes (4-neighbours) of at least `min_pixels` coat-coloured
+/// pixels (as `Stats::warm_share` counts them) in `(x0, y0, x1, y1)`.
+fn warm_blobs(image: &image::RgbImage, (x0, y0, x1, y1): (u32, u32, u32, u32), min_pixels: usize) -> usize {
+    let (w, h) = ((x1 - x0) as usize, (y1 - y0) as usize);
+    let warm: Vec<bool> = (0..w * h)
+        .map(|i| {
+            let [r, g, b] = image.get_pixel(x0 + (i % w) as u32, y0 + (i / w) as u32).0.map(i32::from);
+            r - b > 40 && r > g
+        })
+        .collect();
+    let mut seen = vec![false; w * h];
+    let mut stack = Vec::new();
+    let mut blobs = 0;
+    for start in 0..w * h {
+        if !warm[start] || seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        let mut size = 0;
+        while let Some(i) = stack.pop() {
+            size += 1;
+            let (x, y) = (i % w, i / w);
+            let neighbours = [(x > 0, i.wrapping_sub(1)), (x + 1 < w, i + 1), (y > 0, i.wrapping_sub(w)), (y + 1 < h, i + w)];
+            for (inside, j) in neighbours {
+                if inside && warm[j] && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        blobs += usize::from(size >= min_pixels);
+    }
+    blobs
 }
 
 /// Share of the pixels in `(x0, y0, x1, y1)` within 12 of `rgb` in every channel.
