@@ -468,7 +468,8 @@ impl App {
     /// camera; a click on no dog changes nothing.
     fn pick(&mut self, at: egui::Pos2) {
         let r = self.panels.viewport.rect;
-        let Some(ray) = pick::ray_through(&self.camera.camera, [r.min.x, r.min.y, r.max.x, r.max.y], Vec2::new(at.x, at.y))
+        let Some(ray) =
+            pick::ray_through(&self.camera.camera, [r.min.x, r.min.y, r.max.x, r.max.y], Vec2::new(at.x, at.y))
         else {
             return;
         };

@@ -34,11 +34,17 @@ pub struct Scene<'a> {
     /// The part of the window not covered by panels, in physical pixels
     /// (min x, min y, max x, max y): the camera centres the view there.
     pub viewport_px: [f32; 4],
+    /// The user's dog's joints (world matrices).
     pub joint_world: &'a [Mat4],
+    /// The other dogs, drawn as more instances of the same character.
+    pub crowd: &'a [controller::Character],
     pub show_mesh: bool,
     pub lines: &'a DebugLines,
     pub focus: Vec3,
 }
+
+/// How far from the watched dog other dogs still cast shadows (m).
+const CROWD_SHADOW_REACH_M: f32 = 8.0;
 
 pub enum Drawn {
     Frame,
@@ -59,6 +65,8 @@ pub struct Gfx {
     standing: Vec<Mat4>,
     node_world: Vec<Mat4>,
     palette: Vec<Mat4>,
+    /// Every dog's palette back to back (the user's first): one instanced draw.
+    palettes: Vec<Mat4>,
     lighting: Lighting,
     /// The surface can be copied from (needed for screenshots).
     can_read_back: bool,
@@ -133,6 +141,7 @@ impl Gfx {
             standing: standing.to_vec(),
             node_world: Vec::new(),
             palette: Vec::new(),
+            palettes: Vec::new(),
             lighting: Lighting::default(),
             can_read_back,
             pending: None,
@@ -249,9 +258,15 @@ impl Gfx {
         let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
 
         let c = &self.character;
-        c.binding.node_world(&c.model, scene.joint_world, &mut self.node_world);
-        c.model.palette_from_world(&self.node_world, Mat4::IDENTITY, &mut self.palette);
-        let draws = [ModelDraw::single(c.id, &self.palette)];
+        self.palettes.clear();
+        let dogs = std::iter::once(scene.joint_world).chain(scene.crowd.iter().map(|d| d.joint_world_matrices()));
+        for joint_world in dogs {
+            c.binding.node_world(&c.model, joint_world, &mut self.node_world);
+            c.model.palette_from_world(&self.node_world, Mat4::IDENTITY, &mut self.palette);
+            self.palettes.extend_from_slice(&self.palette);
+        }
+        // Culling spheres come from each palette (the renderer's, around the posed mesh).
+        let draws = [ModelDraw { model: c.id, palettes: &self.palettes, bounds: &[] }];
         let mut camera = scene.camera.matrices(aspect(scene.viewport_px));
         camera.proj = viewport_shift(scene.viewport_px, w as f32, h as f32) * camera.proj;
         let frame_data = FrameData {
@@ -260,7 +275,9 @@ impl Gfx {
             models: if scene.show_mesh { &draws[..] } else { &[] },
             lines: scene.lines,
             shadow_focus: (scene.focus, 1.2),
-            shadow_reach_m: 0.0,
+            // With a crowd the shadow map widens to the visible dogs nearby;
+            // alone, it stays as sharp as one dog's.
+            shadow_reach_m: if scene.crowd.is_empty() { 0.0 } else { CROWD_SHADOW_REACH_M },
             ground: true,
         };
         // The panels cover the rest of the window: the scene is drawn where it is seen.

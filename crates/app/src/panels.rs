@@ -86,9 +86,7 @@ impl Panels {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("MANN dog");
                 egui::CollapsingHeader::new("Actions").default_open(true).show(ui, |ui| actions.ui(ui, sim));
-                egui::CollapsingHeader::new("Crowd")
-                    .default_open(true)
-                    .show(ui, |ui| crowd.ui(ui, sim, &mut requests));
+                egui::CollapsingHeader::new("Crowd").default_open(true).show(ui, |ui| crowd.ui(ui, sim, &mut requests));
                 egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| {
                     view.ui(ui, sim, &mut requests);
                     terrain.switch_ui(ui, &mut requests);
@@ -693,11 +691,9 @@ impl ExpertsPanel {
         let Self { lines } = self;
         match sim.selection() {
             Selection::User => ui.strong(format!("Experts: gating weights of the {} experts", sim.history.experts)),
-            Selection::Crowd(i) => ui.strong(format!(
-                "Experts: gating weights of the {} experts, dog {}",
-                sim.history.experts,
-                i + 1
-            )),
+            Selection::Crowd(i) => {
+                ui.strong(format!("Experts: gating weights of the {} experts, dog {}", sim.history.experts, i + 1))
+            }
         };
         let history = &sim.history;
         lines.resize_with(history.experts, Vec::new);

@@ -9,8 +9,8 @@ use anyhow::Context as _;
 use glam::Mat4;
 
 use controller::{
-    Behaviour, Character, CharacterOptions, ControlSignal, Crowd, CrowdReport, CrowdSettings, Gait, Gamepads,
-    Keyboard, Script,
+    Behaviour, Character, CharacterOptions, ControlSignal, Crowd, CrowdReport, CrowdSettings, Gait, Gamepads, Keyboard,
+    Script,
 };
 use motion::Action;
 use terrain::{BuiltIn, Terrain};
@@ -332,10 +332,7 @@ impl Sim {
 
     /// The selected dog (the user's when the selection no longer exists).
     pub fn watched(&self) -> &Character {
-        match self.selection {
-            Selection::Crowd(i) => self.crowd.dogs().get(i).unwrap_or(&self.character),
-            Selection::User => &self.character,
-        }
+        watched_in(&self.character, &self.crowd, self.selection)
     }
 
     /// Shows another dog in the views (a crowd index that does not exist
@@ -451,9 +448,10 @@ impl Sim {
         self.source = source;
         self.time_s += STEP_S;
         self.steps += 1;
-        let watched = self.watched();
+        let planted = self.planted_paws();
+        let watched = watched_in(&self.character, &self.crowd, self.selection);
         self.history.push(self.time_s, watched.gating_weights());
-        self.footfalls.push(self.time_s, watched.contacts(), self.planted_paws());
+        self.footfalls.push(self.time_s, watched.contacts(), planted);
         let world: &[Mat4] = self.character.joint_world_matrices();
         self.recorder.push(world, &signal);
     }
@@ -484,6 +482,14 @@ impl Sim {
             return (s, InputSource::Gamepad);
         }
         (self.keyboard.signal(), InputSource::Keyboard)
+    }
+}
+
+/// The dog `selection` names: `user`, or a dog of `crowd` (`user` when it does not exist).
+fn watched_in<'a>(user: &'a Character, crowd: &'a Crowd, selection: Selection) -> &'a Character {
+    match selection {
+        Selection::Crowd(i) => crowd.dogs().get(i).unwrap_or(user),
+        Selection::User => user,
     }
 }
 

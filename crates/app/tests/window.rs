@@ -277,7 +277,8 @@ fn warm_blobs(image: &image::RgbImage, (x0, y0, x1, y1): (u32, u32, u32, u32), m
         while let Some(i) = stack.pop() {
             size += 1;
             let (x, y) = (i % w, i / w);
-            let neighbours = [(x > 0, i.wrapping_sub(1)), (x + 1 < w, i + 1), (y > 0, i.wrapping_sub(w)), (y + 1 < h, i + w)];
+            let neighbours =
+                [(x > 0, i.wrapping_sub(1)), (x + 1 < w, i + 1), (y > 0, i.wrapping_sub(w)), (y + 1 < h, i + w)];
             for (inside, j) in neighbours {
                 if inside && warm[j] && !seen[j] {
                     seen[j] = true;
