@@ -626,6 +626,40 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_camera_and_the_lines_follow_the_selected_dog() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/models/dog.safetensors");
+        if !path.exists() {
+            assert!(std::env::var_os("CI").is_none(), "CI must have {}", path.display());
+            return;
+        }
+        let mut sim = Sim::new(sim::load_model(&path).unwrap(), None).unwrap();
+        sim.gamepads = controller::Gamepads::inert();
+        sim.set_crowd_size(2).unwrap();
+        for _ in 0..10 {
+            sim.step();
+        }
+        let at = |s: &Subject| Vec2::new(s.focus.x, s.focus.z);
+        let flat = |p: Vec3| Vec2::new(p.x, p.z);
+        assert_eq!(at(&camera_subject(&sim, 0.0)), flat(sim.character.root_position()));
+        sim.select(sim::Selection::Crowd(1));
+        let dog = flat(sim.crowd.dogs()[1].root_position());
+        assert!(dog.distance(flat(sim.character.root_position())) > 0.4, "the dogs stand apart");
+        assert_eq!(at(&camera_subject(&sim, 0.0)), dog, "the camera frames dog 2");
+        // The selection ring lies around the selected dog.
+        let mut lines = DebugLines::default();
+        let view = ViewOptions { trajectory: false, contacts: false, ..ViewOptions::default() };
+        build_lines(&mut lines, &sim, &view, &[None; 4]);
+        let ring = &lines.overlay;
+        assert!(!ring.is_empty(), "a ring under the selected dog");
+        let centre = ring.iter().map(|v| Vec2::new(v.position[0], v.position[2])).sum::<Vec2>() / ring.len() as f32;
+        assert!(centre.distance(dog) < 0.01, "the ring is centred on dog 2: {centre} vs {dog}");
+        // Alone, no ring.
+        sim.set_crowd_size(0).unwrap();
+        build_lines(&mut lines, &sim, &view, &[None; 4]);
+        assert!(lines.overlay.is_empty());
+    }
+
+    #[test]
     fn number_keys_choose_camera_presets_and_c_cycles_them() {
         let mut rig = CameraRig::new(OrbitCamera::default());
         assert_eq!(rig.preset(), CameraPreset::Free);

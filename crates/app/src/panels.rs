@@ -900,9 +900,68 @@ mod tests {
         };
         pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(from), press(true, from)]);
         pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(to)]);
-        pass(&ctx, &mut panels, &mut sim, &mut camera, vec![press(false, to)]);
+        let released = pass(&ctx, &mut panels, &mut sim, &mut camera, vec![press(false, to)]);
         assert!(camera.camera.yaw_rad < yaw - 0.2, "dragging right orbits left: yaw {yaw} → {}", camera.camera.yaw_rad);
         assert_eq!(camera.preset(), CameraPreset::Free, "a drag in a preset is a free orbit");
+        assert_eq!(released.pick, None, "a drag picks no dog");
+        // A click without moving asks the app to pick the dog under it.
+        let at = from + vec2(-30.0, 20.0);
+        pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(at), press(true, at)]);
+        let clicked = pass(&ctx, &mut panels, &mut sim, &mut camera, vec![press(false, at)]);
+        assert_eq!(clicked.pick, Some(at));
+    }
+
+    #[test]
+    fn the_crowd_panel_sizes_the_crowd_and_lists_its_dogs_to_select() {
+        let Some(mut sim) = sim() else { return };
+        sim.set_crowd_size(3).unwrap();
+        let ctx = egui::Context::default();
+        let mut panels = Panels::new("model".into(), "character".into());
+        let mut camera = CameraRig::new(renderer::OrbitCamera::default());
+        assert_eq!(pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new()), Requests::default());
+        assert_eq!(panels.crowd.names, ["dog 1", "dog 2", "dog 3"], "one label per dog, made once");
+        // Click the list's third row (dog 2): find it by its label in the laid-out shapes.
+        let row = find_text(&ctx, &mut panels, &mut sim, &mut camera, "dog 2").expect("dog 2 is listed");
+        let press = |pressed| Event::PointerButton {
+            pos: row,
+            button: PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        };
+        pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(row), press(true)]);
+        let requests = pass(&ctx, &mut panels, &mut sim, &mut camera, vec![press(false)]);
+        assert_eq!(requests.select, Some(Selection::Crowd(1)));
+        sim.select(Selection::Crowd(1));
+        let back = find_text(&ctx, &mut panels, &mut sim, &mut camera, "your dog").expect("a way back");
+        assert!(find_text(&ctx, &mut panels, &mut sim, &mut camera, "dog 2").is_some());
+        let press = |pressed| Event::PointerButton {
+            pos: back,
+            button: PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        };
+        pass(&ctx, &mut panels, &mut sim, &mut camera, vec![Event::PointerMoved(back), press(true)]);
+        let requests = pass(&ctx, &mut panels, &mut sim, &mut camera, vec![press(false)]);
+        assert_eq!(requests.select, Some(Selection::User), "the button goes back to the user's dog");
+    }
+
+    /// The centre of the first text shape that reads exactly `text`, after a pass.
+    fn find_text(
+        ctx: &egui::Context,
+        panels: &mut Panels,
+        sim: &mut Sim,
+        camera: &mut CameraRig,
+        text: &str,
+    ) -> Option<Pos2> {
+        let input =
+            RawInput { screen_rect: Some(Rect::from_min_size(Pos2::ZERO, vec2(1280.0, 720.0))), ..RawInput::default() };
+        let output = ctx.run_ui(input, |ui| {
+            panels.ui(ui, sim, camera);
+        });
+        output.shapes.iter().find_map(|clipped| match &clipped.shape {
+            egui::Shape::Text(t) if t.galley.text() == text => Some(t.visual_bounding_rect().center()),
+            _ => None,
+        })
     }
 
     #[test]
