@@ -955,9 +955,10 @@ mod tests {
     ) -> Option<Pos2> {
         let input =
             RawInput { screen_rect: Some(Rect::from_min_size(Pos2::ZERO, vec2(1280.0, 720.0))), ..RawInput::default() };
-        let output = ctx.run_ui(input, |ui| {
+        let mut output = ctx.run_ui(input, |ui| {
             panels.ui(ui, sim, camera);
         });
+        output.textures_delta.clear();
         output.shapes.iter().find_map(|clipped| match &clipped.shape {
             egui::Shape::Text(t) if t.galley.text() == text => Some(t.visual_bounding_rect().center()),
             _ => None,
