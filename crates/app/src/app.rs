@@ -47,6 +47,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sim.crowd.set_spawn_radius_m(r);
     }
     sim.set_crowd_size(args.crowd).context("--crowd")?;
+    if let Some(n) = args.select {
+        if n == 0 || n > sim.crowd.len() {
+            anyhow::bail!("--select {n}: the crowd's dogs are 1 to {} (--crowd)", sim.crowd.len());
+        }
+        sim.select(sim::Selection::Crowd(n - 1));
+    }
     let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
     event_loop.set_control_flow(ControlFlow::Poll);
     // The Files panel shows where each came from (a path, or "built-in model (…)").
@@ -103,9 +109,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "crowd_behaviour": behaviour_name(app.sim.crowd.settings().behaviour),
             "crowd_ms_per_step": s.crowd_ms_sum / s.steps.max(1) as f64,
             "crowd_network_ms_per_step": s.crowd_network_ms_sum / s.steps.max(1) as f64,
+            // "dog N" as the Crowd panel and --select name them; null: the user's dog.
             "selected": match app.sim.selection() {
                 sim::Selection::User => serde_json::Value::Null,
-                sim::Selection::Crowd(i) => i.into(),
+                sim::Selection::Crowd(i) => (i + 1).into(),
             },
             "mean_sim_ms": s.sim_s_sum * 1e3 / timed,
             "mean_present_ms": s.present_s_sum * 1e3 / timed,

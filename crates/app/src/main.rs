@@ -71,6 +71,9 @@ pub struct Args {
     /// The crowd's dogs appear within this distance of yours (m) [default: 6].
     #[arg(long)]
     pub crowd_spawn_radius_m: Option<f32>,
+    /// Start with dog N of the crowd shown (as the Crowd panel names them, 1 to --crowd).
+    #[arg(long, requires = "crowd")]
+    pub select: Option<usize>,
 }
 
 impl Args {

@@ -2,7 +2,8 @@
 //! control script on the built-in steps terrain, writes a screenshot of its
 //! window and exits with status 0; the screenshot shows the dog in the
 //! viewport, the panels, the footfall diagram and the network weights, seen
-//! through a camera preset, with a crowd of 16 more dogs following it. A bad
+//! through a camera preset, with a crowd of 16 more dogs following it (the
+//! views and the camera on dog 1 of the crowd). A bad
 //! `--terrain` stops it before any window.
 //!
 //! Needs `Xvfb` (apt package `xvfb`) and the built-in model; without them
@@ -106,8 +107,8 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
         // The start of `steps` is level and the script stays on it: the
         // terrain's mesh and shader run in the window, the checks hold as on flat ground.
         .args(["--terrain", "steps"])
-        // A crowd close enough to be in the top view's picture.
-        .args(["--crowd", "16", "--crowd-spawn-radius-m", "2.5"])
+        // A crowd, and the views on one of its dogs: the top view frames it amid the pack.
+        .args(["--crowd", "16", "--crowd-spawn-radius-m", "2.5", "--select", "1"])
         .env("DISPLAY", &display.display)
         .env_remove("WAYLAND_DISPLAY")
         .env("XDG_RUNTIME_DIR", &runtime_dir)
@@ -156,6 +157,7 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     assert_eq!(summary["terrain"], "steps", "{summary}");
     assert_eq!(summary["dogs"], 16, "the crowd: {summary}");
     assert_eq!(summary["crowd_behaviour"], "follow", "{summary}");
+    assert_eq!(summary["selected"], 1, "the views show dog 1: {summary}");
     assert!(number("crowd_ms_per_step") > 0.0, "the crowd was stepped: {summary}");
     assert!(views.contains(&"crowd"), "no Crowd panel: {summary}");
 
