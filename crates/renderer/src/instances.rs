@@ -90,6 +90,10 @@ pub(crate) fn palette_sphere(spheres: &[Option<(Vec3, f32)>], palette: &[Mat4]) 
         })
     };
     for (c, r) in moved() {
+        // (min and max would skip a NaN.)
+        if !(c.is_finite() && r.is_finite()) {
+            return None;
+        }
         lo = lo.min(c - Vec3::splat(r));
         hi = hi.max(c + Vec3::splat(r));
     }
@@ -116,7 +120,7 @@ impl Frustum {
     /// Whether any of the sphere may be inside (a NaN sphere is inside:
     /// drawing it shows the caller's bug).
     pub(crate) fn intersects(&self, s: &BoundingSphere) -> bool {
-        self.0.iter().all(|p| !(p.truncate().dot(s.center) + p.w < -s.radius))
+        !self.0.iter().any(|p| p.truncate().dot(s.center) + p.w < -s.radius)
     }
 }
 
