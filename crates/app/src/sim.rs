@@ -36,6 +36,11 @@ pub const RECORD_S: f64 = 20.0;
 /// counted in [`Sim::dropped_s`], so the Network panel can show it.
 pub const MAX_CATCH_UP_S: f64 = 0.25;
 const MAX_STEPS_PER_FRAME: u32 = (MAX_CATCH_UP_S * 60.0) as u32;
+/// Wall time a frame may spend stepping (s). When the steps cost more than
+/// the time they simulate (a large crowd on a slow machine) the simulation
+/// cannot keep real time anyway; stopping here keeps the window responsive
+/// (the rest is dropped and counted) instead of every frame running all 15.
+pub const STEP_BUDGET_S: f64 = MAX_CATCH_UP_S;
 /// Slow motion runs the simulation at this fraction of real time.
 const SLOW_MOTION: f64 = 0.25;
 
@@ -229,6 +234,8 @@ pub struct Sim {
     /// slow motion, not counting pauses), and those dropped by the catch-up limit.
     pub owed_s: f64,
     pub dropped_s: f64,
+    /// [`STEP_BUDGET_S`], changeable for tests that count steps.
+    pub step_budget_s: f64,
     /// Simulated seconds since start or reset (the script's clock).
     pub time_s: f64,
     pub steps: u64,
@@ -285,6 +292,7 @@ impl Sim {
             accumulator_s: 0.0,
             owed_s: 0.0,
             dropped_s: 0.0,
+            step_budget_s: STEP_BUDGET_S,
             time_s: 0.0,
             steps: 0,
             history: GatingHistory::new(experts),
@@ -413,8 +421,11 @@ impl Sim {
         self.owed_s += owed;
         self.accumulator_s += owed;
         let mut steps = 0;
+        let started = std::time::Instant::now();
         while self.accumulator_s >= STEP_S {
-            if steps == MAX_STEPS_PER_FRAME {
+            // At least one step a frame, whatever the budget.
+            let spent = steps > 0 && started.elapsed().as_secs_f64() > self.step_budget_s;
+            if steps == MAX_STEPS_PER_FRAME || spent {
                 self.dropped_s += self.accumulator_s;
                 self.accumulator_s = 0.0;
                 break;
@@ -618,6 +629,8 @@ mod tests {
         let Some(model) = built_in() else { return };
         let mut sim = Sim::new(model, None).unwrap();
         sim.gamepads = Gamepads::inert();
+        // Step counts, not the machine's speed (see the budget test).
+        sim.step_budget_s = f64::INFINITY;
         // 100 ms of wall time is 6 steps; the 4 ms left carry over.
         assert_eq!(sim.advance(0.104), 6);
         assert_eq!(sim.advance(0.0134), 1);
@@ -644,6 +657,18 @@ mod tests {
         sim.reset();
         assert_eq!((sim.time_s, sim.history.len(), sim.recorder.frames()), (0.0, 0, 0));
         assert_eq!(sim.footfalls.len(), 0);
+    }
+
+    #[test]
+    fn a_frame_stops_stepping_when_its_wall_time_budget_is_spent() {
+        let Some(model) = built_in() else { return };
+        let mut sim = Sim::new(model, None).unwrap();
+        sim.gamepads = Gamepads::inert();
+        sim.step_budget_s = 0.0;
+        // The first step always runs; then the (empty) budget is spent.
+        assert_eq!(sim.advance(0.25), 1);
+        assert!((sim.dropped_s - (0.25 - STEP_S)).abs() < 1e-9, "{}", sim.dropped_s);
+        assert!(sim.real_time_factor() < 0.1, "the loss is visible");
     }
 
     #[test]
