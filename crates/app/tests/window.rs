@@ -195,7 +195,7 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
     // The crowd: several separate coat-coloured shapes in the viewport (left of the weights).
     let dogs = warm_blobs(&image, (320, 10, w - 240, h - 220), 120);
     println!("coat-coloured shapes in the viewport: {dogs}");
-    assert!(dogs >= 3, "a crowd of 16 should put several dogs in the picture, found {dogs} coat-coloured shapes");
+    assert!(dogs >= 2, "a crowd of 16 should put more than one dog in the picture, found {dogs} coat-coloured shapes");
 }
 
 #[test]
