@@ -130,7 +130,7 @@ fn the_pose_blend_mixes_integrated_velocity_and_predicted_position() {
         let mut c = random_character(12);
         assert_eq!(c.options().pose_blend, controller::constants::POSE_BLEND);
         c.options_mut().pose_blend = blend;
-        c.step(&s);
+        let _ = c.step(&s);
         c.network_joint_positions().to_vec()
     };
     let (integrated, predicted, quarter) = (step(0.0), step(1.0), step(0.25));
