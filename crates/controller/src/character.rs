@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use glam::{Mat4, Quat, Vec2, Vec3};
-use mann_core::{Mann, Precision, Scratch, ShapeError};
+use mann_core::{Mann, ModelKind, Precision, Scratch, ShapeError};
 use motion::features::{
     self, CURRENT_SAMPLE, FUTURE_SAMPLES, FutureSample, INPUT_DIM, InputFeatures, OUTPUT_DIM, OutputFeatures,
     RootUpdate, SAMPLE_STEP, SCHEMA, TRAJECTORY_SAMPLES, TrajectorySample,
@@ -71,6 +71,11 @@ use constants::*;
 
 /// Output values beyond this (metres, m/s, degrees/s) mean the network diverged.
 const MAX_OUTPUT_MAGNITUDE: f32 = 1e4;
+
+/// The largest phase increment a PFNN frame may apply (cycles per frame): a
+/// quarter cycle, i.e. one whole control point per frame (a 15 Hz stride, far
+/// beyond any gait); a larger prediction is clamped to it.
+pub const MAX_PHASE_STEP: f32 = 0.25;
 
 /// Post-processing switches and settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -153,7 +158,7 @@ pub struct StepReport {
     pub postprocess_ms: f32,
 }
 
-/// One MANN-driven dog.
+/// One dog driven by a MANN or a PFNN (whose gait phase is part of its state).
 #[derive(Clone)]
 pub struct Character {
     /// Shared: a crowd holds one copy of the weights.
@@ -171,6 +176,8 @@ pub struct Character {
     gating_eval: Vec<f32>,
     /// Why the last `prepare` failed, until `apply` completes that frame.
     pending: Option<StepRejected>,
+    /// A PFNN's gait phase in [0, 1) (input of the next frame); 0 for a MANN.
+    phase: f32,
     points: Box<[TrajectoryPoint; POINTS]>,
     target_direction: Vec3,
     target_velocity: Vec3,
@@ -227,8 +234,9 @@ fn turn_right(v: Vec3, deg: f32) -> Vec3 {
 
 impl Character {
     /// Wraps a network that follows the `mann-2018` schema (480 inputs, 363
-    /// outputs, the 27 MANN joints); any other model is an error naming the
-    /// mismatch. The network is shared, never copied: pass an `Arc<Mann>`
+    /// outputs, the 27 MANN joints; a PFNN has the phase as one more input
+    /// and its increment as one more output); any other model is an error
+    /// naming the mismatch. The network is shared, never copied: pass an `Arc<Mann>`
     /// to give many characters one set of weights (a `Mann` is wrapped).
     pub fn new(model: impl Into<Arc<Mann>>, options: CharacterOptions) -> Result<Character, ControllerError> {
         let model = model.into();
@@ -245,6 +253,7 @@ impl Character {
             gating: vec![1.0 / k as f32; k],
             gating_eval: vec![1.0 / k as f32; k],
             pending: None,
+            phase: 0.0,
             points: Box::new([TrajectoryPoint::standing(Vec3::ZERO, Vec3::Z); POINTS]),
             target_direction: Vec3::Z,
             target_velocity: Vec3::ZERO,
@@ -318,6 +327,8 @@ impl Character {
         self.net_prev_positions = self.net.positions;
         let k = self.gating.len() as f32;
         self.gating.fill(1.0 / k);
+        // The warm-up advances a PFNN's phase from 0 along with its pose.
+        self.phase = 0.0;
         for _ in 0..WARMUP_FRAMES {
             // A rejected warm-up frame keeps the mean pose; `rejected_frames` is cleared below.
             let _ = self.step(&ControlSignal::IDLE);
@@ -407,7 +418,11 @@ impl Character {
         let previous_root = self.points[ROOT_POINT - 1].root();
         let input = self.network_input(&current_root, &previous_root);
         // (`step` lends its own row here, so the length comes from the model.)
-        let encoded = if row.len() == self.model.config().inputs {
+        let encoded = if row.len() == self.model.row_inputs() {
+            if self.model.kind() == ModelKind::Pfnn {
+                // The PFNN's phase follows the features, raw.
+                row[INPUT_DIM] = self.phase;
+            }
             features::encode_input(&input, &mut row[..INPUT_DIM]).map_err(|_| StepRejected::Encode)
         } else {
             Err(StepRejected::Encode)
@@ -467,7 +482,7 @@ impl Character {
     pub fn bytes_for(model: &Mann) -> usize {
         let c = model.config();
         let pad = |v: usize| v.div_ceil(16) * 16 + 16;
-        let rows = c.inputs + c.outputs + 2 * c.experts;
+        let rows = model.row_inputs() + c.outputs + 2 * c.experts;
         let scratch = pad(c.inputs)
             + 2 * pad(c.hidden)
             + c.experts * pad(c.hidden.max(c.outputs))
@@ -482,17 +497,28 @@ impl Character {
         self.last_network_ms = ms;
     }
 
-    /// Values of the network's input row (the model's; 480 for `mann-2018`).
+    /// Values of the network's input row (the model's
+    /// [`row_inputs`](Mann::row_inputs): 480 for a `mann-2018` MANN, 481
+    /// for a PFNN, whose phase comes last).
     pub fn input_len(&self) -> usize {
-        self.model.config().inputs
+        self.model.row_inputs()
     }
-    /// Values of the network's output row (the model's; 363 for `mann-2018`).
+    /// Values of the network's output row (the model's; 363 for a
+    /// `mann-2018` MANN, 364 for a PFNN, whose phase increment comes last).
     pub fn output_len(&self) -> usize {
         self.model.config().outputs
     }
-    /// Number of experts K (gating weights per frame).
+    /// Number of experts K (gating weights per frame; a PFNN's 4 control points).
     pub fn experts(&self) -> usize {
         self.gating.len()
+    }
+    /// MANN or PFNN.
+    pub fn kind(&self) -> ModelKind {
+        self.model.kind()
+    }
+    /// A PFNN's gait phase in [0, 1), the input of the next frame (`None` for a MANN).
+    pub fn phase(&self) -> Option<f32> {
+        (self.model.kind() == ModelKind::Pfnn).then_some(self.phase)
     }
 
     /// Replaces the network (e.g. a newly trained model) from the next
@@ -510,6 +536,10 @@ impl Character {
         self.input = vec![0.0; i];
         self.output = vec![0.0; o];
         self.scratch = model.scratch();
+        if model.kind() != self.model.kind() {
+            // The pose carries over, a phase cannot: a new PFNN starts its cycle at 0.
+            self.phase = 0.0;
+        }
         self.model = model;
         self.pending = None;
         Ok(())
@@ -733,6 +763,9 @@ impl Character {
         self.carry_future(&next_root, root_step);
         self.correct_future(&next_root, &prediction.trajectory);
         self.integrate_pose(&current_root, &prediction.joints);
+        if self.model.kind() == ModelKind::Pfnn {
+            self.phase = advance_phase(self.phase, output[OUTPUT_DIM]);
+        }
         Ok(())
     }
 
@@ -1077,15 +1110,30 @@ fn predicted_in_world(
 /// Input row, output row and gating lengths of a model's frame.
 fn row_sizes(model: &Mann) -> (usize, usize, usize) {
     let c = model.config();
-    (c.inputs, c.outputs, c.experts)
+    (model.row_inputs(), c.outputs, c.experts)
+}
+
+/// A PFNN's next phase: `phase` advanced by the predicted `increment`
+/// (cycles per frame), wrapped into [0, 1). The phase only runs forward, as
+/// in training (increments in [0, 0.5)): a negative increment holds it and
+/// one beyond [`MAX_PHASE_STEP`] is clamped to it.
+pub(crate) fn advance_phase(phase: f32, increment: f32) -> f32 {
+    let step = if increment.is_finite() { increment.clamp(0.0, MAX_PHASE_STEP) } else { 0.0 };
+    let next = (phase + step).rem_euclid(1.0);
+    // f32 rounding can make `rem_euclid` return 1.0 itself.
+    if next < 1.0 { next } else { 0.0 }
 }
 
 pub(crate) fn check_model(model: &Mann) -> Result<(), ControllerError> {
     let c = model.config();
-    if c.inputs != INPUT_DIM || c.outputs != OUTPUT_DIM {
+    // A PFNN predicts its phase increment after the schema's outputs.
+    let outputs = OUTPUT_DIM + usize::from(model.kind() == ModelKind::Pfnn);
+    if c.inputs != INPUT_DIM || c.outputs != outputs {
         return Err(ControllerError::Schema(format!(
-            "the {SCHEMA} schema needs {INPUT_DIM} inputs and {OUTPUT_DIM} outputs, the model has {} and {}",
-            c.inputs, c.outputs
+            "the {SCHEMA} schema needs {INPUT_DIM} inputs and {outputs} outputs for a {}, the model has {} and {}",
+            model.kind().describe(),
+            c.inputs,
+            c.outputs
         )));
     }
     let info = model.info();

@@ -142,7 +142,7 @@ impl Crowd {
     pub fn bytes_needed(model: &Mann, dogs: usize) -> u64 {
         let c = model.config();
         let per_dog = Character::bytes_for(model) + std::mem::size_of::<Steering>() + 64;
-        let rows = (c.inputs + c.outputs + c.experts) * 4;
+        let rows = (model.row_inputs() + c.outputs + c.experts) * 4;
         // The evaluator's scratch: a layer input and two hidden rows plus the K-expert stack per dog.
         let scratch = (c.inputs + 2 * c.hidden + c.experts * c.hidden.max(c.outputs)) * 4;
         (dogs as u64) * (per_dog + rows + scratch) as u64

@@ -44,7 +44,7 @@ mod script;
 pub mod steering;
 mod trajectory;
 
-pub use character::{Character, CharacterOptions, StepRejected, StepReport, constants};
+pub use character::{Character, CharacterOptions, MAX_PHASE_STEP, StepRejected, StepReport, constants};
 pub use contact::{ContactRules, PawContact, PawLock};
 pub use crowd::{Crowd, CrowdReport, CrowdSettings, MAX_DOGS};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
