@@ -65,6 +65,8 @@ struct Frame {
     speed: f32,
     actions: ActionWeights,
     gating: Vec<f32>,
+    /// A PFNN's phase after the frame.
+    phase: Option<f32>,
     contacts: [bool; 4],
     joints: [Vec3; 27],
 }
@@ -79,6 +81,7 @@ fn record(c: &Character, signal: ControlSignal) -> Frame {
         speed: c.speed_mps(),
         actions: c.action_weights(),
         gating: c.gating_weights().to_vec(),
+        phase: c.phase(),
         contacts: c.contacts(),
         joints,
     }
@@ -275,6 +278,8 @@ fn evaluate_model(
     let (mut steer_err, mut steer_n, mut drift_deg, mut drift_s) = (0.0f64, 0usize, 0.0f64, 0.0f64);
     let (mut turn_rate, mut turn_n) = (0.0f64, 0usize);
     let mut gating: BTreeMap<&'static str, (Vec<f64>, usize)> = BTreeMap::new();
+    // A PFNN's phase advance per mode: summed cycles and frames.
+    let mut phase_rate: BTreeMap<&'static str, (f64, usize)> = BTreeMap::new();
     for (name, script) in scripts {
         let a = rollout(&mut ik, script);
         let b = rollout(&mut raw, script);
@@ -289,6 +294,13 @@ fn evaluate_model(
             if let Some(m) = mode_of(f) {
                 let e = gating.entry(m).or_insert_with(|| (vec![0.0; k], 0));
                 e.0.iter_mut().zip(&f.gating).for_each(|(s, g)| *s += *g as f64);
+                e.1 += 1;
+            }
+        }
+        for w in a.windows(2) {
+            if let (Some(m), Some(p0), Some(p1)) = (mode_of(&w[1]), w[0].phase, w[1].phase) {
+                let e = phase_rate.entry(m).or_insert((0.0, 0));
+                e.0 += f64::from((p1 - p0).rem_euclid(1.0));
                 e.1 += 1;
             }
         }
@@ -405,8 +417,14 @@ fn evaluate_model(
         }
     }
     let mean = |x: (f64, usize)| if x.1 == 0 { f64::NAN } else { x.0 / x.1 as f64 };
+    // Cycles per second while each mode dominates (`null` for a MANN).
+    let phase_hz = ik
+        .phase()
+        .is_some()
+        .then(|| phase_rate.iter().map(|(m, (s, n))| (*m, s / *n as f64 * f64::from(FPS))).collect::<BTreeMap<_, _>>());
     Ok(json!({
         "model": model.to_string(),
+        "kind": ik.kind().name(),
         "pose_blend": pose_blend,
         "experts": k,
         "hidden": ik.model().config().hidden,
@@ -434,6 +452,7 @@ fn evaluate_model(
             "trot_mps_after": after.0, "trot_mps_fresh": fresh.0, "sit_hips_m_after": after.1, "sit_hips_m_fresh": fresh.1,
         },
         "gating": {"mean_per_mode": mean_gating, "l1_distance": distances},
+        "phase": {"rate_hz_per_mode": phase_hz},
         "stances": {"network": stances_net.to_json(), "post": stances_post.to_json(), "corpus": corpus.clone()},
     }))
 }
@@ -448,7 +467,9 @@ fn fmt(v: &Value, digits: usize) -> String {
 fn markdown(r: &Value) -> String {
     let mut s = String::new();
     let g = |p: &str| r.pointer(p).cloned().unwrap_or(Value::Null);
-    s += &format!("### {} (K = {}, H = {})\n\n", g("/model").as_str().unwrap_or("?"), g("/experts"), g("/hidden"));
+    let what = if g("/kind").as_str() == Some("pfnn") { "PFNN, 4 control points" } else { "K" };
+    let k = if what == "K" { format!(" = {}", g("/experts")) } else { String::new() };
+    s += &format!("### {} ({what}{k}, H = {})\n\n", g("/model").as_str().unwrap_or("?"), g("/hidden"));
     if let Some(b) =
         g("/pose_blend").as_f64().filter(|b| (*b - f64::from(controller::constants::POSE_BLEND)).abs() > 1e-6)
     {
@@ -540,6 +561,11 @@ fn markdown(r: &Value) -> String {
         let items: Vec<String> = m.iter().map(|(k, v)| format!("{k} {}", fmt(v, 2))).collect();
         s += &items.join(", ");
         s += "\n";
+    }
+    if let Some(m) = g("/phase/rate_hz_per_mode").as_object() {
+        // A PFNN: its "gating" are the Catmull-Rom coefficients of the phase.
+        let items: Vec<String> = m.iter().map(|(k, v)| format!("{k} {}", fmt(v, 2))).collect();
+        s += &format!("\nPFNN phase advance per mode (cycles/s): {}\n", items.join(", "));
     }
     s += "\nFoot contact from joint positions alone, on straight segments after 2 s of settling (`motion::stances`: \
           a paw is low within 5 mm of its 15th-percentile height, a stance is ≥ 4 low frames, slide is its horizontal \

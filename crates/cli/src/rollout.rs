@@ -51,14 +51,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The CSV header: frame, time, root, speed, actions, gating, contacts, joints.
-pub fn header(experts: usize, joints: &[&str]) -> String {
+/// The CSV header: frame, time, root, speed, actions, gating, (a PFNN's
+/// phase,) contacts, joints.
+pub fn header(experts: usize, phase: bool, joints: &[&str]) -> String {
     let mut h = String::from("frame,time_s,root_x,root_z,root_yaw_deg,speed_mps");
     for a in motion::Action::ALL {
         h.push_str(&format!(",{}", a.name()));
     }
     for k in 0..experts {
         h.push_str(&format!(",gate_{k}"));
+    }
+    if phase {
+        h.push_str(",phase");
     }
     for paw in motion::PAW_SITES {
         h.push_str(&format!(",contact_{paw}"));
@@ -88,6 +92,9 @@ pub fn row(out: &mut String, frame: usize, c: &Character) {
     for g in c.gating_weights() {
         let _ = write!(out, ",{g:.4}");
     }
+    if let Some(phase) = c.phase() {
+        let _ = write!(out, ",{phase:.4}");
+    }
     for contact in c.contacts() {
         let _ = write!(out, ",{}", contact as u8);
     }
@@ -101,7 +108,7 @@ pub fn row(out: &mut String, frame: usize, c: &Character) {
 pub fn rollout_to_csv(character: &mut Character, script: &Script, path: &Path) -> anyhow::Result<usize> {
     let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
-    writeln!(w, "{}", header(character.gating_weights().len(), character.joint_names()))?;
+    writeln!(w, "{}", header(character.gating_weights().len(), character.phase().is_some(), character.joint_names()))?;
     character.reset();
     // Scripts read from files are at most an hour long; one built in code is held to the same limit.
     if script.duration_s().is_nan() || script.duration_s() > controller::MAX_SCRIPT_DURATION_S {
