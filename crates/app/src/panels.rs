@@ -557,7 +557,11 @@ impl NetworkPanel {
             };
             row("model", m.name.clone());
             row("file", format!("{:.1} MB", m.file_bytes as f64 / 1e6));
-            row("experts K", m.experts.to_string());
+            row("network", m.kind.describe().to_string());
+            row(
+                if m.kind == mann_core::ModelKind::Pfnn { "control points" } else { "experts K" },
+                m.experts.to_string(),
+            );
             row("hidden H", m.hidden.to_string());
             row("inputs / outputs", format!("{} / {}", m.inputs, m.outputs));
             row("expert weights", format!("{:.1} MB", m.expert_weight_bytes as f64 / 1e6));
@@ -683,31 +687,49 @@ fn expert_color(i: usize) -> Color32 {
 }
 
 /// Experts: the K gating weights over the last seconds, one line each, and
-/// the current frame's weights as bars.
+/// the current frame's weights as bars. For a PFNN, which has no gating
+/// network, the same view shows its phase (a line, and a bar of its own)
+/// and the 4 Catmull-Rom coefficients of the phase as the 4 "experts" (the
+/// control points).
 #[derive(Debug, Default)]
 pub struct ExpertsPanel {
     /// Per-expert plot points, reused between frames.
     lines: Vec<Vec<PlotPoint>>,
+    /// A PFNN's phase over the same samples (empty for a MANN).
+    phase: Vec<PlotPoint>,
 }
+
+/// Colour of a PFNN's phase line and bar.
+const PHASE_COLOR: Color32 = Color32::from_rgb(230, 230, 230);
 
 /// Points per line of the Experts plot (the 10 s history has 600 samples).
 const MAX_PLOT_POINTS: usize = 300;
 
 impl ExpertsPanel {
     pub fn ui(&mut self, ui: &mut Ui, sim: &Sim) {
-        let Self { lines } = self;
-        match sim.selection() {
-            Selection::User => ui.strong(format!("Experts: gating weights of the {} experts", sim.history.experts)),
-            Selection::Crowd(i) => {
-                ui.strong(format!("Experts: gating weights of the {} experts, dog {}", sim.history.experts, i + 1))
-            }
-        };
+        let Self { lines, phase } = self;
         let history = &sim.history;
+        let pfnn = history.pfnn;
+        let what = if pfnn {
+            format!(
+                "Experts (PFNN): phase {:.2} and the coefficients of its {} control points",
+                sim.watched().phase().unwrap_or(0.0),
+                history.experts
+            )
+        } else {
+            format!("Experts: gating weights of the {} experts", history.experts)
+        };
+        match sim.selection() {
+            Selection::User => ui.strong(what),
+            Selection::Crowd(i) => ui.strong(format!("{what}, dog {}", i + 1)),
+        };
+        let (name, unit) = if pfnn { ("control point", "coefficient, phase") } else { ("expert", "gating weight") };
         lines.resize_with(history.experts, Vec::new);
         let now = sim.time_s;
         for line in lines.iter_mut() {
             line.clear();
         }
+        phase.clear();
         // At most MAX_PLOT_POINTS a line: a plot a few hundred pixels wide shows
         // no more, and each segment is triangles to rasterise (on the CPU with lavapipe).
         let stride = history.len().div_ceil(MAX_PLOT_POINTS).max(1);
@@ -715,6 +737,9 @@ impl ExpertsPanel {
             let (t, w) = history.get(i);
             for (e, line) in lines.iter_mut().enumerate() {
                 line.push(PlotPoint::new(t - now, w[e] as f64));
+            }
+            if let Some(p) = history.phase(i) {
+                phase.push(PlotPoint::new(t - now, p as f64));
             }
         }
         let paused = sim.paused;
@@ -731,8 +756,9 @@ impl ExpertsPanel {
                 .width(ui.available_width() - bars_width - 8.0)
                 .height(height)
                 .x_axis_label(if paused { "seconds (paused: drag, zoom, hover)" } else { "seconds" })
-                .y_axis_label("gating weight")
-                .include_y(0.0)
+                .y_axis_label(unit)
+                // Catmull-Rom coefficients dip below 0 (to −1/16).
+                .include_y(if pfnn { -0.1 } else { 0.0 })
                 .include_y(1.0)
                 .allow_drag(paused)
                 .allow_zoom(paused)
@@ -743,23 +769,29 @@ impl ExpertsPanel {
             plot.show(ui, |p| {
                 for (e, pts) in lines.iter().enumerate() {
                     p.line(
-                        Line::new(format!("expert {e}"), PlotPoints::Borrowed(pts)).color(expert_color(e)).width(1.5),
+                        Line::new(format!("{name} {e}"), PlotPoints::Borrowed(pts)).color(expert_color(e)).width(1.5),
                     );
+                }
+                if !phase.is_empty() {
+                    p.line(Line::new("phase", PlotPoints::Borrowed(phase)).color(PHASE_COLOR).width(2.0));
                 }
             });
             let gating = sim.watched().gating_weights();
-            let bars: Vec<Bar> = gating
+            let mut bars: Vec<Bar> = gating
                 .iter()
                 .enumerate()
                 .map(|(e, &w)| {
-                    Bar::new(e as f64, w as f64).fill(expert_color(e)).name(format!("expert {e}")).width(0.8)
+                    Bar::new(e as f64, w as f64).fill(expert_color(e)).name(format!("{name} {e}")).width(0.8)
                 })
                 .collect();
+            if let Some(p) = sim.watched().phase() {
+                bars.push(Bar::new(gating.len() as f64, p as f64).fill(PHASE_COLOR).name("phase").width(0.8));
+            }
             Plot::new("gating now")
                 .width(bars_width)
                 .height(height)
-                .x_axis_label("expert (now)")
-                .include_y(0.0)
+                .x_axis_label(if pfnn { "control point, phase (now)" } else { "expert (now)" })
+                .include_y(if pfnn { -0.1 } else { 0.0 })
                 .include_y(1.0)
                 .allow_drag(false)
                 .allow_zoom(false)
@@ -876,6 +908,62 @@ mod tests {
         assert_eq!((ok.kind, err.kind), (StatusKind::Ok, StatusKind::Error));
         assert!(ok.color().g() > ok.color().r());
         assert!(err.color().r() > err.color().g());
+    }
+
+    /// A tiny untrained PFNN of the dog's schema (phase increment about
+    /// 0.03 cycles a frame), loaded from a file as `--model` and the Files panel do.
+    fn pfnn_model() -> crate::sim::LoadedModel {
+        use mann_core::{MannConfig, MannParameters, Precision};
+        let mut p = MannParameters::random(MannConfig::paper_pfnn(16), 5);
+        let last = p.y_mean.len() - 1;
+        (p.y_mean[last], p.y_std[last]) = (0.03, 0.003);
+        let path = std::env::temp_dir().join(format!("mann-demo-pfnn-{}.safetensors", std::process::id()));
+        mann_core::io::save_safetensors(&p, &path, Precision::F32).unwrap();
+        let model = load_model(&path).expect("a PFNN model loads");
+        std::fs::remove_file(&path).ok();
+        model
+    }
+
+    #[test]
+    fn a_pfnn_shows_its_phase_and_control_points_where_a_mann_shows_its_experts() {
+        let mut sim = Sim::new(pfnn_model(), None).unwrap();
+        sim.gamepads = controller::Gamepads::inert();
+        assert!(sim.history.pfnn && sim.history.experts == 4);
+        assert_eq!(sim.model_info.kind, mann_core::ModelKind::Pfnn);
+        for _ in 0..30 {
+            sim.step();
+        }
+        let newest = sim.history.phase(sim.history.len() - 1);
+        assert_eq!(newest, sim.character.phase(), "the history keeps the dog's phase");
+        let ctx = egui::Context::default();
+        let mut panels = Panels::new("model".into(), "character".into());
+        let mut camera = CameraRig::new(renderer::OrbitCamera::default());
+        pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new());
+        assert_eq!(panels.experts.lines.len(), 4, "the 4 control points");
+        assert!(panels.experts.lines.iter().all(|line| line.len() == 30));
+        let phase: Vec<f64> = panels.experts.phase.iter().map(|p| p.y).collect();
+        assert_eq!(phase.len(), 30);
+        assert!(phase.iter().all(|p| (0.0..1.0).contains(p)), "{phase:?}");
+        assert!(phase.windows(2).any(|w| w[0] != w[1]), "the phase moves: {phase:?}");
+
+        // Back to a MANN (the Files panel's load): no phase line any more.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/models/dog.safetensors");
+        if !path.exists() {
+            eprintln!("skipped the switch to a MANN: no built-in model at {}", path.display());
+            return;
+        }
+        sim.replace_model(load_model(&path).unwrap()).unwrap();
+        assert!(!sim.history.pfnn && sim.character.phase().is_none());
+        for _ in 0..5 {
+            sim.step();
+        }
+        pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new());
+        assert!(panels.experts.phase.is_empty());
+        // And a PFNN again, loaded over a MANN.
+        sim.replace_model(pfnn_model()).unwrap();
+        sim.step();
+        pass(&ctx, &mut panels, &mut sim, &mut camera, Vec::new());
+        assert_eq!(panels.experts.phase.len(), 1);
     }
 
     #[test]

@@ -12,6 +12,7 @@ use controller::{
     Behaviour, Character, CharacterOptions, ControlSignal, Crowd, CrowdReport, CrowdSettings, Gait, Gamepads, Keyboard,
     Script,
 };
+use mann_core::ModelKind;
 use motion::Action;
 use terrain::{BuiltIn, Terrain};
 
@@ -104,24 +105,31 @@ fn load_model_with(path: &Path, precision: mann_core::Precision) -> anyhow::Resu
     Ok(LoadedModel { mann, first_layer, path: path.to_path_buf(), name, file_bytes })
 }
 
-/// Ring buffer of the last [`HISTORY_S`] seconds of gating weights.
+/// Ring buffer of the last [`HISTORY_S`] seconds of gating weights (a
+/// PFNN's: its 4 control-point coefficients, and its phase).
 pub struct GatingHistory {
     pub experts: usize,
+    /// Whether the model is a PFNN (the phase is kept too).
+    pub pfnn: bool,
     capacity: usize,
     /// `capacity × experts`, oldest first starting at `start`.
     weights: Vec<f32>,
+    /// A PFNN's phase per sample (empty for a MANN).
+    phases: Vec<f32>,
     times_s: Vec<f64>,
     start: usize,
     len: usize,
 }
 
 impl GatingHistory {
-    pub fn new(experts: usize) -> GatingHistory {
+    pub fn new(experts: usize, pfnn: bool) -> GatingHistory {
         let capacity = (HISTORY_S / STEP_S).round() as usize;
         GatingHistory {
             experts,
+            pfnn,
             capacity,
             weights: vec![0.0; capacity * experts],
+            phases: vec![0.0; if pfnn { capacity } else { 0 }],
             times_s: vec![0.0; capacity],
             start: 0,
             len: 0,
@@ -133,12 +141,21 @@ impl GatingHistory {
         self.len = 0;
     }
 
-    pub fn push(&mut self, t_s: f64, gating: &[f32]) {
+    /// One step's weights, and a PFNN's phase (ignored for a MANN).
+    pub fn push(&mut self, t_s: f64, gating: &[f32], phase: Option<f32>) {
         let slot = crate::record::ring_push(&mut self.start, &mut self.len, self.capacity);
         let k = self.experts;
         let n = gating.len().min(k);
         self.weights[slot * k..slot * k + n].copy_from_slice(&gating[..n]);
         self.times_s[slot] = t_s;
+        if let Some(p) = self.phases.get_mut(slot) {
+            *p = phase.unwrap_or(0.0);
+        }
+    }
+
+    /// A PFNN's phase at the `i`-th oldest sample (`None` for a MANN).
+    pub fn phase(&self, i: usize) -> Option<f32> {
+        self.phases.get((self.start + i) % self.capacity).copied()
     }
 
     pub fn len(&self) -> usize {
@@ -270,6 +287,8 @@ pub struct ModelSummary {
     pub name: String,
     pub path: PathBuf,
     pub file_bytes: u64,
+    /// MANN or PFNN.
+    pub kind: ModelKind,
     pub experts: usize,
     pub hidden: usize,
     pub inputs: usize,
@@ -280,7 +299,7 @@ pub struct ModelSummary {
 impl Sim {
     pub fn new(model: LoadedModel, script: Option<(PathBuf, Script)>) -> anyhow::Result<Sim> {
         let model_info = summary(&model);
-        let experts = model_info.experts;
+        let (experts, pfnn) = (model_info.experts, model_info.kind == ModelKind::Pfnn);
         let mann = Arc::new(model.mann);
         let mut character = Character::new(mann.clone(), CharacterOptions::default())
             .with_context(|| format!("model {}", model_info.path.display()))?;
@@ -307,7 +326,7 @@ impl Sim {
             step_budget_s: STEP_BUDGET_S,
             time_s: 0.0,
             steps: 0,
-            history: GatingHistory::new(experts),
+            history: GatingHistory::new(experts, pfnn),
             footfalls: FootfallHistory::new(),
             paws,
             first_layer: model.first_layer,
@@ -331,7 +350,7 @@ impl Sim {
         // The crowd last: if it refuses the model, nothing has changed yet.
         self.crowd.set_model(mann).with_context(|| format!("model {} for the crowd", info.path.display()))?;
         self.character = character;
-        self.history = GatingHistory::new(info.experts);
+        self.history = GatingHistory::new(info.experts, info.kind == ModelKind::Pfnn);
         self.first_layer = model.first_layer;
         self.model_serial += 1;
         self.model_info = info;
@@ -473,7 +492,7 @@ impl Sim {
         self.steps += 1;
         let planted = self.planted_paws();
         let watched = watched_in(&self.character, &self.crowd, self.selection);
-        self.history.push(self.time_s, watched.gating_weights());
+        self.history.push(self.time_s, watched.gating_weights(), watched.phase());
         self.footfalls.push(self.time_s, watched.contacts(), planted);
         let world: &[Mat4] = self.character.joint_world_matrices();
         self.recorder.push(world, &signal);
@@ -609,6 +628,7 @@ fn summary(model: &LoadedModel) -> ModelSummary {
         name: model.name.clone(),
         path: model.path.clone(),
         file_bytes: model.file_bytes,
+        kind: c.kind,
         experts: c.experts,
         hidden: c.hidden,
         inputs: c.inputs,
