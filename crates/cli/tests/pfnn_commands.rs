@@ -92,3 +92,49 @@ fn a_pfnn_asked_of_a_dataset_without_phase_says_how_to_make_one() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("mann or pfnn"), "{err}");
 }
+
+/// A random PFNN of the dog's schema whose phase advances about 0.03 cycles a frame.
+fn walking_pfnn(path: &Path) {
+    let mut p = MannParameters::random(MannConfig::paper_pfnn(16), 4);
+    let last = p.y_mean.len() - 1;
+    (p.y_mean[last], p.y_std[last]) = (0.03, 0.003);
+    io::save_safetensors(&p, path, Precision::F32).unwrap();
+}
+
+#[test]
+fn rollout_and_eval_drive_the_dog_with_a_pfnn() {
+    let tmp = tempfile::tempdir().unwrap();
+    let model = tmp.path().join("pfnn.safetensors");
+    walking_pfnn(&model);
+    let script = tmp.path().join("s.json");
+    std::fs::write(&script, r#"{"duration_s": 2, "commands": [{"at_s": 0, "move": [0, 1], "gait": "trot"}]}"#).unwrap();
+    let csv = tmp.path().join("out.csv");
+    let out =
+        mann().arg("rollout").arg("--model").arg(&model).arg("--script").arg(&script).arg("-o").arg(&csv).output();
+    let out = out.unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let header: Vec<&str> = lines[0].split(',').collect();
+    // The 4 coefficients, then the phase, before the contacts.
+    let gate = header.iter().position(|h| *h == "gate_0").unwrap();
+    assert_eq!(&header[gate..gate + 6], ["gate_0", "gate_1", "gate_2", "gate_3", "phase", "contact_LeftHandSite"]);
+    assert_eq!(lines.len(), 1 + 120);
+    let phases: Vec<f64> = lines[1..].iter().map(|l| l.split(',').nth(gate + 4).unwrap().parse().unwrap()).collect();
+    assert!(phases.iter().all(|p| (0.0..1.0).contains(p)), "{phases:?}");
+    let cycles: f64 = phases.windows(2).map(|w| (w[1] - w[0]).rem_euclid(1.0)).sum();
+    assert!((2.5..4.5).contains(&cycles), "about 0.03 × 119 cycles: {cycles}");
+
+    let json = tmp.path().join("eval.json");
+    let quick = ["--long-run-s", "2", "--corpus-minutes", "0.3"];
+    let out = mann().arg("eval").arg("--model").arg(&model).args(quick).arg("-o").arg(&json).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let r = &v[0];
+    assert_eq!((r["kind"].as_str(), r["experts"].as_u64()), (Some("pfnn"), Some(4)));
+    let rates = r["phase"]["rate_hz_per_mode"].as_object().expect("a PFNN reports its phase advance per mode");
+    assert!(rates.values().all(|x| x.as_f64().is_some_and(|x| (0.0..=15.0).contains(&x))), "{rates:?}");
+    assert!(r["stances"]["network"].is_object() && r["long_run"]["finite"].is_boolean());
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(report.contains("PFNN, 4 control points") && report.contains("PFNN phase advance per mode"), "{report}");
+}
