@@ -8,6 +8,8 @@
 //!   evaluates, updates root, trajectory and pose, and post-processes the
 //!   pose (paw locking with leg IK, fixed bone lengths; tuned through
 //!   [`CharacterOptions`] and [`PostSettings`]). A step allocates nothing.
+//!   The network is a MANN or a PFNN, whose gait phase the character
+//!   carries ([`Character::phase`]) and advances by the predicted increment.
 //!
 //! World frame as in `motion`: metres, right-handed, +Y up; the dog starts
 //! at the origin facing +Z (its left at +X).
