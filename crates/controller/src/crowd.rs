@@ -8,6 +8,7 @@
 //! give the same crowd, frame for frame.
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use glam::{Vec2, Vec3};
@@ -230,10 +231,16 @@ impl Crowd {
         let steered = Instant::now();
 
         let (il, ol, kl) = (self.template.input_len(), self.template.output_len(), self.template.experts());
-        for ((dog, signal), row) in self.dogs.iter_mut().zip(&self.signals).zip(self.inputs.chunks_exact_mut(il)) {
-            // A failed prepare zeroes its row; its apply reports it.
-            let _ = dog.prepare(signal, row);
-        }
+        // Prepare and apply run on the evaluator's threads: they are per-dog
+        // and independent (so the result does not depend on the split), and
+        // the second core would otherwise idle while the first does them.
+        let signals = &self.signals;
+        let _ = self.evaluator.for_each_chunk_with_rows(&mut self.dogs, &mut self.inputs, &|first, dogs, rows| {
+            for ((dog, signal), row) in dogs.iter_mut().zip(&signals[first..]).zip(rows.chunks_exact_mut(il)) {
+                // A failed prepare zeroes its row; its apply reports it.
+                let _ = dog.prepare(signal, row);
+            }
+        });
         let prepared = Instant::now();
 
         let evaluated = self.evaluator.evaluate(&self.model, &self.inputs, &mut self.outputs, &mut self.gating);
@@ -241,24 +248,28 @@ impl Crowd {
         let per_dog_ms = network_ms / n.max(1) as f32;
         let applying = Instant::now();
 
-        let mut rejected = 0;
-        match evaluated {
+        let rejected = match evaluated {
             Ok(()) => {
-                let rows = self.outputs.chunks_exact(ol).zip(self.gating.chunks_exact(kl));
-                for (dog, (output, gating)) in self.dogs.iter_mut().zip(rows) {
-                    dog.set_last_network_ms(per_dog_ms);
-                    if dog.apply(output, gating).is_err() {
-                        rejected += 1;
+                let failed = AtomicUsize::new(0);
+                let (outputs, gating) = (&self.outputs, &self.gating);
+                self.evaluator.for_each_chunk(&mut self.dogs, &|first, dogs| {
+                    let rows = outputs[first * ol..].chunks_exact(ol).zip(gating[first * kl..].chunks_exact(kl));
+                    for (dog, (output, gating)) in dogs.iter_mut().zip(rows) {
+                        dog.set_last_network_ms(per_dog_ms);
+                        if dog.apply(output, gating).is_err() {
+                            failed.fetch_add(1, Ordering::Relaxed);
+                        }
                     }
-                }
+                });
+                failed.into_inner()
             }
             Err(e) => {
                 for dog in &mut self.dogs {
                     dog.skip_network(StepRejected::Evaluate(e.clone()));
                 }
-                rejected = n;
+                n
             }
-        }
+        };
         let (separated_pairs, returned, min_separation_m) = self.keep_apart(leader_state.as_ref(), &world);
         let apply_ms = applying.elapsed().as_secs_f32() * 1000.0;
         self.frame += 1;

@@ -174,6 +174,31 @@ impl PackedMatrix {
     }
 }
 
+/// One character's gated blend of its K expert outputs,
+/// `y[r] = Σₖ α[k]·(z[k·n + r] + b[k·n + r])` for `n = y.len()`, then ELU if
+/// `activate`. On AVX2 (and AVX-512) the blend takes the same operations in
+/// the same order as the portable loop, so it is bit for bit the same; the
+/// ELU's `expm1` is a vector polynomial within 2 ulp of libm's, which took
+/// about 5 % of a crowd's network time as a scalar call per value.
+pub(crate) fn blend(kernel: Kernel, z: &[f32], alpha: &[f32], bias: &[f32], y: &mut [f32], activate: bool) {
+    let n = y.len();
+    assert!(z.len() >= alpha.len() * n && bias.len() >= alpha.len() * n, "blend buffers too small");
+    #[cfg(target_arch = "x86_64")]
+    if kernel != Kernel::Portable && x86::available() {
+        // SAFETY: features detected; sizes checked above.
+        unsafe { x86::blend(z, alpha, bias, y, activate) };
+        return;
+    }
+    let _ = kernel;
+    portable::blend(z, alpha, bias, y, activate);
+}
+
+/// ELU, `v` for `v > 0`, else `eᵛ − 1`.
+#[inline]
+pub(crate) fn elu(v: f32) -> f32 {
+    if v > 0.0 { v } else { v.exp_m1() }
+}
+
 /// The instruction set of the matrix kernels. [`Kernel::detect`] picks the
 /// best one this CPU has; another can be chosen with
 /// [`crate::Mann::set_kernel`] (for comparisons and tests).
@@ -280,7 +305,33 @@ pub fn fma_peak_flops(kernel: Kernel) -> Option<f64> {
 }
 
 mod portable {
-    use super::{CHUNK, PANEL};
+    use super::{CHUNK, PANEL, elu};
+
+    pub(super) fn blend(z: &[f32], alpha: &[f32], bias: &[f32], y: &mut [f32], activate: bool) {
+        let n = y.len();
+        y.fill(0.0);
+        for (e, &a) in alpha.iter().enumerate() {
+            for ((y, &z), &b) in y.iter_mut().zip(&z[e * n..(e + 1) * n]).zip(&bias[e * n..(e + 1) * n]) {
+                *y += a * (z + b);
+            }
+        }
+        if activate {
+            y.iter_mut().for_each(|v| *v = elu(*v));
+        }
+    }
+
+    /// The portable blend of rows `from..` only (a vector kernel's tail).
+    #[cfg(target_arch = "x86_64")]
+    pub(super) fn blend_tail(z: &[f32], alpha: &[f32], bias: &[f32], y: &mut [f32], from: usize, activate: bool) {
+        let n = y.len();
+        for (r, y) in y.iter_mut().enumerate().skip(from) {
+            let mut acc = 0.0f32;
+            for (e, &a) in alpha.iter().enumerate() {
+                acc += a * (z[e * n + r] + bias[e * n + r]);
+            }
+            *y = if activate { elu(acc) } else { acc };
+        }
+    }
 
     #[allow(clippy::too_many_arguments)]
     pub(super) fn multiply<T: Copy>(
@@ -325,6 +376,61 @@ mod x86 {
         std::is_x86_feature_detected!("avx2")
             && std::is_x86_feature_detected!("fma")
             && std::is_x86_feature_detected!("f16c")
+    }
+
+    /// See [`super::blend`].
+    ///
+    /// # Safety
+    /// AVX2 and FMA available; `z` and `bias` hold `alpha.len() · y.len()` values.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn blend(z: &[f32], alpha: &[f32], bias: &[f32], y: &mut [f32], activate: bool) {
+        let n = y.len();
+        let whole = n / 8 * 8;
+        unsafe {
+            let (zp, bp, yp) = (z.as_ptr(), bias.as_ptr(), y.as_mut_ptr());
+            for r in (0..whole).step_by(8) {
+                let mut acc = _mm256_setzero_ps();
+                for (e, &a) in alpha.iter().enumerate() {
+                    let zb = _mm256_add_ps(_mm256_loadu_ps(zp.add(e * n + r)), _mm256_loadu_ps(bp.add(e * n + r)));
+                    // Multiply, then add: the portable loop's rounding.
+                    acc = _mm256_add_ps(acc, _mm256_mul_ps(_mm256_set1_ps(a), zb));
+                }
+                if activate {
+                    acc = elu8(acc);
+                }
+                _mm256_storeu_ps(yp.add(r), acc);
+            }
+        }
+        super::portable::blend_tail(z, alpha, bias, y, whole, activate);
+    }
+
+    /// ELU of 8 lanes: `expm1(x) = 2ⁿ·expm1(r) + (2ⁿ − 1)` with
+    /// `x = n·ln 2 + r`, |r| ≤ ln 2 / 2, and expm1(r) by its Taylor series to
+    /// r⁷ (truncation below 2·10⁻⁸ relative). Written as 2ⁿ·q + (2ⁿ − 1), a
+    /// small x (n = 0) keeps its full relative precision, as libm's expm1 does.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn elu8(v: __m256) -> __m256 {
+        // Below -87, eˣ − 1 rounds to -1; the clamp also keeps 2ⁿ normal.
+        let x = _mm256_max_ps(_mm256_min_ps(v, _mm256_setzero_ps()), _mm256_set1_ps(-87.0));
+        let n = _mm256_round_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(_mm256_mul_ps(
+            x,
+            _mm256_set1_ps(std::f32::consts::LOG2_E),
+        ));
+        // Cody–Waite: ln 2 in a short high part (exact n·hi) and the rest.
+        let r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693_359_4), x);
+        let r = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.121_944_4e-4), r);
+        let mut p = _mm256_set1_ps(1.0 / 5040.0);
+        for c in [1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5] {
+            p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(c));
+        }
+        let q = _mm256_fmadd_ps(p, _mm256_mul_ps(r, r), r);
+        let two_n = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(_mm256_add_epi32(
+            _mm256_cvtps_epi32(n),
+            _mm256_set1_epi32(127),
+        )));
+        let e = _mm256_fmadd_ps(two_n, q, _mm256_sub_ps(two_n, _mm256_set1_ps(1.0)));
+        _mm256_blendv_ps(e, v, _mm256_cmp_ps::<_CMP_GT_OQ>(v, _mm256_setzero_ps()))
     }
 
     pub(super) fn avx512_available() -> bool {
@@ -773,6 +879,47 @@ mod tests {
         if Kernel::Avx512.is_available() {
             assert!(Kernel::Avx2.is_available());
             assert_eq!(Kernel::detect(), Kernel::Avx512);
+        }
+    }
+
+    #[test]
+    fn every_kernel_blends_like_the_portable_loop_and_elu_is_within_2_ulp() {
+        // ELU alone (one expert of weight 1): values over the whole range,
+        // tiny ones (where eˣ − 1 would cancel), and odd lengths for tails.
+        let mut x: Vec<f32> = (0..20_001).map(|i| -100.0 + i as f32 * 0.0053).collect();
+        x.extend((0..200).map(|i| -(2f32.powi(-(i % 60)) * (1.0 + i as f32 * 1e-3))));
+        x.extend([0.0, -0.0, f32::MIN_POSITIVE, -f32::MIN_POSITIVE, -87.5, -1e30, 3.0]);
+        let zero = vec![0.0; x.len()];
+        for kernel in Kernel::ALL.into_iter().filter(|k| k.is_available()) {
+            let mut y = vec![f32::NAN; x.len()];
+            blend(kernel, &x, &[1.0], &zero, &mut y, true);
+            for (&v, &e) in x.iter().zip(&y) {
+                let want = if v > 0.0 { v as f64 } else { (v as f64).exp_m1() };
+                let ulp = (want.abs() as f32).max(f32::MIN_POSITIVE) * f32::EPSILON;
+                assert!((e as f64 - want).abs() <= 2.0 * ulp as f64, "{kernel}: elu({v:e}) = {e:e}, want {want:e}");
+            }
+            // The blend of 8 experts over 363 rows (the output layer: a tail
+            // of 3) is the portable loop's, bit for bit.
+            let (k, n) = (8, 363);
+            let (z, b, a) = (random(k * n, 11), random(k * n, 12), random(k, 13));
+            for activate in [false, true] {
+                let (mut got, mut want) = (vec![0.0; n], vec![0.0; n]);
+                blend(kernel, &z, &a, &b, &mut got, activate);
+                portable::blend(&z, &a, &b, &mut want, false);
+                if activate {
+                    want.iter_mut().for_each(|v| *v = elu(*v));
+                }
+                for (r, (g, w)) in got.iter().zip(&want).enumerate() {
+                    if activate {
+                        assert!(
+                            (g - w).abs() <= 2.0 * w.abs().max(f32::MIN_POSITIVE) * f32::EPSILON,
+                            "{kernel} row {r}: {g} vs {w}"
+                        );
+                    } else {
+                        assert_eq!(g.to_bits(), w.to_bits(), "{kernel} row {r}: {g} vs {w}");
+                    }
+                }
+            }
         }
     }
 

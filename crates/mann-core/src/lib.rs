@@ -54,7 +54,7 @@ pub use config::{
 };
 pub use error::{ModelError, ParamsError, ShapeError};
 pub use kernels::Kernel;
-pub use network::{CrowdEvaluator, KernelUnavailable, Mann, Precision, Scratch};
+pub use network::{ChunkTask, CrowdEvaluator, KernelUnavailable, Mann, Precision, Scratch};
 pub use params::{DenseParams, ExpertParams, MAX_ABS_VALUE, MIN_STD, MannParameters, ModelInfo};
 
 /// For benchmarks and reports: which kernels run here, the

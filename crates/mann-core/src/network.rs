@@ -15,6 +15,7 @@
 
 use std::sync::Mutex;
 
+use crate::kernels::elu;
 use crate::kernels::{AlignedF32, CHUNK, Kernel, PackedMatrix, round_up};
 use crate::pool::StepPool;
 use crate::{
@@ -74,11 +75,6 @@ impl Normaliser {
             *y = *y * s + m;
         }
     }
-}
-
-#[inline]
-fn elu(v: f32) -> f32 {
-    if v > 0.0 { v } else { v.exp_m1() }
 }
 
 #[derive(Debug, Clone)]
@@ -141,17 +137,7 @@ impl ExpertLayer {
             let yc = &mut y[c * y_stride..c * y_stride + out];
             let zc = &stack[c * zs..c * zs + k * out];
             let ac = &alpha[c * k..(c + 1) * k];
-            yc.fill(0.0);
-            for (e, &a) in ac.iter().enumerate() {
-                let ze = &zc[e * out..(e + 1) * out];
-                let be = &self.bias[e * out..(e + 1) * out];
-                for ((y, &z), &b) in yc.iter_mut().zip(ze).zip(be) {
-                    *y += a * (z + b);
-                }
-            }
-            if activate {
-                yc.iter_mut().for_each(|v| *v = elu(*v));
-            }
+            crate::kernels::blend(kernel, zc, ac, &self.bias, yc, activate);
         }
     }
 }
@@ -444,6 +430,29 @@ impl SplitPtr {
     }
 }
 
+/// Work on one thread's chunk: its first index, its items and their rows.
+pub type ChunkTask<'a, T, U> = dyn Fn(usize, &mut [T], &mut [U]) + Sync + 'a;
+
+/// [`SplitPtr`] for any element type that may move between threads.
+struct ChunkPtr<T>(*mut T);
+impl<T> Clone for ChunkPtr<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for ChunkPtr<T> {}
+// SAFETY: each thread touches only its own disjoint range (see `for_each_chunk_with_rows`).
+unsafe impl<T: Send> Send for ChunkPtr<T> {}
+unsafe impl<T: Send> Sync for ChunkPtr<T> {}
+
+impl<T> ChunkPtr<T> {
+    /// # Safety
+    /// `lo + len` must lie within the buffer, and no other thread may use the range.
+    unsafe fn slice<'a>(self, lo: usize, len: usize) -> &'a mut [T] {
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(lo), len) }
+    }
+}
+
 impl CrowdEvaluator {
     /// For up to `capacity` characters on `threads` threads (1: the calling
     /// thread only). Fails only if the operating system refuses a thread.
@@ -458,6 +467,50 @@ impl CrowdEvaluator {
 
     pub fn threads(&self) -> usize {
         self.scratches.len()
+    }
+
+    /// Runs `f(first, chunk)` on the evaluation threads, `items` cut into one
+    /// contiguous chunk per thread as [`CrowdEvaluator::evaluate`] cuts the
+    /// batch (`first`: the index of the chunk's first item). For the
+    /// per-character work before and after an evaluation: it then runs on
+    /// both cores, and the threads stay awake between the calls. A panic in
+    /// `f` is raised again here after all threads have finished.
+    pub fn for_each_chunk<T: Send>(&self, items: &mut [T], f: &(dyn Fn(usize, &mut [T]) + Sync)) {
+        let mut none: [(); 0] = [];
+        // Zero-sized rows of stride 0 cannot mismatch.
+        let _ = self.for_each_chunk_with_rows(items, &mut none, &|first, chunk, _| f(first, chunk));
+    }
+
+    /// As [`CrowdEvaluator::for_each_chunk`], handing each chunk its rows of
+    /// `rows` too: `rows.len() / items.len()` values per item, the same
+    /// for every item (a batch's input rows, say). Fails, running nothing,
+    /// if `rows` is not a whole number of rows per item.
+    pub fn for_each_chunk_with_rows<T: Send, U: Send>(
+        &self,
+        items: &mut [T],
+        rows: &mut [U],
+        f: &ChunkTask<'_, T, U>,
+    ) -> Result<(), ShapeError> {
+        let n = items.len();
+        if n == 0 {
+            return ShapeError::check("rows", 0, rows.len());
+        }
+        let stride = rows.len() / n;
+        ShapeError::check("rows", n * stride, rows.len())?;
+        let per = n.div_ceil(self.scratches.len()).max(1);
+        let (a, b) = (ChunkPtr(items.as_mut_ptr()), ChunkPtr(rows.as_mut_ptr()));
+        self.pool.run(&|t| {
+            let (lo, hi) = ((t * per).min(n), ((t + 1) * per).min(n));
+            if lo == hi {
+                return;
+            }
+            // SAFETY: thread `t` alone touches items lo..hi and their rows,
+            // which lie inside both buffers (hi ≤ n), while both stay
+            // mutably borrowed by this call.
+            let (chunk, chunk_rows) = unsafe { (a.slice(lo, hi - lo), b.slice(lo * stride, (hi - lo) * stride)) };
+            f(lo, chunk, chunk_rows);
+        });
+        Ok(())
     }
 
     pub fn evaluate(

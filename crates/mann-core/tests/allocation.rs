@@ -40,6 +40,7 @@ fn evaluation_allocates_nothing() {
             net.evaluate_batch(&x, &mut y, &mut g, &mut sb).unwrap();
             crowd.evaluate(&net, &x, &mut y, &mut g).unwrap();
             crowd2.evaluate(&net, &x, &mut y, &mut g).unwrap();
+            crowd2.for_each_chunk_with_rows(&mut y[..8], &mut g, &|_, a, b| a[0] += b.len() as f32 * 0.0).unwrap();
         }
         assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0, "{precision} evaluation allocated");
         assert!(y.iter().all(|v| v.is_finite()));

@@ -238,3 +238,44 @@ fn a_kernel_this_cpu_lacks_is_refused_and_the_old_one_kept() {
         }
     }
 }
+
+#[test]
+fn per_character_work_runs_on_the_evaluators_threads_in_its_split() {
+    let p = MannParameters::random(MannConfig::paper_io(4, 64), 5);
+    let net = Mann::new(&p, Precision::F32).unwrap();
+    for (threads, n) in [(1, 7), (2, 7), (3, 10), (2, 1)] {
+        let crowd = CrowdEvaluator::new(&net, n, threads).unwrap();
+        // Each item records the chunk start it was given; its rows their item.
+        let mut items = vec![(usize::MAX, usize::MAX); n];
+        let mut rows = vec![0.0f32; n * 3];
+        crowd
+            .for_each_chunk_with_rows(&mut items, &mut rows, &|first, chunk, chunk_rows| {
+                assert_eq!(chunk_rows.len(), chunk.len() * 3);
+                for (i, (item, row)) in chunk.iter_mut().zip(chunk_rows.chunks_exact_mut(3)).enumerate() {
+                    *item = (first, first + i);
+                    row.fill((first + i) as f32);
+                }
+            })
+            .unwrap();
+        let per = n.div_ceil(crowd.threads());
+        for (i, &(first, index)) in items.iter().enumerate() {
+            assert_eq!(index, i, "{threads} threads: item {i} visited once, in place");
+            assert_eq!(first, i / per * per, "{threads} threads: item {i} in the evaluation's split");
+        }
+        assert!(rows.chunks_exact(3).enumerate().all(|(i, r)| r.iter().all(|&v| v == i as f32)));
+        let mut counts = vec![0u32; n];
+        crowd.for_each_chunk(&mut counts, &|_, chunk| chunk.iter_mut().for_each(|c| *c += 1));
+        assert!(counts.iter().all(|&c| c == 1));
+        // Rows that are not a whole number per item are refused before any
+        // work (for one item, any length is whole).
+        if n == 1 {
+            continue;
+        }
+        let mut bad = vec![0.0f32; n * 3 + 1];
+        let ran = std::sync::atomic::AtomicBool::new(false);
+        let e = crowd.for_each_chunk_with_rows(&mut items, &mut bad, &|_, _, _| {
+            ran.store(true, std::sync::atomic::Ordering::Relaxed);
+        });
+        assert!(e.is_err() && !ran.into_inner());
+    }
+}
