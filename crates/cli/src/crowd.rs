@@ -198,6 +198,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (Vec::with_capacity(frames), Vec::with_capacity(frames), Vec::new(), Vec::new(), Vec::new());
     let (mut rejected, mut separated, mut returned) = (0usize, 0usize, 0usize);
     let mut min_separation = f32::INFINITY;
+    let mut min_body_gap = f32::INFINITY;
     let mut all_finite = true;
     let mut max_from_spawn = 0.0f32;
     let mut outside = 0usize;
@@ -229,6 +230,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         separated += r.separated_pairs;
         returned += r.returned;
         min_separation = min_separation.min(r.min_separation_m);
+        min_body_gap = min_body_gap.min(r.min_body_gap_m);
         for (d, start) in crowd.dogs().iter().zip(&spawn) {
             let p = d.root_position();
             all_finite &= p.is_finite() && d.joint_positions().iter().all(|j| j.is_finite());
@@ -280,6 +282,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "all_finite": all_finite,
         "rejected_frames": rejected,
         "min_separation_m": r4(min_separation),
+        // Infinite (fewer than two dogs) is not JSON: null then.
+        "min_body_gap_m": min_body_gap.is_finite().then(|| r4(min_body_gap)),
         "separation_pushes": separated,
         "world_half_extent_m": world.half_extent_m,
         "world_exits": outside,
@@ -292,13 +296,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         println!(
             "{} dogs, {} frames: {:.2} ms per frame (median; p90 {:.2}), network {:.2} ms; \
-             min separation {:.2} m, longest stuck {:.1} s, {} world exits, {} rejected frames{}",
+             min separation {:.2} m, min body gap {:.3} m, longest stuck {:.1} s, {} world exits, {} rejected frames{}",
             a.dogs,
             frames,
             percentile(&total, 0.5),
             percentile(&total, 0.9),
             percentile(&network, 0.5),
             min_separation,
+            min_body_gap,
             longest_stuck,
             outside,
             rejected,

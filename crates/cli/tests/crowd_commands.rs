@@ -60,6 +60,8 @@ fn a_short_crowd_reports_and_writes_every_dog_every_frame() {
     assert_eq!(j["rejected_frames"], 0);
     assert_eq!(j["world_exits"], 0);
     assert!(num("min_separation_m") >= 0.5, "{j}");
+    // Bodies (spines, from the displayed joints) never overlap.
+    assert!(num("min_body_gap_m") >= 0.0, "{j}");
     assert!(num("max_distance_from_spawn_m") > 0.05, "the dogs never moved: {j}");
     assert!(num("longest_stuck_s") < 2.0, "{j}");
     assert!(num("bytes_per_dog") > 1000.0, "{j}");

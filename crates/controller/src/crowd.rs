@@ -21,6 +21,7 @@ use crate::character::{Character, CharacterOptions, StepRejected, check_model};
 use crate::input::ControlSignal;
 use crate::steering::{Behaviour, DogState, Steering, WorldBound};
 use crate::{ControllerError, FPS};
+use motion::skeleton::mann;
 
 /// The most dogs a crowd holds: the per-frame neighbour search is
 /// quadratic, and a few thousand dogs would no longer run at 60 Hz anyway.
@@ -28,6 +29,49 @@ pub const MAX_DOGS: usize = 1024;
 
 /// Roots closer than this are pushed apart after each frame (m).
 pub const MIN_SEPARATION_M: f32 = 0.55;
+
+/// Half the width of a dog's body seen from above (m): the built-in dog's
+/// mesh is 0.248 m wide. [`body_gap_m`] measures with it.
+pub const BODY_HALF_WIDTH_M: f32 = 0.125;
+
+/// The separation pass keeps spines (hips to the tip of the head) this far
+/// apart (m): twice the half width and a margin, so that the bodies stay
+/// clear after the next frame's motion too.
+const BODY_CLEARANCE_M: f32 = 2.0 * BODY_HALF_WIDTH_M + 0.02;
+
+/// Roots farther apart than this cannot have bodies within
+/// [`BODY_CLEARANCE_M`] of each other (a body reaches ≈ 0.75 m from its root).
+const BODY_REACH_M: f32 = 2.0;
+
+/// The spine from the hips to the tip of the head, in network joint order.
+const SPINE: [usize; 6] = [mann::HIPS, mann::SPINE, mann::SPINE1, mann::NECK, mann::HEAD, mann::HEAD_SITE];
+
+/// The gap between two dogs' bodies seen from above (m; negative: they
+/// overlap), from their displayed joint positions: the horizontal distance
+/// between their spines (hips to the tip of the head, as polylines) less
+/// twice [`BODY_HALF_WIDTH_M`]. A measure of the output alone, independent
+/// of how the separation pass pushes.
+pub fn body_gap_m(a: &[Vec3], b: &[Vec3]) -> f32 {
+    let spine = |j: &[Vec3]| SPINE.map(|i| horizontal(j[i]));
+    spine_offset(&spine(a), &spine(b)).length() - 2.0 * BODY_HALF_WIDTH_M
+}
+
+/// The shortest vector from spine `b` to spine `a` (horizontal polylines).
+fn spine_offset(a: &Spine, b: &Spine) -> Vec2 {
+    let mut best = Vec2::splat(f32::INFINITY);
+    for sa in a.windows(2) {
+        for sb in b.windows(2) {
+            let v = segment_offset(sa[0], sa[1], sb[0], sb[1]);
+            if v.length_squared() < best.length_squared() {
+                best = v;
+            }
+        }
+    }
+    best
+}
+
+/// A spine seen from above: [`SPINE`]'s joints, horizontal.
+type Spine = [Vec2; SPINE.len()];
 
 /// How a crowd behaves and is set up.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,7 +119,11 @@ pub struct CrowdReport {
     /// Smallest root distance between two dogs (or a dog and the leader)
     /// after the frame (m; infinite with fewer than two).
     pub min_separation_m: f32,
-    /// Root pairs that were pushed apart this frame.
+    /// The smallest [`body_gap_m`] between two dogs (or a dog and the
+    /// leader) after the frame (m; negative: two bodies overlap; infinite
+    /// with fewer than two).
+    pub min_body_gap_m: f32,
+    /// Pairs that were pushed apart this frame (roots or bodies too close).
     pub separated_pairs: usize,
     /// Dogs moved back inside the world this frame.
     pub returned: usize,
@@ -96,6 +144,8 @@ pub struct Crowd {
     steering: Vec<Steering>,
     states: Vec<DogState>,
     positions: Vec<Vec2>,
+    /// Each dog's spine relative to its root (horizontal).
+    bodies: Vec<Spine>,
     signals: Vec<ControlSignal>,
     inputs: Vec<f32>,
     outputs: Vec<f32>,
@@ -128,6 +178,7 @@ impl Crowd {
             steering: Vec::new(),
             states: Vec::new(),
             positions: Vec::new(),
+            bodies: Vec::new(),
             signals: Vec::new(),
             inputs: Vec::new(),
             outputs: Vec::new(),
@@ -192,6 +243,7 @@ impl Crowd {
         let (i, o, k) = (self.template.input_len(), self.template.output_len(), self.template.experts());
         self.states.resize(dogs, DogState::from_world(Vec3::ZERO, Vec3::Z, 0.0));
         self.positions.resize(dogs, Vec2::ZERO);
+        self.bodies.resize(dogs, [Vec2::ZERO; SPINE.len()]);
         self.signals.resize(dogs, ControlSignal::IDLE);
         self.inputs.resize(dogs * i, 0.0);
         self.outputs.resize(dogs * o, 0.0);
@@ -270,7 +322,7 @@ impl Crowd {
                 n
             }
         };
-        let (separated_pairs, returned, min_separation_m) = self.keep_apart(leader_state.as_ref(), &world);
+        let (separated_pairs, returned, min_separation_m, min_body_gap_m) = self.keep_apart(leader, &world);
         let apply_ms = applying.elapsed().as_secs_f32() * 1000.0;
         self.frame += 1;
         CrowdReport {
@@ -283,46 +335,46 @@ impl Crowd {
             apply_ms,
             total_ms: started.elapsed().as_secs_f32() * 1000.0,
             min_separation_m,
+            min_body_gap_m,
             separated_pairs,
             returned,
             max_stuck_s,
         }
     }
 
-    /// Pushes roots closer than [`MIN_SEPARATION_M`] apart (half each; all
-    /// of it from the leader, which is not ours to move) and brings dogs
-    /// outside the world back in. Returns the pairs pushed, the dogs
-    /// returned and the smallest distance afterwards.
-    fn keep_apart(&mut self, leader: Option<&DogState>, world: &WorldBound) -> (usize, usize, f32) {
+    /// Pushes roots closer than [`MIN_SEPARATION_M`] apart, and bodies
+    /// (hips to head tip) closer than their width (half each; all of it from
+    /// the leader, which is not ours to move), and brings dogs outside the
+    /// world back in. Returns the pairs pushed, the dogs returned, the
+    /// smallest root distance and the smallest [`body_gap_m`] afterwards.
+    fn keep_apart(&mut self, leader: Option<&Character>, world: &WorldBound) -> (usize, usize, f32, f32) {
         let n = self.dogs.len();
-        for (p, dog) in self.positions.iter_mut().zip(&self.dogs) {
+        for ((p, body), dog) in self.positions.iter_mut().zip(self.bodies.iter_mut()).zip(&self.dogs) {
             *p = horizontal(dog.root_position());
+            *body = spine_from(dog, *p);
         }
+        let leader_body = leader.map(|l| {
+            let r = horizontal(l.root_position());
+            (r, spine_from(l, r))
+        });
         let mut pairs = 0;
-        let min = MIN_SEPARATION_M;
-        // A few relaxation passes settle chains of overlapping dogs.
-        for _ in 0..3 {
+        // A few relaxation passes settle chains of crowding dogs.
+        for _ in 0..4 {
             let mut moved = false;
             for i in 0..n {
-                if let Some(l) = leader {
-                    let away = self.positions[i] - l.position;
-                    let d = away.length();
-                    if d < min - 1e-4 {
-                        let dir = if d > 1e-5 { away / d } else { Vec2::X };
-                        self.positions[i] += dir * (min - d);
+                if let Some((lp, lb)) = leader_body {
+                    let push = separation(self.positions[i], &self.bodies[i], lp, &lb, i);
+                    if push != Vec2::ZERO {
+                        self.positions[i] += push;
                         pairs += 1;
                         moved = true;
                     }
                 }
                 for j in i + 1..n {
-                    let away = self.positions[i] - self.positions[j];
-                    let d = away.length();
-                    if d < min - 1e-4 {
-                        // Coincident dogs part along a fixed, index-dependent direction (deterministic).
-                        let dir = if d > 1e-5 { away / d } else { Vec2::from_angle(i as f32 * 2.4) };
-                        let half = dir * ((min - d) * 0.5);
-                        self.positions[i] += half;
-                        self.positions[j] -= half;
+                    let push = separation(self.positions[i], &self.bodies[i], self.positions[j], &self.bodies[j], i);
+                    if push != Vec2::ZERO {
+                        self.positions[i] += push * 0.5;
+                        self.positions[j] -= push * 0.5;
                         pairs += 1;
                         moved = true;
                     }
@@ -341,16 +393,31 @@ impl Crowd {
             let shift = *p - horizontal(dog.root_position());
             dog.translate(Vec3::new(shift.x, 0.0, shift.y));
         }
-        let mut closest = f32::INFINITY;
+        // The measures, from the dogs as displayed (their joints, moved).
+        for (body, dog) in self.bodies.iter_mut().zip(&self.dogs) {
+            *body = spine_from(dog, Vec2::ZERO);
+        }
+        let leader = leader.map(|l| (horizontal(l.root_position()), spine_from(l, Vec2::ZERO)));
+        let (mut closest, mut gap) = (f32::INFINITY, f32::INFINITY);
+        let mut measure = |(ra, a): (Vec2, &Spine), (rb, b): (Vec2, &Spine)| {
+            let d = ra.distance(rb);
+            closest = closest.min(d);
+            // A pair whose boxes are farther apart than the smallest gap so
+            // far cannot have a smaller one.
+            if box_distance(a, b) - 2.0 * BODY_HALF_WIDTH_M < gap {
+                gap = gap.min(spine_offset(a, b).length() - 2.0 * BODY_HALF_WIDTH_M);
+            }
+        };
+        let (roots, spines) = (&self.positions, &self.bodies);
         for i in 0..n {
-            if let Some(l) = leader {
-                closest = closest.min(self.positions[i].distance(l.position));
+            if let Some((lr, ls)) = &leader {
+                measure((roots[i], &spines[i]), (*lr, ls));
             }
             for j in i + 1..n {
-                closest = closest.min(self.positions[i].distance(self.positions[j]));
+                measure((roots[i], &spines[i]), (roots[j], &spines[j]));
             }
         }
-        (pairs, returned, closest)
+        (pairs, returned, closest, gap)
     }
 
     pub fn len(&self) -> usize {
@@ -424,10 +491,126 @@ impl Crowd {
     }
 }
 
+/// The distance between the bounding boxes of two spines (0 if they overlap).
+fn box_distance(a: &Spine, b: &Spine) -> f32 {
+    let bounds = |s: &Spine| s.iter().fold((s[0], s[0]), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let ((alo, ahi), (blo, bhi)) = (bounds(a), bounds(b));
+    (alo - bhi).max(blo - ahi).max(Vec2::ZERO).length()
+}
+
+/// A dog's spine relative to its root at `root`.
+fn spine_from(dog: &Character, root: Vec2) -> Spine {
+    let j = dog.joint_positions();
+    SPINE.map(|i| horizontal(j[i]) - root)
+}
+
+/// How far to move dog `a` (root `pa`, spine `ba` relative to it) away from
+/// dog `b` so that their roots are [`MIN_SEPARATION_M`] and their spines
+/// [`BODY_CLEARANCE_M`] apart (zero if they are); `index` picks a fixed
+/// direction for coincident dogs (deterministic).
+fn separation(pa: Vec2, ba: &Spine, pb: Vec2, bb: &Spine, index: usize) -> Vec2 {
+    let away = pa - pb;
+    let d = away.length();
+    if d >= BODY_REACH_M {
+        return Vec2::ZERO;
+    }
+    let fallback = if d > 1e-5 { away / d } else { Vec2::from_angle(index as f32 * 2.4) };
+    let mut push = Vec2::ZERO;
+    if d < MIN_SEPARATION_M - 1e-4 {
+        push = fallback * (MIN_SEPARATION_M - d);
+    }
+    // Crossing bodies have no direction between them: they part along their
+    // roots, and the push grows until the gap is there (two or three rounds).
+    let b = bb.map(|p| p + pb);
+    for _ in 0..4 {
+        let a = ba.map(|p| p + pa + push);
+        // Boxes this far apart hold spines at least as far apart.
+        if box_distance(&a, &b) >= BODY_CLEARANCE_M {
+            break;
+        }
+        let v = spine_offset(&a, &b);
+        let gap = v.length();
+        if gap >= BODY_CLEARANCE_M - 1e-4 {
+            break;
+        }
+        let dir = if gap > 1e-5 { v / gap } else { fallback };
+        push += dir * (BODY_CLEARANCE_M - gap);
+    }
+    push
+}
+
+/// The shortest vector from segment q0–q1 to segment p0–p1 (zero if they
+/// cross), after Ericson, *Real-Time Collision Detection*, §5.1.9.
+fn segment_offset(p0: Vec2, p1: Vec2, q0: Vec2, q1: Vec2) -> Vec2 {
+    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
+    let (a, e, f) = (d1.dot(d1), d2.dot(d2), d2.dot(r));
+    const EPS: f32 = 1e-10;
+    let (s, t) = if a <= EPS && e <= EPS {
+        (0.0, 0.0)
+    } else if a <= EPS {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(r);
+        if e <= EPS {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(d2);
+            let denom = a * e - b * b;
+            let s = if denom > EPS { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+            let t = (b * s + f) / e;
+            if t < 0.0 {
+                ((-c / a).clamp(0.0, 1.0), 0.0)
+            } else if t > 1.0 {
+                (((b - c) / a).clamp(0.0, 1.0), 1.0)
+            } else {
+                (s, t)
+            }
+        }
+    };
+    (p0 + d1 * s) - (q0 + d2 * t)
+}
+
 fn horizontal(p: Vec3) -> Vec2 {
     Vec2::new(p.x, p.z)
 }
 
 fn unit(rng: &mut Pcg32) -> f32 {
     (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segment_offsets_are_the_shortest_vectors() {
+        let v = |x: f32, y: f32| Vec2::new(x, y);
+        // Parallel, side by side: 1 apart, pointing from q to p.
+        assert!((segment_offset(v(0.0, 1.0), v(2.0, 1.0), v(0.0, 0.0), v(2.0, 0.0)) - v(0.0, 1.0)).length() < 1e-6);
+        // Crossing: zero.
+        assert!(segment_offset(v(-1.0, 0.0), v(1.0, 0.0), v(0.0, -1.0), v(0.0, 1.0)).length() < 1e-6);
+        // End to end on one line, 0.5 apart.
+        assert!((segment_offset(v(1.5, 0.0), v(3.0, 0.0), v(0.0, 0.0), v(1.0, 0.0)) - v(0.5, 0.0)).length() < 1e-6);
+        // A T: p's end 0.3 from the middle of q.
+        assert!((segment_offset(v(0.0, 0.3), v(0.0, 2.0), v(-1.0, 0.0), v(1.0, 0.0)) - v(0.0, 0.3)).length() < 1e-6);
+        // Points.
+        assert!((segment_offset(v(1.0, 1.0), v(1.0, 1.0), v(0.0, 0.0), v(0.0, 0.0)) - v(1.0, 1.0)).length() < 1e-6);
+    }
+
+    #[test]
+    fn a_dog_nose_to_tail_behind_another_is_pushed_clear() {
+        // Both face +y, roots 0.7 m apart (more than MIN_SEPARATION_M, so
+        // only the bodies are too close): a's head reaches 0.15 m into b's
+        // rear, along one line.
+        let body: Spine = std::array::from_fn(|i| Vec2::new(0.0, -0.05 + 0.17 * i as f32));
+        let (pa, pb) = (Vec2::ZERO, Vec2::new(0.0, 0.7));
+        let push = separation(pa, &body, pb, &body, 0);
+        assert!(push.y < 0.0 && push.x.abs() < 1e-6, "{push}");
+        let moved = pa + push;
+        let after = spine_offset(&body.map(|p| p + moved), &body.map(|p| p + pb)).length();
+        assert!((after - BODY_CLEARANCE_M).abs() < 1e-4, "{after}");
+        // Side by side just beyond the root separation: nothing to do.
+        let beside = Vec2::new(MIN_SEPARATION_M + 0.01, 0.0);
+        assert_eq!(separation(pa, &body, beside, &body, 0), Vec2::ZERO);
+    }
 }

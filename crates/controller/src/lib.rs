@@ -48,7 +48,7 @@ mod trajectory;
 
 pub use character::{Character, CharacterOptions, MAX_PHASE_STEP, StepRejected, StepReport, constants};
 pub use contact::{ContactRules, PawContact, PawLock};
-pub use crowd::{Crowd, CrowdReport, CrowdSettings, MAX_DOGS};
+pub use crowd::{BODY_HALF_WIDTH_M, Crowd, CrowdReport, CrowdSettings, MAX_DOGS, body_gap_m};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
 pub use input::{ControlSignal, Gait, Key, Keyboard};
 pub use motion::{Action, ContactThresholds};

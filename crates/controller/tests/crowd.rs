@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use controller::{
     Action, Behaviour, Character, CharacterOptions, ControlSignal, ControllerError, Crowd, CrowdSettings, Gait,
-    MAX_DOGS, StepRejected,
+    MAX_DOGS, StepRejected, body_gap_m,
 };
 use glam::{Vec2, Vec3};
 use mann_core::{Mann, MannConfig, MannParameters, Precision};
@@ -152,6 +152,7 @@ fn a_pack_follows_keeps_apart_and_varies() {
     crowd.resize(dogs, Vec3::ZERO).unwrap();
     let trot = ControlSignal { move_dir: Vec2::Y, turn: 0.15, gait: Gait::Trot, action: None };
     let mut min_separation = f32::INFINITY;
+    let mut min_body_gap = f32::INFINITY;
     let mut actions = [0.0f32; 6];
     let mut blend_spread = 0.0f32;
     let mut follow_distance = Vec::new();
@@ -165,6 +166,20 @@ fn a_pack_follows_keeps_apart_and_varies() {
         let r = crowd.step(if wander { None } else { Some(&leader) });
         assert_eq!(r.rejected, 0, "frame {frame}");
         min_separation = min_separation.min(r.min_separation_m);
+        min_body_gap = min_body_gap.min(r.min_body_gap_m);
+        // The report's measure, recomputed here from the displayed joints
+        // of every pair, the leader included.
+        let all: Vec<&Character> = crowd.dogs().iter().chain((!wander).then_some(&leader)).collect();
+        for i in 0..all.len() {
+            for j in i + 1..all.len() {
+                let g = body_gap_m(all[i].joint_positions(), all[j].joint_positions());
+                assert!(
+                    g >= r.min_body_gap_m - 1e-5,
+                    "frame {frame}: dogs {i}, {j} {g} m apart, report {}",
+                    r.min_body_gap_m
+                );
+            }
+        }
         for d in crowd.dogs() {
             let a = d.action_weights();
             for (m, v) in actions.iter_mut().zip(a.iter()) {
@@ -190,6 +205,8 @@ fn a_pack_follows_keeps_apart_and_varies() {
         }
     }
     assert!(min_separation >= 0.5, "two dogs came {min_separation} m close");
+    assert!(min_body_gap >= 0.0, "two dogs' bodies overlapped by {} m", -min_body_gap);
+    assert!(min_body_gap < 0.5, "the pack never came close ({min_body_gap} m): the check saw nothing");
     assert!(blend_spread > 0.2, "expert blends in lockstep (largest L1 difference {blend_spread})");
     // A loose pack: on average within a few metres of the trotting leader.
     let worst = follow_distance.iter().cloned().fold(0.0f32, f32::max);
@@ -201,4 +218,33 @@ fn a_pack_follows_keeps_apart_and_varies() {
     assert!(resting.iter().any(|&w| w > 0.5), "no dog sat, lay or stood (max weights {resting:?})");
     let gaits: std::collections::HashSet<_> = crowd.steering().iter().map(|s| s.gait()).collect();
     assert!(gaits.len() >= 2, "every dog prefers {gaits:?}");
+}
+
+/// A dense pack (the built-in model, 48 dogs closing on a walking leader):
+/// no two bodies overlap, measured on the displayed joints. Without the
+/// body pass, roots alone kept apart, heads reach into the dog in front.
+#[test]
+fn a_dense_pack_keeps_bodies_apart() {
+    let Some(model) = built_in() else { return };
+    let settings = CrowdSettings { seed: 9, threads: 2, spawn_radius_m: 2.0, ..CrowdSettings::default() };
+    let mut crowd = Crowd::new(model.clone(), CharacterOptions::default(), settings).unwrap();
+    let mut leader = Character::new(model, CharacterOptions::default()).unwrap();
+    crowd.resize(48, Vec3::ZERO).unwrap();
+    let walk = ControlSignal { move_dir: Vec2::Y, turn: 0.1, gait: Gait::Walk, action: None };
+    let (mut min_gap, mut pushes) = (f32::INFINITY, 0);
+    for frame in 0..600 {
+        leader.step(&walk).unwrap();
+        let r = crowd.step(Some(&leader));
+        pushes += r.separated_pairs;
+        let all: Vec<&Character> = crowd.dogs().iter().chain([&leader]).collect();
+        for i in 0..all.len() {
+            for j in i + 1..all.len() {
+                let g = body_gap_m(all[i].joint_positions(), all[j].joint_positions());
+                assert!(g >= r.min_body_gap_m - 1e-5, "frame {frame}: the report missed dogs {i}, {j}");
+                min_gap = min_gap.min(g);
+            }
+        }
+    }
+    assert!(pushes > 0, "the pack never needed a push: not a dense test");
+    assert!(min_gap >= 0.0, "two bodies overlapped by {} m", -min_gap);
 }
