@@ -146,6 +146,8 @@ pub struct Crowd {
     positions: Vec<Vec2>,
     /// Each dog's spine relative to its root (horizontal).
     bodies: Vec<Spine>,
+    /// Dogs the separation pass brought back inside the world this frame.
+    clamped: Vec<bool>,
     signals: Vec<ControlSignal>,
     inputs: Vec<f32>,
     outputs: Vec<f32>,
@@ -179,6 +181,7 @@ impl Crowd {
             states: Vec::new(),
             positions: Vec::new(),
             bodies: Vec::new(),
+            clamped: Vec::new(),
             signals: Vec::new(),
             inputs: Vec::new(),
             outputs: Vec::new(),
@@ -244,6 +247,7 @@ impl Crowd {
         self.states.resize(dogs, DogState::from_world(Vec3::ZERO, Vec3::Z, 0.0));
         self.positions.resize(dogs, Vec2::ZERO);
         self.bodies.resize(dogs, [Vec2::ZERO; SPINE.len()]);
+        self.clamped.resize(dogs, false);
         self.signals.resize(dogs, ControlSignal::IDLE);
         self.inputs.resize(dogs * i, 0.0);
         self.outputs.resize(dogs * o, 0.0);
@@ -358,8 +362,11 @@ impl Crowd {
             (r, spine_from(l, r))
         });
         let mut pairs = 0;
-        // A few relaxation passes settle chains of crowding dogs.
-        for _ in 0..4 {
+        self.clamped.fill(false);
+        // Relaxation passes (rarely more than a few) settle chains of crowding dogs; the world's edge
+        // is applied in each, so that the last pass sees it (clamping after
+        // the passes pressed dogs at the edge into each other).
+        for _ in 0..16 {
             let mut moved = false;
             for i in 0..n {
                 if let Some((lp, lb)) = leader_body {
@@ -380,16 +387,19 @@ impl Crowd {
                     }
                 }
             }
+            for (p, clamped) in self.positions.iter_mut().zip(self.clamped.iter_mut()) {
+                if !world.contains(*p) {
+                    *p = world.clamp(*p);
+                    *clamped = true;
+                    moved = true;
+                }
+            }
             if !moved {
                 break;
             }
         }
-        let mut returned = 0;
+        let returned = self.clamped.iter().filter(|&&c| c).count();
         for (p, dog) in self.positions.iter_mut().zip(self.dogs.iter_mut()) {
-            if !world.contains(*p) {
-                *p = world.clamp(*p);
-                returned += 1;
-            }
             let shift = *p - horizontal(dog.root_position());
             dog.translate(Vec3::new(shift.x, 0.0, shift.y));
         }

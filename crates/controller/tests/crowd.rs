@@ -248,3 +248,34 @@ fn a_dense_pack_keeps_bodies_apart() {
     assert!(pushes > 0, "the pack never needed a push: not a dense test");
     assert!(min_gap >= 0.0, "two bodies overlapped by {} m", -min_gap);
 }
+
+/// Dogs crowded into a small world keep apart at its edge too: the edge is
+/// applied within the separation passes (clamping after them pressed dogs
+/// at the edge into each other).
+#[test]
+fn a_crowd_pressed_against_the_world_edge_keeps_apart() {
+    let Some(model) = built_in() else { return };
+    let settings = CrowdSettings {
+        seed: 2,
+        threads: 2,
+        behaviour: Behaviour::Wander,
+        world_half_extent_m: 2.5,
+        ..CrowdSettings::default()
+    };
+    let mut crowd = Crowd::new(model, CharacterOptions::default(), settings).unwrap();
+    crowd.resize(20, Vec3::ZERO).unwrap();
+    let (mut min_gap, mut min_root, mut returned) = (f32::INFINITY, f32::INFINITY, 0);
+    for _ in 0..400 {
+        let r = crowd.step(None);
+        returned += r.returned;
+        min_root = min_root.min(r.min_separation_m);
+        min_gap = min_gap.min(r.min_body_gap_m);
+        for d in crowd.dogs() {
+            let p = d.root_position();
+            assert!(p.x.abs() <= 2.5 + 1e-4 && p.z.abs() <= 2.5 + 1e-4, "a dog left the world: {p}");
+        }
+    }
+    assert!(returned > 0, "no dog reached the edge: not an edge test");
+    assert!(min_root >= 0.5, "roots came {min_root} m close");
+    assert!(min_gap >= 0.0, "two bodies overlapped by {} m", -min_gap);
+}
