@@ -194,8 +194,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if frames < 600 {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let (mut total, mut network, mut steering, mut prepare, mut apply) =
-        (Vec::with_capacity(frames), Vec::with_capacity(frames), Vec::new(), Vec::new(), Vec::new());
+    let (mut total, mut network, mut steering, mut prepare, mut apply, mut separation) =
+        (Vec::with_capacity(frames), Vec::with_capacity(frames), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut rejected, mut separated, mut returned) = (0usize, 0usize, 0usize);
     let mut min_separation = f32::INFINITY;
     let mut min_body_gap = f32::INFINITY;
@@ -226,6 +226,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         steering.push(r.steering_ms);
         prepare.push(r.prepare_ms);
         apply.push(r.apply_ms);
+        separation.push(r.separation_ms);
         rejected += r.rejected;
         separated += r.separated_pairs;
         returned += r.returned;
@@ -278,6 +279,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "steering_ms_per_frame": r4(median(steering)),
         "prepare_ms_per_frame": r4(median(prepare)),
         "apply_ms_per_frame": r4(median(apply)),
+        "separation_ms_per_frame": r4(median(separation)),
         "bytes_per_dog": Crowd::bytes_needed(&model, 1),
         "all_finite": all_finite,
         "rejected_frames": rejected,

@@ -110,10 +110,13 @@ pub struct CrowdReport {
     pub rejected: usize,
     /// Wall time of the one batch evaluation (ms).
     pub network_ms: f32,
-    /// Steering, preparing the rows, and applying them with post-processing (ms).
+    /// Steering, preparing the rows, and applying them with post-processing
+    /// and the separation pass (ms).
     pub steering_ms: f32,
     pub prepare_ms: f32,
     pub apply_ms: f32,
+    /// The separation pass and its measures alone (part of `apply_ms`).
+    pub separation_ms: f32,
     /// The whole frame (ms).
     pub total_ms: f32,
     /// Smallest root distance between two dogs (or a dog and the leader)
@@ -145,7 +148,7 @@ pub struct Crowd {
     states: Vec<DogState>,
     positions: Vec<Vec2>,
     /// Each dog's spine relative to its root (horizontal).
-    bodies: Vec<Spine>,
+    bodies: Vec<Body>,
     /// Dogs the separation pass brought back inside the world this frame.
     clamped: Vec<bool>,
     signals: Vec<ControlSignal>,
@@ -246,7 +249,7 @@ impl Crowd {
         let (i, o, k) = (self.template.input_len(), self.template.output_len(), self.template.experts());
         self.states.resize(dogs, DogState::from_world(Vec3::ZERO, Vec3::Z, 0.0));
         self.positions.resize(dogs, Vec2::ZERO);
-        self.bodies.resize(dogs, [Vec2::ZERO; SPINE.len()]);
+        self.bodies.resize(dogs, NO_BODY);
         self.clamped.resize(dogs, false);
         self.signals.resize(dogs, ControlSignal::IDLE);
         self.inputs.resize(dogs * i, 0.0);
@@ -326,7 +329,9 @@ impl Crowd {
                 n
             }
         };
+        let separating = Instant::now();
         let (separated_pairs, returned, min_separation_m, min_body_gap_m) = self.keep_apart(leader, &world);
+        let separation_ms = separating.elapsed().as_secs_f32() * 1000.0;
         let apply_ms = applying.elapsed().as_secs_f32() * 1000.0;
         self.frame += 1;
         CrowdReport {
@@ -337,6 +342,7 @@ impl Crowd {
             steering_ms: (steered - started).as_secs_f32() * 1000.0,
             prepare_ms: (prepared - steered).as_secs_f32() * 1000.0,
             apply_ms,
+            separation_ms,
             total_ms: started.elapsed().as_secs_f32() * 1000.0,
             min_separation_m,
             min_body_gap_m,
@@ -355,11 +361,11 @@ impl Crowd {
         let n = self.dogs.len();
         for ((p, body), dog) in self.positions.iter_mut().zip(self.bodies.iter_mut()).zip(&self.dogs) {
             *p = horizontal(dog.root_position());
-            *body = spine_from(dog, *p);
+            *body = Body::of(dog, *p);
         }
         let leader_body = leader.map(|l| {
             let r = horizontal(l.root_position());
-            (r, spine_from(l, r))
+            (r, Body::of(l, r))
         });
         let mut pairs = 0;
         self.clamped.fill(false);
@@ -405,17 +411,16 @@ impl Crowd {
         }
         // The measures, from the dogs as displayed (their joints, moved).
         for (body, dog) in self.bodies.iter_mut().zip(&self.dogs) {
-            *body = spine_from(dog, Vec2::ZERO);
+            *body = Body::of(dog, Vec2::ZERO);
         }
-        let leader = leader.map(|l| (horizontal(l.root_position()), spine_from(l, Vec2::ZERO)));
+        let leader = leader.map(|l| (horizontal(l.root_position()), Body::of(l, Vec2::ZERO)));
         let (mut closest, mut gap) = (f32::INFINITY, f32::INFINITY);
-        let mut measure = |(ra, a): (Vec2, &Spine), (rb, b): (Vec2, &Spine)| {
-            let d = ra.distance(rb);
-            closest = closest.min(d);
+        let mut measure = |(ra, a): (Vec2, &Body), (rb, b): (Vec2, &Body)| {
+            closest = closest.min(ra.distance(rb));
             // A pair whose boxes are farther apart than the smallest gap so
             // far cannot have a smaller one.
-            if box_distance(a, b) - 2.0 * BODY_HALF_WIDTH_M < gap {
-                gap = gap.min(spine_offset(a, b).length() - 2.0 * BODY_HALF_WIDTH_M);
+            if box_distance(a, Vec2::ZERO, b, Vec2::ZERO) - 2.0 * BODY_HALF_WIDTH_M < gap {
+                gap = gap.min(spine_offset(&a.spine, &b.spine).length() - 2.0 * BODY_HALF_WIDTH_M);
             }
         };
         let (roots, spines) = (&self.positions, &self.bodies);
@@ -502,28 +507,44 @@ impl Crowd {
 }
 
 /// The distance between the bounding boxes of two spines (0 if they overlap).
-fn box_distance(a: &Spine, b: &Spine) -> f32 {
-    let bounds = |s: &Spine| s.iter().fold((s[0], s[0]), |(lo, hi), &p| (lo.min(p), hi.max(p)));
-    let ((alo, ahi), (blo, bhi)) = (bounds(a), bounds(b));
-    (alo - bhi).max(blo - ahi).max(Vec2::ZERO).length()
+fn box_distance(a: &Body, pa: Vec2, b: &Body, pb: Vec2) -> f32 {
+    ((a.lo + pa) - (b.hi + pb)).max((b.lo + pb) - (a.hi + pa)).max(Vec2::ZERO).length()
 }
 
-/// A dog's spine relative to its root at `root`.
-fn spine_from(dog: &Character, root: Vec2) -> Spine {
-    let j = dog.joint_positions();
-    SPINE.map(|i| horizontal(j[i]) - root)
+/// A spine and its bounding box, relative to a point (the dog's root, or
+/// the world's origin).
+#[derive(Debug, Clone, Copy)]
+struct Body {
+    spine: Spine,
+    lo: Vec2,
+    hi: Vec2,
 }
+
+impl Body {
+    /// `dog`'s spine relative to `root`.
+    fn of(dog: &Character, root: Vec2) -> Body {
+        let j = dog.joint_positions();
+        let spine = SPINE.map(|i| horizontal(j[i]) - root);
+        let (lo, hi) = spine.iter().fold((spine[0], spine[0]), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        Body { spine, lo, hi }
+    }
+    fn at(&self, origin: Vec2) -> Spine {
+        self.spine.map(|p| p + origin)
+    }
+}
+
+const NO_BODY: Body = Body { spine: [Vec2::ZERO; SPINE.len()], lo: Vec2::ZERO, hi: Vec2::ZERO };
 
 /// How far to move dog `a` (root `pa`, spine `ba` relative to it) away from
 /// dog `b` so that their roots are [`MIN_SEPARATION_M`] and their spines
 /// [`BODY_CLEARANCE_M`] apart (zero if they are); `index` picks a fixed
 /// direction for coincident dogs (deterministic).
-fn separation(pa: Vec2, ba: &Spine, pb: Vec2, bb: &Spine, index: usize) -> Vec2 {
+fn separation(pa: Vec2, ba: &Body, pb: Vec2, bb: &Body, index: usize) -> Vec2 {
     let away = pa - pb;
-    let d = away.length();
-    if d >= BODY_REACH_M {
+    if away.length_squared() >= BODY_REACH_M * BODY_REACH_M {
         return Vec2::ZERO;
     }
+    let d = away.length();
     let fallback = if d > 1e-5 { away / d } else { Vec2::from_angle(index as f32 * 2.4) };
     let mut push = Vec2::ZERO;
     if d < MIN_SEPARATION_M - 1e-4 {
@@ -531,14 +552,12 @@ fn separation(pa: Vec2, ba: &Spine, pb: Vec2, bb: &Spine, index: usize) -> Vec2 
     }
     // Crossing bodies have no direction between them: they part along their
     // roots, and the push grows until the gap is there (two or three rounds).
-    let b = bb.map(|p| p + pb);
     for _ in 0..4 {
-        let a = ba.map(|p| p + pa + push);
         // Boxes this far apart hold spines at least as far apart.
-        if box_distance(&a, &b) >= BODY_CLEARANCE_M {
+        if box_distance(ba, pa + push, bb, pb) >= BODY_CLEARANCE_M {
             break;
         }
-        let v = spine_offset(&a, &b);
+        let v = spine_offset(&ba.at(pa + push), &bb.at(pb));
         let gap = v.length();
         if gap >= BODY_CLEARANCE_M - 1e-4 {
             break;
@@ -612,12 +631,13 @@ mod tests {
         // Both face +y, roots 0.7 m apart (more than MIN_SEPARATION_M, so
         // only the bodies are too close): a's head reaches 0.15 m into b's
         // rear, along one line.
-        let body: Spine = std::array::from_fn(|i| Vec2::new(0.0, -0.05 + 0.17 * i as f32));
+        let spine: Spine = std::array::from_fn(|i| Vec2::new(0.0, -0.05 + 0.17 * i as f32));
+        let body = Body { spine, lo: spine[0], hi: spine[SPINE.len() - 1] };
         let (pa, pb) = (Vec2::ZERO, Vec2::new(0.0, 0.7));
         let push = separation(pa, &body, pb, &body, 0);
         assert!(push.y < 0.0 && push.x.abs() < 1e-6, "{push}");
         let moved = pa + push;
-        let after = spine_offset(&body.map(|p| p + moved), &body.map(|p| p + pb)).length();
+        let after = spine_offset(&body.at(moved), &body.at(pb)).length();
         assert!((after - BODY_CLEARANCE_M).abs() < 1e-4, "{after}");
         // Side by side just beyond the root separation: nothing to do.
         let beside = Vec2::new(MIN_SEPARATION_M + 0.01, 0.0);
