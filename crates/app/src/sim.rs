@@ -481,10 +481,15 @@ impl Sim {
         if let Some(g) = self.ui.gait {
             signal.gait = g;
         }
-        // A frame the controller rejects keeps the last pose; the next one tries again.
-        let _ = self.character.step(&signal);
-        if !self.crowd.is_empty() {
-            self.crowd_report = self.crowd.step(Some(&self.character));
+        // A frame the controller rejects keeps the last pose; the next one
+        // tries again. With a crowd, the user's dog rides in its batch: one
+        // network call a frame for all, and a row instead of a whole pass
+        // over the weights for the user's dog.
+        if self.crowd.is_empty() {
+            let _ = self.character.step(&signal);
+        } else {
+            let (_, report) = self.crowd.step_with_leader(&mut self.character, &signal);
+            self.crowd_report = report;
         }
         self.last_signal = signal;
         self.source = source;

@@ -17,7 +17,7 @@ use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg32;
 use terrain::Terrain;
 
-use crate::character::{Character, CharacterOptions, StepRejected, check_model};
+use crate::character::{Character, CharacterOptions, StepRejected, StepReport, check_model};
 use crate::input::ControlSignal;
 use crate::steering::{Behaviour, DogState, Steering, WorldBound};
 use crate::{ControllerError, FPS};
@@ -160,6 +160,25 @@ pub struct Crowd {
     frame: u64,
 }
 
+/// The user's dog as a crowd frame sees it.
+enum Leader<'a> {
+    Absent,
+    /// Stepped by the caller; followed and kept clear of.
+    Stepped(&'a Character),
+    /// Stepped in the crowd's batch with this control signal.
+    InBatch(&'a mut Character, &'a ControlSignal),
+}
+
+impl Leader<'_> {
+    fn get(&self) -> Option<&Character> {
+        match self {
+            Leader::Absent => None,
+            Leader::Stepped(c) => Some(c),
+            Leader::InBatch(c, _) => Some(c),
+        }
+    }
+}
+
 impl std::fmt::Debug for Crowd {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Crowd").field("dogs", &self.dogs.len()).field("frame", &self.frame).finish_non_exhaustive()
@@ -172,6 +191,8 @@ impl Crowd {
     pub fn new(model: Arc<Mann>, options: CharacterOptions, settings: CrowdSettings) -> Result<Crowd, ControllerError> {
         let template = Character::new(model.clone(), options)?;
         let evaluator = CrowdEvaluator::new(&model, 1, settings.threads).map_err(ControllerError::Threads)?;
+        // Rows for the leader alone, until `resize` adds dogs.
+        let (i, o, k) = (template.input_len(), template.output_len(), template.experts());
         Ok(Crowd {
             model,
             settings,
@@ -186,9 +207,9 @@ impl Crowd {
             bodies: Vec::new(),
             clamped: Vec::new(),
             signals: Vec::new(),
-            inputs: Vec::new(),
-            outputs: Vec::new(),
-            gating: Vec::new(),
+            inputs: vec![0.0; i],
+            outputs: vec![0.0; o],
+            gating: vec![0.0; k],
             spawned: 0,
             frame: 0,
         })
@@ -214,10 +235,11 @@ impl Crowd {
         if dogs > MAX_DOGS {
             return Err(ControllerError::TooManyDogs { dogs, max: MAX_DOGS });
         }
-        if dogs > self.capacity {
+        // One row more than the dogs: the leader's, for `step_with_leader`.
+        if dogs + 1 > self.capacity {
             self.evaluator =
-                CrowdEvaluator::new(&self.model, dogs, self.settings.threads).map_err(ControllerError::Threads)?;
-            self.capacity = dogs;
+                CrowdEvaluator::new(&self.model, dogs + 1, self.settings.threads).map_err(ControllerError::Threads)?;
+            self.capacity = dogs + 1;
         }
         self.dogs.truncate(dogs);
         self.steering.truncate(dogs);
@@ -252,9 +274,9 @@ impl Crowd {
         self.bodies.resize(dogs, NO_BODY);
         self.clamped.resize(dogs, false);
         self.signals.resize(dogs, ControlSignal::IDLE);
-        self.inputs.resize(dogs * i, 0.0);
-        self.outputs.resize(dogs * o, 0.0);
-        self.gating.resize(dogs * k, 0.0);
+        self.inputs.resize((dogs + 1) * i, 0.0);
+        self.outputs.resize((dogs + 1) * o, 0.0);
+        self.gating.resize((dogs + 1) * k, 0.0);
         Ok(())
     }
 
@@ -272,11 +294,42 @@ impl Crowd {
     /// the user's dog (followed, and kept clear of); it is not stepped here.
     /// Allocates nothing.
     pub fn step(&mut self, leader: Option<&Character>) -> CrowdReport {
+        self.frame_with(leader.map_or(Leader::Absent, Leader::Stepped), &mut None)
+    }
+
+    /// As [`Crowd::step`], with the leader stepped too, in the same batch:
+    /// its `control` is prepared into one more row, evaluated with the
+    /// dogs' and applied after them (the dogs steer by where it was before
+    /// this frame). One network call per frame for everyone, and the leader
+    /// costs a row of the batch instead of a pass of its own over the
+    /// weights, which for one character is bound by memory bandwidth
+    /// (0.45 ms alone; about 1.5 ms next to a software rasteriser). Its
+    /// motion is the same network's, summed in another order (the batch
+    /// kernel), so it differs from [`Character::step`] by rounding only.
+    pub fn step_with_leader(
+        &mut self,
+        leader: &mut Character,
+        control: &ControlSignal,
+    ) -> (Result<StepReport, StepRejected>, CrowdReport) {
+        let mut result = None;
+        let report = self.frame_with(Leader::InBatch(leader, control), &mut result);
+        // `frame_with` always sets it for a leader in the batch.
+        (result.unwrap_or(Err(StepRejected::Encode)), report)
+    }
+
+    /// The frame; `leader_result` receives the leader's own outcome when it
+    /// is in the batch.
+    fn frame_with(
+        &mut self,
+        mut leader: Leader<'_>,
+        leader_result: &mut Option<Result<StepReport, StepRejected>>,
+    ) -> CrowdReport {
         let started = Instant::now();
         let n = self.dogs.len();
         let dt = 1.0 / FPS;
         let world = self.world();
-        let leader_state = leader.map(|l| DogState::from_world(l.root_position(), l.root_direction(), l.speed_mps()));
+        let leader_state =
+            leader.get().map(|l| DogState::from_world(l.root_position(), l.root_direction(), l.speed_mps()));
         for (state, dog) in self.states.iter_mut().zip(&self.dogs) {
             *state = DogState::from_world(dog.root_position(), dog.root_direction(), dog.speed_mps());
         }
@@ -294,17 +347,31 @@ impl Crowd {
         // and independent (so the result does not depend on the split), and
         // the second core would otherwise idle while the first does them.
         let signals = &self.signals;
-        let _ = self.evaluator.for_each_chunk_with_rows(&mut self.dogs, &mut self.inputs, &|first, dogs, rows| {
-            for ((dog, signal), row) in dogs.iter_mut().zip(&signals[first..]).zip(rows.chunks_exact_mut(il)) {
-                // A failed prepare zeroes its row; its apply reports it.
-                let _ = dog.prepare(signal, row);
-            }
-        });
+        // The leader in the batch (if it is) is its last row.
+        let rows = n + usize::from(matches!(leader, Leader::InBatch(..)));
+        let _ = self.evaluator.for_each_chunk_with_rows(
+            &mut self.dogs,
+            &mut self.inputs[..n * il],
+            &|first, dogs, rows| {
+                for ((dog, signal), row) in dogs.iter_mut().zip(&signals[first..]).zip(rows.chunks_exact_mut(il)) {
+                    // A failed prepare zeroes its row; its apply reports it.
+                    let _ = dog.prepare(signal, row);
+                }
+            },
+        );
+        if let Leader::InBatch(c, control) = &mut leader {
+            let _ = c.prepare(control, &mut self.inputs[n * il..rows * il]);
+        }
         let prepared = Instant::now();
 
-        let evaluated = self.evaluator.evaluate(&self.model, &self.inputs, &mut self.outputs, &mut self.gating);
+        let evaluated = self.evaluator.evaluate(
+            &self.model,
+            &self.inputs[..rows * il],
+            &mut self.outputs[..rows * ol],
+            &mut self.gating[..rows * kl],
+        );
         let network_ms = prepared.elapsed().as_secs_f32() * 1000.0;
-        let per_dog_ms = network_ms / n.max(1) as f32;
+        let per_dog_ms = network_ms / rows.max(1) as f32;
         let applying = Instant::now();
 
         let rejected = match evaluated {
@@ -320,17 +387,24 @@ impl Crowd {
                         }
                     }
                 });
+                if let Leader::InBatch(c, _) = &mut leader {
+                    c.set_last_network_ms(per_dog_ms);
+                    *leader_result = Some(c.apply(&self.outputs[n * ol..rows * ol], &self.gating[n * kl..rows * kl]));
+                }
                 failed.into_inner()
             }
             Err(e) => {
                 for dog in &mut self.dogs {
                     dog.skip_network(StepRejected::Evaluate(e.clone()));
                 }
+                if let Leader::InBatch(c, _) = &mut leader {
+                    *leader_result = Some(Err(c.skip_network(StepRejected::Evaluate(e.clone()))));
+                }
                 n
             }
         };
         let separating = Instant::now();
-        let (separated_pairs, returned, min_separation_m, min_body_gap_m) = self.keep_apart(leader, &world);
+        let (separated_pairs, returned, min_separation_m, min_body_gap_m) = self.keep_apart(leader.get(), &world);
         let separation_ms = separating.elapsed().as_secs_f32() * 1000.0;
         let apply_ms = applying.elapsed().as_secs_f32() * 1000.0;
         self.frame += 1;
@@ -472,7 +546,7 @@ impl Crowd {
             dog.set_model(model.clone())?;
         }
         let (i, o, k) = (template.input_len(), template.output_len(), template.experts());
-        let n = self.dogs.len();
+        let n = self.dogs.len() + 1;
         self.inputs.resize(n * i, 0.0);
         self.outputs.resize(n * o, 0.0);
         self.gating.resize(n * k, 0.0);

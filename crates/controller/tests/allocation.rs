@@ -64,6 +64,7 @@ fn crowd_step_allocates_nothing() {
                 let behaviour = if i < 150 { controller::Behaviour::Follow } else { controller::Behaviour::Wander };
                 crowd.set_behaviour(behaviour);
                 crowd.step(Some(&leader));
+                let _ = crowd.step_with_leader(&mut leader, &controller::ControlSignal::IDLE);
             }
         });
         let n = counted.count_total;

@@ -279,3 +279,33 @@ fn a_crowd_pressed_against_the_world_edge_keeps_apart() {
     assert!(min_root >= 0.5, "roots came {min_root} m close");
     assert!(min_gap >= 0.0, "two bodies overlapped by {} m", -min_gap);
 }
+
+/// The leader stepped in the crowd's batch moves as it does stepped alone
+/// (the same network, summed in another order), is followed, and works
+/// with no dogs at all.
+#[test]
+fn a_leader_in_the_batch_moves_as_it_does_alone() {
+    let Some(model) = built_in() else { return };
+    let mut alone = Character::new(model.clone(), CharacterOptions::default()).unwrap();
+    let mut batched = alone.clone();
+    let mut crowd = Crowd::new(model, CharacterOptions::default(), CrowdSettings::default()).unwrap();
+    let trot = ControlSignal { move_dir: Vec2::Y, turn: 0.2, gait: Gait::Trot, action: None };
+    for frame in 0..240 {
+        if frame == 60 {
+            crowd.resize(6, Vec3::new(0.0, 0.0, -3.0)).unwrap();
+        }
+        let a = alone.step(&trot).unwrap();
+        let (b, report) = crowd.step_with_leader(&mut batched, &trot);
+        let b = b.unwrap_or_else(|e| panic!("frame {frame}: {e}"));
+        assert_eq!(a.frame, b.frame);
+        assert_eq!(report.rejected, 0);
+        let d = alone.root_position().distance(batched.root_position());
+        assert!(d < 2e-3, "frame {frame}: {d} m apart");
+        let g: f32 = alone.gating_weights().iter().zip(batched.gating_weights()).map(|(x, y)| (x - y).abs()).sum();
+        assert!(g < 1e-3, "frame {frame}: gating weights differ by {g}");
+    }
+    assert!(alone.root_position().length() > 3.0, "the leader trotted");
+    let near =
+        crowd.dogs().iter().map(|d| d.root_position().distance(batched.root_position())).fold(f32::INFINITY, f32::min);
+    assert!(near < 6.0, "the pack did not follow the batched leader (nearest {near} m)");
+}
