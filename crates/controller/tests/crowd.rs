@@ -139,7 +139,8 @@ fn crowd_limits_and_model_swaps() {
 }
 
 /// The built-in model: a pack follows a trotting leader for 15 s, then
-/// wanders for 15 s. Dogs keep apart, stay finite and in the world, move
+/// wanders for 35 s (a dog jumps every 10–45 s when nobody is close, so a
+/// shorter run may see no jump). Dogs keep apart, stay finite and in the world, move
 /// differently (their expert blends differ), and now and then sit, lie,
 /// stand or jump.
 #[test]
@@ -156,7 +157,7 @@ fn a_pack_follows_keeps_apart_and_varies() {
     let mut actions = [0.0f32; 6];
     let mut blend_spread = 0.0f32;
     let mut follow_distance = Vec::new();
-    for frame in 0..1800 {
+    for frame in 0..3000 {
         let wander = frame >= 900;
         if wander {
             crowd.set_behaviour(Behaviour::Wander);
