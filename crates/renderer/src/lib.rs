@@ -36,16 +36,25 @@
 
 pub mod animation;
 pub mod camera;
+mod culling;
 pub mod error;
+mod frame;
+mod globals;
 pub mod gpu;
 pub mod instances;
+mod layouts;
 pub mod lines;
+mod mesh_kind;
 pub mod model;
+mod passes;
+mod pipelines;
 pub mod pose;
 pub mod renderer;
 pub mod settings;
 pub mod snapshot;
+mod targets;
 pub mod terrain_mesh;
+mod upload;
 
 /// Re-exported so callers name the same versions.
 pub use glam;

@@ -1,4 +1,5 @@
-//! Debug line lists: skeleton, root trajectory, contacts, target direction.
+//! Debug line lists: skeleton, root trajectory, contacts, target direction;
+//! and the vertex buffer the renderer draws them from.
 
 use glam::{Vec3, Vec4};
 
@@ -112,4 +113,46 @@ impl DebugLines {
 fn push(out: &mut Vec<LineVertex>, a: Vec3, b: Vec3, color: Vec4) {
     out.push(LineVertex { position: a.to_array(), color: color.to_array() });
     out.push(LineVertex { position: b.to_array(), color: color.to_array() });
+}
+
+/// The vertex buffer of a frame's lines (depth-tested, then overlay),
+/// grown when a frame needs more and never shrunk.
+pub(crate) struct LineBuffer {
+    pub buffer: wgpu::Buffer,
+    /// In vertices.
+    capacity: usize,
+}
+
+impl LineBuffer {
+    pub fn new(device: &wgpu::Device) -> LineBuffer {
+        let capacity = 4096;
+        LineBuffer { buffer: line_buffer(device, capacity), capacity }
+    }
+
+    /// Uploads this frame's lines: the depth-tested first, the overlay
+    /// right after them.
+    pub fn upload(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, lines: &DebugLines) {
+        let line_count = lines.depth_tested.len() + lines.overlay.len();
+        if line_count > self.capacity {
+            self.capacity = line_count.next_power_of_two();
+            self.buffer = line_buffer(device, self.capacity);
+        }
+        let (tested, overlay) = (&lines.depth_tested, &lines.overlay);
+        if !tested.is_empty() {
+            queue.write_buffer(&self.buffer, 0, bytemuck::cast_slice(tested));
+        }
+        if !overlay.is_empty() {
+            let offset = (tested.len() * size_of::<LineVertex>()) as u64;
+            queue.write_buffer(&self.buffer, offset, bytemuck::cast_slice(overlay));
+        }
+    }
+}
+
+fn line_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("debug lines"),
+        size: (capacity * size_of::<LineVertex>()) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
 }

@@ -1,0 +1,291 @@
+//! Per-frame culling and sorting: which instances of each draw the camera
+//! sees (front to back, split into full and reduced detail, and back to
+//! front for blended surfaces), which cast into each shadow map, and the
+//! order of the blended primitives; with the frame's palette and instance
+//! list buffers they are uploaded to.
+
+use glam::{Mat4, Vec3};
+
+use crate::frame::FrameData;
+use crate::instances::{BoundingSphere, FrameStats, Frustum, MAX_INSTANCES, palette_sphere};
+use crate::layouts::Layouts;
+use crate::mesh_kind::Alpha;
+use crate::upload::GpuModel;
+
+/// Where one [`ModelDraw`](crate::ModelDraw)'s instance lists are in the frame's instance
+/// buffer (each entry: the first palette slot of one instance).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct DrawLists {
+    /// Visible instances, front to back (opaque: near dogs hide far ones
+    /// before those are shaded): `full` at full detail, then `lod` small
+    /// enough on screen for the reduced level of detail.
+    pub visible: u32,
+    pub visible_count: u32,
+    pub full: u32,
+    /// The same, back to front (only for models with blended primitives).
+    pub back_to_front: u32,
+    /// Instances inside the focus's shadow map's box, then inside the crowd's.
+    pub shadow: [u32; 2],
+    pub shadow_count: [u32; 2],
+    /// The nearest visible instance's first palette slot.
+    pub nearest: u32,
+    /// Instances of this draw in the frame's sphere scratch.
+    pub spheres: u32,
+    pub instances: u32,
+    /// The draw's first slot in the frame's palette buffer.
+    pub base: u32,
+    /// Matrices per instance.
+    pub palette_len: u32,
+}
+
+/// The frame's palettes (all instances of all draws, one storage buffer)
+/// and instance lists (one vertex buffer), grown when a frame needs more
+/// and never shrunk, with the CPU scratch that fills them.
+pub(crate) struct InstanceBuffers {
+    palette: wgpu::Buffer,
+    /// In matrices.
+    palette_capacity: usize,
+    pub palette_bind_group: wgpu::BindGroup,
+    pub list: wgpu::Buffer,
+    /// In entries.
+    list_capacity: usize,
+    /// The most palette matrices a frame may hold (the storage binding limit).
+    max_matrices: usize,
+    lists: Vec<u32>,
+    pub draws: Vec<DrawLists>,
+    /// (squared distance to the eye, first palette slot, reduced detail) of
+    /// visible instances.
+    order: Vec<(f32, u32, bool)>,
+    spheres: Vec<BoundingSphere>,
+    clamp_warned: bool,
+}
+
+/// What the camera sees and what is small on screen.
+pub(crate) struct CullView {
+    pub frustum: Frustum,
+    /// Projected radius in target pixels = radius · this / distance.
+    pub px_per_radian: f32,
+    /// Instances whose projected radius is below this draw the reduced
+    /// level of detail; 0: never.
+    pub lod_radius_px: f32,
+}
+
+impl CullView {
+    /// For a target `target_height` pixels high.
+    pub fn new(frame: &FrameData, view_proj: Mat4, target_height: u32, lod_radius_px: f32) -> CullView {
+        CullView {
+            frustum: Frustum::from_view_proj(view_proj),
+            px_per_radian: frame.camera.proj.y_axis.y.abs() * target_height as f32 * 0.5,
+            lod_radius_px,
+        }
+    }
+}
+
+impl InstanceBuffers {
+    pub fn new(device: &wgpu::Device, layouts: &Layouts) -> InstanceBuffers {
+        let max_matrices = (device.limits().max_storage_buffer_binding_size as usize / size_of::<Mat4>())
+            .min(device.limits().max_buffer_size as usize / size_of::<Mat4>());
+        let palette_capacity = 64;
+        let (palette, palette_bind_group) = palette_buffer(device, layouts, palette_capacity);
+        let list_capacity = 256;
+        InstanceBuffers {
+            palette,
+            palette_capacity,
+            palette_bind_group,
+            list: list_buffer(device, list_capacity),
+            list_capacity,
+            max_matrices,
+            lists: Vec::new(),
+            draws: Vec::new(),
+            order: Vec::new(),
+            spheres: Vec::new(),
+            clamp_warned: false,
+        }
+    }
+
+    /// Makes room for `matrices` palette matrices (doubling; the contents go).
+    fn reserve_palette(&mut self, device: &wgpu::Device, layouts: &Layouts, matrices: usize) {
+        if matrices > self.palette_capacity {
+            self.palette_capacity = matrices.next_power_of_two().min(self.max_matrices).max(matrices);
+            (self.palette, self.palette_bind_group) = palette_buffer(device, layouts, self.palette_capacity);
+        }
+    }
+
+    /// Uploads the lists built this frame (growing the buffer if needed).
+    pub fn upload_lists(&mut self, device: &wgpu::Device, queue: &wgpu::Queue) {
+        if self.lists.len() > self.list_capacity {
+            self.list_capacity = self.lists.len().next_power_of_two();
+            self.list = list_buffer(device, self.list_capacity);
+        }
+        if !self.lists.is_empty() {
+            queue.write_buffer(&self.list, 0, bytemuck::cast_slice(&self.lists));
+        }
+    }
+
+    /// Uploads every draw's palettes (within the capacity) into the frame's
+    /// palette buffer and lists the instances the camera sees, nearest
+    /// first; returns the counts and the shadow map's radius.
+    pub fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        layouts: &Layouts,
+        models: &[GpuModel],
+        frame: &FrameData,
+        view: &CullView,
+    ) -> FrameStats {
+        self.draws.clear();
+        self.lists.clear();
+        self.spheres.clear();
+        let mut stats = FrameStats::default();
+        let (mut matrices, mut budget) = (0usize, MAX_INSTANCES);
+        for draw in frame.models {
+            let Some(m) = models.get(draw.model.0) else {
+                self.draws.push(DrawLists::default());
+                continue;
+            };
+            let asked = draw.palettes.len() / m.palette_len;
+            let fit = asked.min(budget).min((self.max_matrices - matrices) / m.palette_len);
+            stats.clamped += (asked - fit) as u32;
+            budget -= fit;
+            self.draws.push(DrawLists {
+                base: matrices as u32,
+                instances: fit as u32,
+                palette_len: m.palette_len as u32,
+                ..Default::default()
+            });
+            matrices += fit * m.palette_len;
+        }
+        if stats.clamped > 0 && !self.clamp_warned {
+            tracing::warn!(clamped = stats.clamped, max = MAX_INSTANCES, "more instances than the renderer draws");
+        }
+        self.clamp_warned = stats.clamped > 0;
+        self.reserve_palette(device, layouts, matrices);
+
+        let (focus, focus_radius) = frame.shadow_focus;
+        let reach = frame.shadow_reach_m;
+        let (camera, px_per_radian, lod_px) = (&view.frustum, view.px_per_radian, view.lod_radius_px);
+        stats.shadow_radius_m = focus_radius;
+        for (draw, lists) in frame.models.iter().zip(self.draws.iter_mut()) {
+            let Some(m) = models.get(draw.model.0) else { continue };
+            let n = lists.instances as usize * m.palette_len;
+            if n > 0 {
+                let offset = (lists.base as usize * size_of::<Mat4>()) as u64;
+                queue.write_buffer(&self.palette, offset, bytemuck::cast_slice(&draw.palettes[..n]));
+            }
+            lists.spheres = self.spheres.len() as u32;
+            self.order.clear();
+            for (i, palette) in draw.palettes[..n].chunks_exact(m.palette_len).enumerate() {
+                let sphere = draw.bounds.get(i).copied().or_else(|| palette_sphere(&m.slot_spheres, palette));
+                // A palette that is not finite draws nothing.
+                let sphere = sphere.unwrap_or(BoundingSphere::new(Vec3::ZERO, f32::NEG_INFINITY));
+                self.spheres.push(sphere);
+                if camera.intersects(&sphere) {
+                    let slot = lists.base + (i * m.palette_len) as u32;
+                    let d2 = (sphere.center - frame.camera.eye).length_squared();
+                    let small = sphere.radius * px_per_radian < lod_px * d2.sqrt();
+                    self.order.push((d2, slot, small));
+                    let needs = (sphere.center - focus).length() + sphere.radius;
+                    if needs <= reach {
+                        stats.shadow_radius_m = stats.shadow_radius_m.max(needs);
+                    }
+                }
+            }
+            self.order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            lists.visible = self.lists.len() as u32;
+            lists.visible_count = self.order.len() as u32;
+            lists.nearest = self.order.first().map_or(lists.base, |o| o.1);
+            self.lists.extend(self.order.iter().filter(|o| !o.2).map(|o| o.1));
+            lists.full = self.lists.len() as u32 - lists.visible;
+            self.lists.extend(self.order.iter().filter(|o| o.2).map(|o| o.1));
+            stats.lod += lists.visible_count - lists.full;
+            lists.back_to_front = lists.visible;
+            if m.has_blend {
+                lists.back_to_front = self.lists.len() as u32;
+                self.lists.extend(self.order.iter().rev().map(|o| o.1));
+            }
+            stats.instances += lists.instances;
+            stats.drawn += lists.visible_count;
+        }
+        stats
+    }
+
+    /// Lists, per draw, the instances inside the box `light` of shadow map
+    /// `layer`; returns how many.
+    pub fn cull_shadow_casters(&mut self, light: &Frustum, layer: usize) -> u32 {
+        let mut casters = 0;
+        for lists in self.draws.iter_mut() {
+            lists.shadow[layer] = self.lists.len() as u32;
+            let spheres = &self.spheres[lists.spheres as usize..(lists.spheres + lists.instances) as usize];
+            for (i, sphere) in spheres.iter().enumerate() {
+                if light.intersects(sphere) {
+                    self.lists.push(lists.base + i as u32 * lists.palette_len);
+                }
+            }
+            lists.shadow_count[layer] = self.lists.len() as u32 - lists.shadow[layer];
+            casters += lists.shadow_count[layer];
+        }
+        casters
+    }
+}
+
+fn palette_buffer(device: &wgpu::Device, layouts: &Layouts, matrices: usize) -> (wgpu::Buffer, wgpu::BindGroup) {
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("palettes"),
+        size: (matrices.max(1) * size_of::<Mat4>()) as u64,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("palettes"),
+        layout: &layouts.palette,
+        entries: &[wgpu::BindGroupEntry { binding: 0, resource: buffer.as_entire_binding() }],
+    });
+    (buffer, bind_group)
+}
+
+fn list_buffer(device: &wgpu::Device, entries: usize) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("instances"),
+        size: (entries.max(1) * size_of::<u32>()) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// Blended primitives back to front by the distance of their centroids in
+/// their draw's nearest visible instance: (squared distance, draw,
+/// primitive). Its capacity covers every model's blended primitives, so
+/// frames do not allocate.
+#[derive(Default)]
+pub(crate) struct BlendOrder(Vec<(f32, u32, u32)>);
+
+impl BlendOrder {
+    /// Makes room for `model`'s blended primitives.
+    pub fn reserve_for(&mut self, model: &GpuModel) {
+        let total_blended = self.0.capacity() + model.blended_primitives();
+        self.0.reserve_exact(total_blended);
+    }
+
+    /// Sorts this frame's blended primitives (each drawn for all instances
+    /// of its draw, those back to front).
+    pub fn sort(&mut self, frame: &FrameData, models: &[GpuModel], draws: &[DrawLists]) {
+        self.0.clear();
+        for (d, (draw, lists)) in frame.models.iter().zip(draws).enumerate() {
+            let Some(m) = models.get(draw.model.0).filter(|m| m.has_blend && lists.visible_count > 0) else {
+                continue;
+            };
+            let first = (lists.nearest - lists.base) as usize;
+            let palette = &draw.palettes[first..first + m.palette_len];
+            for (i, p) in m.primitives.iter().enumerate().filter(|(_, p)| p.kind.alpha == Alpha::Blend) {
+                let c = palette.get(p.anchor).map_or(p.centroid, |slot| slot.transform_point3(p.centroid));
+                self.0.push(((c - frame.camera.eye).length_squared(), d as u32, i as u32));
+            }
+        }
+        self.0.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+    }
+
+    pub fn entries(&self) -> &[(f32, u32, u32)] {
+        &self.0
+    }
+}

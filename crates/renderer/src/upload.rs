@@ -1,0 +1,271 @@
+//! A model's upload to the GPU, once, in `add_model`: its textures and
+//! material bind groups, each primitive's vertex and index buffers, and the
+//! reduced level of detail of the larger ones.
+
+use glam::Vec3;
+use wgpu::util::DeviceExt;
+
+use crate::instances::slot_spheres;
+use crate::layouts::Layouts;
+use crate::mesh_kind::{Alpha, MeshKind};
+use crate::model::{AlphaMode, Material, Model, Primitive, Vertex};
+
+/// One primitive's buffers and how it is drawn.
+pub(crate) struct GpuPrimitive {
+    pub vertices: wgpu::Buffer,
+    pub indices: wgpu::Buffer,
+    pub index_count: u32,
+    pub material: usize,
+    pub kind: MeshKind,
+    /// Mean vertex position in bind space and the palette slot that carries
+    /// it: where a blended primitive is for sorting back to front.
+    pub centroid: Vec3,
+    pub anchor: usize,
+    /// The reduced level of detail (opaque and masked primitives large
+    /// enough to gain): its indices, their count, and its own vertices,
+    /// only those the simplified mesh uses (a software rasteriser shades
+    /// every vertex of the buffer range a draw touches, so a reduced index
+    /// list over the full vertex buffer saved little).
+    pub lod: Option<(wgpu::Buffer, u32, wgpu::Buffer)>,
+}
+
+/// A model on the GPU: what [`ModelId`](crate::ModelId) names.
+pub(crate) struct GpuModel {
+    pub primitives: Vec<GpuPrimitive>,
+    pub materials: Vec<wgpu::BindGroup>,
+    pub palette_len: usize,
+    /// Per palette slot, the bind-space sphere of the vertices it moves
+    /// (for [`palette_sphere`](crate::instances::palette_sphere)).
+    pub slot_spheres: Vec<Option<(Vec3, f32)>>,
+    pub has_blend: bool,
+}
+
+impl GpuModel {
+    /// Uploads a model's meshes, materials and textures.
+    pub fn upload(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        layouts: &Layouts,
+        defaults: &MaterialDefaults,
+        model: &Model,
+    ) -> GpuModel {
+        let materials = upload_materials(device, queue, layouts, defaults, model);
+        let default_material = Material::default();
+        let primitives: Vec<GpuPrimitive> =
+            model.primitives.iter().map(|p| GpuPrimitive::upload(device, model, p, &default_material)).collect();
+        let palette_len = model.palette.len().max(1);
+        let slot_spheres = slot_spheres(palette_len, model.primitives.iter().map(|p| &p.vertices[..]));
+        let has_blend = primitives.iter().any(|p| p.kind.alpha == Alpha::Blend);
+        GpuModel { primitives, materials, palette_len, slot_spheres, has_blend }
+    }
+
+    /// Primitives drawn blended (sorted back to front each frame).
+    pub fn blended_primitives(&self) -> usize {
+        self.primitives.iter().filter(|p| p.kind.alpha == Alpha::Blend).count()
+    }
+
+    /// Triangles at full and at reduced detail (primitives without a
+    /// reduced level count the same in both).
+    pub fn triangle_counts(&self) -> (usize, usize) {
+        let full = self.primitives.iter().map(|p| p.index_count as usize / 3).sum();
+        let lod = self.primitives.iter().map(|p| p.lod.as_ref().map_or(p.index_count, |l| l.1) as usize / 3).sum();
+        (full, lod)
+    }
+}
+
+impl GpuPrimitive {
+    /// `default_material`: what a primitive without a material (the last
+    /// of the model's material bind groups) is drawn with.
+    fn upload(device: &wgpu::Device, model: &Model, p: &Primitive, default_material: &Material) -> GpuPrimitive {
+        let material = p.material.unwrap_or(model.materials.len());
+        let kind = MeshKind::of(model.materials.get(material).unwrap_or(default_material));
+        let centroid =
+            p.vertices.iter().map(|v| Vec3::from_array(v.position)).sum::<Vec3>() / p.vertices.len().max(1) as f32;
+        // The slot with the most weight on the vertex nearest the centroid.
+        let anchor = p
+            .vertices
+            .iter()
+            .min_by(|a, b| {
+                let d = |v: &Vertex| (Vec3::from_array(v.position) - centroid).length_squared();
+                d(a).total_cmp(&d(b))
+            })
+            .map_or(0, |v| {
+                let k = (0..4).max_by(|&a, &b| v.weights[a].total_cmp(&v.weights[b])).unwrap_or(0);
+                v.joints[k] as usize
+            });
+        GpuPrimitive {
+            vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("vertices"),
+                contents: bytemuck::cast_slice(&p.vertices),
+                usage: wgpu::BufferUsages::VERTEX,
+            }),
+            indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("indices"),
+                contents: bytemuck::cast_slice(&p.indices),
+                usage: wgpu::BufferUsages::INDEX,
+            }),
+            index_count: p.indices.len() as u32,
+            material,
+            kind,
+            centroid,
+            anchor,
+            lod: (kind.alpha != Alpha::Blend).then(|| lod_mesh(&p.vertices, &p.indices)).flatten().map(
+                |(vertices, lod)| {
+                    let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("indices (reduced detail)"),
+                        contents: bytemuck::cast_slice(&lod),
+                        usage: wgpu::BufferUsages::INDEX,
+                    });
+                    let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("vertices (reduced detail)"),
+                        contents: bytemuck::cast_slice(&vertices),
+                        usage: wgpu::BufferUsages::VERTEX,
+                    });
+                    (buffer, lod.len() as u32, vertices)
+                },
+            ),
+        }
+    }
+}
+
+/// One bind group per material of `model`, then one for the default
+/// material (of primitives without one).
+fn upload_materials(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    layouts: &Layouts,
+    defaults: &MaterialDefaults,
+    model: &Model,
+) -> Vec<wgpu::BindGroup> {
+    // Base colour textures are sRGB-encoded, normal maps linear: each
+    // image is uploaded in the encodings its materials read it with.
+    let mut srgb: Vec<Option<wgpu::TextureView>> = vec![None; model.textures.len()];
+    let mut linear: Vec<Option<wgpu::TextureView>> = vec![None; model.textures.len()];
+    let mut view = |i: usize, is_srgb: bool| {
+        let (views, format) = if is_srgb {
+            (&mut srgb, wgpu::TextureFormat::Rgba8UnormSrgb)
+        } else {
+            (&mut linear, wgpu::TextureFormat::Rgba8Unorm)
+        };
+        views[i]
+            .get_or_insert_with(|| {
+                let t = &model.textures[i];
+                upload_texture(device, queue, t.width, t.height, &t.rgba, format, &format!("texture {i}"))
+            })
+            .clone()
+    };
+    let default_material = Material::default();
+    let mut materials: Vec<wgpu::BindGroup> = Vec::new();
+    for m in model.materials.iter().chain([&default_material]) {
+        let base = m.base_color_texture.map_or_else(|| defaults.white.clone(), |t| view(t, true));
+        let normal = m.normal_texture.map_or_else(|| defaults.flat_normal.clone(), |t| view(t, false));
+        let cutoff = match m.alpha_mode {
+            AlphaMode::Mask { cutoff } => cutoff,
+            // Blended surfaces cast the shadow of their half-opaque texels.
+            AlphaMode::Blend => 0.5,
+            AlphaMode::Opaque => 0.0,
+        };
+        let has_normal = if m.normal_texture.is_some() { 1.0 } else { 0.0 };
+        let uniform: [f32; 8] =
+            [m.base_color.x, m.base_color.y, m.base_color.z, m.base_color.w, cutoff, m.normal_scale, has_normal, 0.0];
+        let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("material"),
+            contents: bytemuck::cast_slice(&uniform),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        materials.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("material"),
+            layout: &layouts.material,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&base) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&defaults.sampler) },
+                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&normal) },
+            ],
+        }));
+    }
+    materials
+}
+
+/// What every material's bind group shares: the texture sampler and the
+/// 1×1 textures a material without its own reads.
+pub(crate) struct MaterialDefaults {
+    sampler: wgpu::Sampler,
+    white: wgpu::TextureView,
+    flat_normal: wgpu::TextureView,
+}
+
+impl MaterialDefaults {
+    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> MaterialDefaults {
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("material"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let white =
+            upload_texture(device, queue, 1, 1, &[255, 255, 255, 255], wgpu::TextureFormat::Rgba8UnormSrgb, "white");
+        // (0, 0, 1) in tangent space: the normal a missing normal map leaves.
+        let flat_normal =
+            upload_texture(device, queue, 1, 1, &[128, 128, 255, 255], wgpu::TextureFormat::Rgba8Unorm, "flat normal");
+        MaterialDefaults { sampler, white, flat_normal }
+    }
+}
+
+/// Triangles below which a primitive gets no reduced level of detail.
+const LOD_MIN_TRIANGLES: usize = 512;
+
+/// A simplified mesh (about a quarter of the triangles, within 2 % of the
+/// mesh's extent) with only the vertices it uses, or `None` where that
+/// would not save at least 40 % of the triangles.
+fn lod_mesh(vertices: &[Vertex], indices: &[u32]) -> Option<(Vec<Vertex>, Vec<u32>)> {
+    if indices.len() < 3 * LOD_MIN_TRIANGLES {
+        return None;
+    }
+    let adapter = meshopt::VertexDataAdapter::new(bytemuck::cast_slice(vertices), size_of::<Vertex>(), 0).ok()?;
+    let target = indices.len() / 4 / 3 * 3;
+    let mut lod = meshopt::simplify(indices, &adapter, target, 0.02, meshopt::SimplifyOptions::empty(), None);
+    if lod.len() < 3 || lod.len() * 10 > indices.len() * 6 {
+        return None;
+    }
+    let mut used = vertices.to_vec();
+    let n = meshopt::optimize_vertex_fetch_in_place(&mut lod, &mut used);
+    used.truncate(n);
+    Some((used, lod))
+}
+
+fn upload_texture(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    width: u32,
+    height: u32,
+    rgba: &[u8],
+    format: wgpu::TextureFormat,
+    label: &str,
+) -> wgpu::TextureView {
+    let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        rgba,
+        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(width * 4), rows_per_image: Some(height) },
+        size,
+    );
+    texture.create_view(&wgpu::TextureViewDescriptor::default())
+}
