@@ -78,10 +78,10 @@ impl Passes<'_> {
                     pass.set_vertex_buffer(0, p.vertices.slice(..));
                     // The crowd's coarse map takes the reduced detail.
                     match p.lod.as_ref().filter(|_| layer == 1 && self.crowd_shadow_lod) {
-                        Some((lod, n, vertices)) => {
-                            pass.set_vertex_buffer(0, vertices.slice(..));
-                            pass.set_index_buffer(lod.slice(..), wgpu::IndexFormat::Uint32);
-                            pass.draw_indexed(0..*n, 0, first..first + count);
+                        Some(lod) => {
+                            pass.set_vertex_buffer(0, lod.vertices.slice(..));
+                            pass.set_index_buffer(lod.indices.slice(..), wgpu::IndexFormat::Uint32);
+                            pass.draw_indexed(0..lod.index_count, 0, first..first + count);
                         }
                         None => {
                             pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -98,9 +98,6 @@ impl Passes<'_> {
     /// The scene into `target` (the caller's view, or the scaled scene's);
     /// returns the mesh draw calls recorded.
     pub fn scene(&self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView) -> u32 {
-        let frame = self.frame;
-        let line_count = (frame.lines.depth_tested.len() + frame.lines.overlay.len()) as u32;
-        let mut calls = 0;
         let (width, height) = (self.targets.scene_width, self.targets.scene_height);
         let (view, resolve_target) = match &self.targets.msaa_color {
             Some(msaa) => (msaa, Some(target)),
@@ -111,7 +108,7 @@ impl Passes<'_> {
         let clear = match (self.visible, self.sky) {
             (Some((_, outside)), _) => outside,
             (None, SkyStyle::Flat) => {
-                let c = frame.lighting.horizon_color;
+                let c = self.frame.lighting.horizon_color;
                 wgpu::Color { r: c.x as f64, g: c.y as f64, b: c.z as f64, a: 1.0 }
             }
             (None, SkyStyle::Gradient) => wgpu::Color::BLACK,
@@ -143,6 +140,20 @@ impl Passes<'_> {
         }
         // Near to far: the characters, the ground, then the sky only where
         // nothing else is (the depth test spares hidden pixels their shading).
+        let mut calls = self.opaque_meshes(&mut pass);
+        self.ground(&mut pass);
+        self.sky(&mut pass);
+        calls += self.blended_meshes(&mut pass);
+        self.lines(&mut pass);
+        calls
+    }
+
+    /// The opaque and masked meshes, kind by kind, each draw's visible
+    /// instances near to far: at full detail, then those small enough for
+    /// the reduced level; returns the draw calls.
+    fn opaque_meshes(&self, pass: &mut wgpu::RenderPass<'_>) -> u32 {
+        let frame = self.frame;
+        let mut calls = 0;
         for kind in OPAQUE_KINDS {
             let Some(pipeline) = &self.pipelines.mesh[kind.index()] else { continue };
             pass.set_pipeline(pipeline);
@@ -163,16 +174,21 @@ impl Passes<'_> {
                         pass.draw_indexed(0..p.index_count, 0, first..full);
                         calls += 1;
                     }
-                    if let Some((lod, count, vertices)) = p.lod.as_ref().filter(|_| all > full) {
-                        pass.set_vertex_buffer(0, vertices.slice(..));
-                        pass.set_index_buffer(lod.slice(..), wgpu::IndexFormat::Uint32);
-                        pass.draw_indexed(0..*count, 0, full..all);
+                    if let Some(lod) = p.lod.as_ref().filter(|_| all > full) {
+                        pass.set_vertex_buffer(0, lod.vertices.slice(..));
+                        pass.set_index_buffer(lod.indices.slice(..), wgpu::IndexFormat::Uint32);
+                        pass.draw_indexed(0..lod.index_count, 0, full..all);
                         calls += 1;
                     }
                 }
             }
         }
-        match (self.terrain, frame.ground) {
+        calls
+    }
+
+    /// The height field, or the flat grid (if the frame shows the ground).
+    fn ground(&self, pass: &mut wgpu::RenderPass<'_>) {
+        match (self.terrain, self.frame.ground) {
             (Some(t), true) => {
                 pass.set_pipeline(&self.pipelines.terrain);
                 pass.set_bind_group(0, &self.globals.lit_bind_group, &[]);
@@ -187,12 +203,24 @@ impl Passes<'_> {
             }
             (_, false) => {}
         }
+    }
+
+    /// The sky where nothing else was drawn (a flat sky is the clear
+    /// colour, unless that is the one outside the visible rectangle).
+    fn sky(&self, pass: &mut wgpu::RenderPass<'_>) {
         let flat_sky = if self.visible.is_some() { self.pipelines.flat_sky.as_ref() } else { None };
         if let Some(sky) = self.pipelines.sky.as_ref().or(flat_sky) {
             pass.set_pipeline(sky);
             pass.set_bind_group(0, &self.globals.bind_group, &[]);
             pass.draw(0..3, 0..1);
         }
+    }
+
+    /// The blended primitives in the frame's blend order, each for all of
+    /// its draw's visible instances back to front; returns the draw calls.
+    fn blended_meshes(&self, pass: &mut wgpu::RenderPass<'_>) -> u32 {
+        let frame = self.frame;
+        let mut calls = 0;
         let mut current: Option<usize> = None;
         for &(_, d, i) in self.blend_order.entries() {
             let (draw, lists) = (&frame.models[d as usize], &self.instances.draws[d as usize]);
@@ -213,6 +241,13 @@ impl Passes<'_> {
             pass.draw_indexed(0..p.index_count, 0, first..first + lists.visible_count);
             calls += 1;
         }
+        calls
+    }
+
+    /// The debug lines: depth-tested, then the overlay on top.
+    fn lines(&self, pass: &mut wgpu::RenderPass<'_>) {
+        let frame = self.frame;
+        let line_count = (frame.lines.depth_tested.len() + frame.lines.overlay.len()) as u32;
         if line_count > 0 {
             let split = frame.lines.depth_tested.len() as u32;
             pass.set_vertex_buffer(0, self.lines.slice(..));
@@ -226,7 +261,6 @@ impl Passes<'_> {
                 pass.draw(split..line_count, 0..1);
             }
         }
-        calls
     }
 
     /// With a render scale below 1: the scaled scene onto the whole of

@@ -26,7 +26,14 @@ pub(crate) struct GpuPrimitive {
     /// only those the simplified mesh uses (a software rasteriser shades
     /// every vertex of the buffer range a draw touches, so a reduced index
     /// list over the full vertex buffer saved little).
-    pub lod: Option<(wgpu::Buffer, u32, wgpu::Buffer)>,
+    pub lod: Option<Lod>,
+}
+
+/// A primitive's reduced level of detail.
+pub(crate) struct Lod {
+    pub indices: wgpu::Buffer,
+    pub index_count: u32,
+    pub vertices: wgpu::Buffer,
 }
 
 /// A model on the GPU: what [`ModelId`](crate::ModelId) names.
@@ -68,7 +75,8 @@ impl GpuModel {
     /// reduced level count the same in both).
     pub fn triangle_counts(&self) -> (usize, usize) {
         let full = self.primitives.iter().map(|p| p.index_count as usize / 3).sum();
-        let lod = self.primitives.iter().map(|p| p.lod.as_ref().map_or(p.index_count, |l| l.1) as usize / 3).sum();
+        let lod =
+            self.primitives.iter().map(|p| p.lod.as_ref().map_or(p.index_count, |l| l.index_count) as usize / 3).sum();
         (full, lod)
     }
 }
@@ -121,7 +129,7 @@ impl GpuPrimitive {
                         contents: bytemuck::cast_slice(&vertices),
                         usage: wgpu::BufferUsages::VERTEX,
                     });
-                    (buffer, lod.len() as u32, vertices)
+                    Lod { indices: buffer, index_count: lod.len() as u32, vertices }
                 },
             ),
         }
