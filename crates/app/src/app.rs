@@ -1,28 +1,37 @@
-//! The winit application: one window, one redraw per event-loop turn.
+//! The application: one window, one redraw per event-loop turn (the
+//! event loop and the window are the platform's, `crate::platform`).
 //! Each frame: advance the fixed-step simulation by the elapsed time, run
 //! the egui panels, draw scene + panels, then act on the panels' requests.
 
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::time::Instant;
 
 use anyhow::Context as _;
 use glam::{Vec2, Vec3};
 use renderer::lines::colors;
 use renderer::{DebugLines, Model, OrbitCamera};
-use winit::application::ApplicationHandler;
-use winit::event::{ElementState, WindowEvent};
-use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
-use winit::keyboard::{KeyCode, PhysicalKey};
-use winit::window::{Window, WindowId};
 
 use crate::Args;
 use crate::camera_rig::{CameraPreset, CameraRig, Subject};
 use crate::gfx::{self, Drawn, EguiFrame, Gfx, Scene};
 use crate::panels::{Panels, Requests, StatusLine, ViewOptions};
 use crate::pick;
+use crate::platform::{self, Instant};
 use crate::sim::{self, Sim};
 use controller::Key;
+
+/// The window's title.
+pub const TITLE: &str = "mann-demo: Mode-Adaptive Neural Networks for Quadruped Motion Control";
+
+/// What a key does besides steering the dog (the platform maps its keys to these).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shortcut {
+    /// Show the user's dog again (Esc).
+    YourDog,
+    /// A camera preset (1–4).
+    Camera(CameraPreset),
+    /// The next camera preset (C).
+    NextCamera,
+}
 
 /// Opens the window and runs until it is closed (or `--exit-after-s`).
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -44,25 +53,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if !(r.is_finite() && r > 0.0) {
             anyhow::bail!("--crowd-spawn-radius-m {r}: expected a positive distance in metres");
         }
-        sim.crowd.set_spawn_radius_m(r);
+        sim.set_crowd_spawn_radius_m(r);
     }
     sim.set_crowd_size(args.crowd).context("--crowd")?;
     if let Some(n) = args.select {
-        if n == 0 || n > sim.crowd.len() {
-            anyhow::bail!("--select {n}: the crowd's dogs are 1 to {} (--crowd)", sim.crowd.len());
+        if n == 0 || n > sim.crowd_len() {
+            anyhow::bail!("--select {n}: the crowd's dogs are 1 to {} (--crowd)", sim.crowd_len());
         }
         sim.select(sim::Selection::Crowd(n - 1));
     }
-    let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
-    event_loop.set_control_flow(ControlFlow::Poll);
     // The Files panel shows where each came from (a path, or "built-in model (…)").
     let mut panels = Panels::new(model_source.to_string(), character_source.to_string());
-    panels.terrain.set_current(terrain);
+    panels.set_terrain(terrain);
     let mut app = App {
         args,
         sim,
         pending_character: Some(character),
-        window: None,
+        gfx: None,
+        pads: platform::Gamepads::new(),
         egui_ctx: egui::Context::default(),
         camera: CameraRig::new(OrbitCamera { distance_m: 2.6, pitch_rad: 0.3, yaw_rad: 0.8, ..OrbitCamera::default() }),
         panels,
@@ -70,11 +78,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         last_frame: None,
         stats: RunStats::default(),
         paws: [None; 4],
-        error: None,
         ground_y: 0.0,
         spheres: Vec::new(),
     };
-    app.paws = motion::rig::find_paw_sites(app.sim.character.joint_names());
+    app.paws = motion::rig::find_paw_sites(app.sim.character().joint_names());
     // Until paws are in contact, the ground under the root.
     app.ground_y = ground_under_root(&app.sim);
     app.panels.weights.open = app.args.weights;
@@ -83,10 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let follow = app.panels.view.options.follow;
         app.camera.snap(&camera_subject(&app.sim, app.ground_y), follow);
     }
-    event_loop.run_app(&mut app).context("event loop")?;
-    if let Some(e) = app.error {
-        return Err(e);
-    }
+    platform::run(&mut app)?;
     if app.args.exit_after_s.is_some() {
         // One JSON line on stdout: what a sceptic needs to judge the run.
         let s = &app.stats;
@@ -95,7 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // The phase sums leave out the first frame (start-up).
         let timed = s.frames.saturating_sub(1).max(1) as f64;
         let summary = serde_json::json!({
-            "simulated_s": app.sim.time_s,
+            "simulated_s": app.sim.time_s(),
             "wall_s": s.wall_s,
             "frames": s.frames,
             "fps": fps,
@@ -103,16 +107,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "sim_steps": s.steps,
             "sim_steps_per_s": s.steps as f64 / s.wall_s.max(1e-9),
             "real_time_factor": app.sim.real_time_factor(),
-            "dropped_s": app.sim.dropped_s,
+            "dropped_s": app.sim.dropped_s(),
             "network_ms_per_step": s.network_ms_sum / s.steps.max(1) as f64,
             "kernel": mann_core::Kernel::detect().name(),
-            "dogs": app.sim.crowd.len(),
+            "dogs": app.sim.crowd_len(),
             // The crowd's animation budget in the last frame: levels of detail.
-            "crowd_budget_ms": app.sim.crowd_report.budget_ms,
-            "crowd_budget_used_ms": app.sim.crowd_report.budget_used_ms,
-            "crowd_stepped": app.sim.crowd_report.stepped,
-            "crowd_dogs_per_interval": app.sim.crowd_report.per_interval,
-            "crowd_behaviour": behaviour_name(app.sim.crowd.settings().behaviour),
+            "crowd_budget_ms": app.sim.crowd_report().budget_ms,
+            "crowd_budget_used_ms": app.sim.crowd_report().budget_used_ms,
+            "crowd_stepped": app.sim.crowd_report().stepped,
+            "crowd_dogs_per_interval": app.sim.crowd_report().per_interval,
+            "crowd_behaviour": behaviour_name(app.sim.crowd_settings().behaviour),
             "crowd_ms_per_step": s.crowd_ms_sum / s.steps.max(1) as f64,
             "crowd_network_ms_per_step": s.crowd_network_ms_sum / s.steps.max(1) as f64,
             // "dog N" as the Crowd panel and --select name them; null: the user's dog.
@@ -136,11 +140,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-struct WindowState {
-    gfx: Gfx,
-    egui: egui_winit::State,
-}
-
 #[derive(Default)]
 struct RunStats {
     frames: u64,
@@ -161,12 +160,14 @@ struct RunStats {
     draw_s_sum: f64,
 }
 
-struct App {
+pub struct App {
     args: Args,
     sim: Sim,
     /// The character until the window (and GPU) exists.
     pending_character: Option<Model>,
-    window: Option<WindowState>,
+    /// The GPU and the window surface, once the platform opened the window.
+    gfx: Option<Gfx>,
+    pads: platform::Gamepads,
     egui_ctx: egui::Context,
     camera: CameraRig,
     panels: Panels,
@@ -175,7 +176,6 @@ struct App {
     stats: RunStats,
     /// Joint indices of the paws in contact order (left hand, right hand, left foot, right foot).
     paws: [Option<usize>; 4],
-    error: Option<anyhow::Error>,
     /// The ground under the dog as its paws show it (`sim::ground_under_paws`):
     /// the camera and the shadow follow it over terrain.
     ground_y: f32,
@@ -183,104 +183,61 @@ struct App {
     spheres: Vec<(Vec3, f32)>,
 }
 
-impl ApplicationHandler for App {
-    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
-        if self.window.is_some() {
-            return;
-        }
-        if let Err(e) = self.open_window(event_loop) {
-            self.error = Some(e);
-            event_loop.exit();
-        }
-    }
-
-    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
-        let Some(w) = &mut self.window else { return };
-        match &event {
-            WindowEvent::CloseRequested => {
-                event_loop.exit();
-                return;
-            }
-            WindowEvent::Resized(size) => w.gfx.resize(size.width, size.height),
-            WindowEvent::RedrawRequested => {
-                if let Err(e) = self.frame(event_loop) {
-                    self.error = Some(e);
-                    event_loop.exit();
-                }
-                return;
-            }
-            WindowEvent::Focused(false) => release_all_keys(&mut self.sim),
-            _ => {}
-        }
-        let response = w.egui.on_window_event(&w.gfx.window, &event);
-        if let WindowEvent::KeyboardInput { event: key, .. } = &event {
-            // Typing into a path field must not steer the dog; releases always pass.
-            let released = key.state == ElementState::Released;
-            if (released || !(response.consumed || self.egui_ctx.egui_wants_keyboard_input()))
-                && let PhysicalKey::Code(code) = key.physical_key
-                && let Some(k) = map_key(code)
-            {
-                self.sim.keyboard.set(k, key.state == ElementState::Pressed);
-            }
-            if key.state == ElementState::Pressed
-                && !key.repeat
-                && !(response.consumed || self.egui_ctx.egui_wants_keyboard_input())
-                && let PhysicalKey::Code(code) = key.physical_key
-            {
-                if code == KeyCode::Escape {
-                    self.select(sim::Selection::User);
-                }
-                camera_key(&mut self.camera, code);
-            }
-        }
-    }
-
-    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
-        if let Some(w) = &self.window {
-            w.gfx.window.request_redraw();
-        }
-    }
-}
-
 impl App {
-    fn open_window(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
-        let (width, height) = self.args.size;
-        let attributes = Window::default_attributes()
-            .with_title("mann-demo: Mode-Adaptive Neural Networks for Quadruped Motion Control")
-            .with_inner_size(winit::dpi::LogicalSize::new(width, height));
-        let window = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
+    /// The window's size the command line asked for (logical pixels).
+    pub fn window_size(&self) -> (u32, u32) {
+        self.args.size
+    }
+
+    /// The egui context the platform feeds (input) and asks (keyboard focus).
+    pub fn egui_ctx(&self) -> &egui::Context {
+        &self.egui_ctx
+    }
+
+    /// The platform opened the window: opens the GPU on it and uploads the
+    /// character. Returns the largest texture side the GPU allows (for egui).
+    pub fn open(&mut self, window: platform::WindowHandle, display: platform::DisplayHandle) -> anyhow::Result<usize> {
         let character = self.pending_character.take().context("the character was already uploaded")?;
-        let c = &self.sim.character;
-        let mut gfx = Gfx::new(
-            window.clone(),
-            event_loop.owned_display_handle(),
-            character,
-            c.joint_names(),
-            c.standing_world_matrices(),
-            self.args.quality,
-        )?;
+        let c = self.sim.character();
+        let mut gfx =
+            Gfx::new(window, display, character, c.joint_names(), c.standing_world_matrices(), self.args.quality)?;
         gfx.set_ground(self.sim.terrain().map(|t| t.as_ref()))?;
         self.panels.network.adapter = gfx.gpu.adapter_summary();
         let view = &mut self.panels.view;
         (view.render, view.render_note, view.max_samples) =
             (gfx.render_settings(), gfx.render_note.clone(), gfx.max_samples());
         view.panel_hz = self.args.panel_hz.unwrap_or_else(|| gfx.default_panel_hz());
-        let mut gfx = gfx;
         gfx.take_panel_fill(&self.egui_ctx);
         let max_texture = gfx.gpu.device.limits().max_texture_dimension_2d as usize;
-        let egui = egui_winit::State::new(
-            self.egui_ctx.clone(),
-            egui::ViewportId::ROOT,
-            &window,
-            Some(window.scale_factor() as f32),
-            None,
-            Some(max_texture),
-        );
-        self.window = Some(WindowState { gfx, egui });
-        Ok(())
+        self.gfx = Some(gfx);
+        Ok(max_texture)
     }
 
-    fn frame(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
+    pub fn resize(&mut self, width: u32, height: u32) {
+        if let Some(gfx) = &mut self.gfx {
+            gfx.resize(width, height);
+        }
+    }
+
+    /// A steering key went down or up.
+    pub fn set_key(&mut self, key: Key, down: bool) {
+        self.sim.set_key(key, down);
+    }
+
+    /// The window lost the focus: no key stays held.
+    pub fn release_keys(&mut self) {
+        self.sim.release_keys();
+    }
+
+    pub fn shortcut(&mut self, shortcut: Shortcut) {
+        if shortcut == Shortcut::YourDog {
+            self.select(sim::Selection::User);
+        }
+        camera_shortcut(&mut self.camera, shortcut);
+    }
+
+    /// One frame in `window`; returns whether the app is done (`--exit-after-s`).
+    pub fn frame(&mut self, window: &mut platform::Window) -> anyhow::Result<bool> {
         let now = Instant::now();
         // The clock starts once a first frame is drawn: its shader compilation
         // is start-up, not time the dog owes.
@@ -293,9 +250,12 @@ impl App {
         let frame_ms = dt_s as f32 * 1e3;
         // The simulation catches up on up to `sim::MAX_CATCH_UP_S` itself and
         // counts what a longer stall drops; the camera never jumps further.
-        let (owed_before, dropped_before) = (self.sim.owed_s, self.sim.dropped_s);
+        let (owed_before, dropped_before) = (self.sim.owed_s(), self.sim.dropped_s());
         // The crowd's levels of detail count distance from the camera.
-        self.sim.crowd.set_viewpoint(Some(self.camera.camera.eye()));
+        self.sim.set_viewpoint(Some(self.camera.camera.eye()));
+        // Once per rendered frame; every step until the next frame reads this signal.
+        self.pads.poll();
+        self.sim.set_pad_signal(self.pads.signal());
         let steps = self.sim.advance(dt_s);
         self.count_steps(steps);
         let simulated = Instant::now();
@@ -305,29 +265,29 @@ impl App {
             let a = 0.05;
             timings.steps_per_s += (steps as f32 / dt_s as f32 - timings.steps_per_s) * a;
             // Recent real-time factor: smoothed simulated time over smoothed owed time.
-            let owed = (self.sim.owed_s - owed_before) as f32;
-            let dropped = (self.sim.dropped_s - dropped_before) as f32;
+            let owed = (self.sim.owed_s() - owed_before) as f32;
+            let dropped = (self.sim.dropped_s() - dropped_before) as f32;
             timings.owed_s += (owed - timings.owed_s) * a;
             timings.dropped_s += (dropped - timings.dropped_s) * a;
         }
         self.update_camera(dt_s as f32);
 
-        let Some(w) = &mut self.window else { return Ok(()) };
+        let Some(gfx) = &mut self.gfx else { return Ok(false) };
         // The steps above ran while the last frame was still being drawn.
-        w.gfx.present();
+        gfx.present();
         let presented = Instant::now();
-        let (wpx, hpx) = w.gfx.size_px();
-        if wpx == 0 || hpx == 0 || w.gfx.window.is_minimized() == Some(true) {
-            return Ok(());
+        let (wpx, hpx) = gfx.size_px();
+        if wpx == 0 || hpx == 0 || window.is_minimized() {
+            return Ok(false);
         }
         let ctx = self.egui_ctx.clone();
-        let input = w.egui.take_egui_input(&w.gfx.window);
+        let input = window.take_input();
         let mut requests = Requests::default();
         let output = ctx.run_ui(input, |ui| requests = self.panels.ui(ui, &mut self.sim, &mut self.camera));
-        let w = self.window.as_mut().expect("window exists");
-        w.gfx.set_render_settings(self.panels.view.render);
-        w.gfx.set_panel_hz(self.panels.view.panel_hz);
-        w.egui.handle_platform_output(&w.gfx.window, output.platform_output);
+        let gfx = self.gfx.as_mut().expect("the GPU is open");
+        gfx.set_render_settings(self.panels.view.render);
+        gfx.set_panel_hz(self.panels.view.panel_hz);
+        window.handle_output(output.platform_output);
         let pixels_per_point = output.pixels_per_point;
         let vp = self.panels.viewport.rect;
         let viewport_px = if vp.is_positive() {
@@ -340,11 +300,11 @@ impl App {
         } else {
             [0.0, 0.0, wpx as f32, hpx as f32]
         };
-        let due = self.args.exit_after_s.is_some_and(|t| self.sim.time_s >= t as f64);
+        let due = self.args.exit_after_s.is_some_and(|t| self.sim.time_s() >= t as f64);
         let screenshot = if due { self.args.screenshot.as_deref() } else { None };
         // Between redraws of the panels only the shapes over the scene are
         // tessellated and drawn (`Gfx::panels_due`); a screenshot shows them fresh.
-        let panels = screenshot.is_some() || w.gfx.panels_due(gfx::visible_rect(viewport_px));
+        let panels = screenshot.is_some() || gfx.panels_due(gfx::visible_rect(viewport_px));
         let mut shapes = output.shapes;
         if !panels {
             shapes.retain(|s| gfx::over_viewport(s.clip_rect, vp));
@@ -358,13 +318,13 @@ impl App {
         let scene = Scene {
             camera: &self.camera.camera,
             viewport_px,
-            joint_world: self.sim.character.joint_world_matrices(),
-            crowd: self.sim.crowd.dogs(),
+            joint_world: self.sim.character().joint_world_matrices(),
+            crowd: self.sim.crowd_dogs(),
             show_mesh: self.panels.view.options.mesh,
             lines: &self.lines,
             focus: Vec3::new(root.x, self.ground_y + 0.35, root.z),
         };
-        let drawn = w.gfx.draw(&scene, egui_frame, screenshot)?;
+        let drawn = gfx.draw(&scene, egui_frame, screenshot)?;
         if matches!(drawn, Drawn::Frame) {
             if self.stats.frames > 0 {
                 self.stats.sim_s_sum += (simulated - now).as_secs_f64();
@@ -377,26 +337,24 @@ impl App {
             let timings = &mut self.panels.network.timings;
             timings.frame_ms += (frame_ms - timings.frame_ms) * a;
         }
-        if due && (screenshot.is_none() || matches!(drawn, Drawn::Frame)) {
-            event_loop.exit();
-        }
+        let done = due && (screenshot.is_none() || matches!(drawn, Drawn::Frame));
         self.act_on(requests);
-        Ok(())
+        Ok(done)
     }
 
     fn count_steps(&mut self, steps: u32) {
         if steps == 0 {
             return;
         }
-        let ms = self.sim.character.last_network_ms();
+        let ms = self.sim.character().last_network_ms();
         self.stats.steps += steps as u64;
         self.stats.network_ms_sum += ms as f64 * steps as f64;
         let timings = &mut self.panels.network.timings;
         timings.network_ms += (ms - timings.network_ms) * 0.05;
-        let (crowd_ms, crowd_nn_ms) = if self.sim.crowd.is_empty() {
+        let (crowd_ms, crowd_nn_ms) = if self.sim.crowd_len() == 0 {
             (0.0, 0.0)
         } else {
-            (self.sim.crowd_report.total_ms, self.sim.crowd_report.network_ms)
+            (self.sim.crowd_report().total_ms, self.sim.crowd_report().network_ms)
         };
         self.stats.crowd_ms_sum += crowd_ms as f64 * steps as f64;
         self.stats.crowd_network_ms_sum += crowd_nn_ms as f64 * steps as f64;
@@ -405,7 +363,7 @@ impl App {
     }
 
     fn update_camera(&mut self, dt_s: f32) {
-        let stick = self.sim.gamepads.camera_stick();
+        let stick = self.pads.camera_stick();
         self.camera.orbit(-stick.x * 2.0 * dt_s, stick.y * 1.5 * dt_s);
         let c = self.sim.watched();
         self.ground_y = sim::ground_under_paws(
@@ -448,8 +406,8 @@ impl App {
             self.panels.files.status =
                 Some(match sim::load_model_as(&source, self.args.precision).and_then(|m| self.sim.replace_model(m)) {
                     Ok(()) => {
-                        if let Some(w) = &mut self.window {
-                            w.gfx.align_to_standing(self.sim.character.standing_world_matrices());
+                        if let Some(gfx) = &mut self.gfx {
+                            gfx.align_to_standing(self.sim.character().standing_world_matrices());
                         }
                         StatusLine::ok(format!("loaded model {}", path.display()))
                     }
@@ -457,10 +415,10 @@ impl App {
                 });
         }
         if let Some(path) = requests.load_character
-            && let Some(w) = &mut self.window
+            && let Some(gfx) = &mut self.gfx
         {
             let source = mann_builtin::Source::from_text(mann_builtin::Asset::Character, &path.to_string_lossy());
-            self.panels.files.status = Some(match w.gfx.load_character(&source) {
+            self.panels.files.status = Some(match gfx.load_character(&source) {
                 Ok(()) => StatusLine::ok(format!("loaded character {}", path.display())),
                 Err(e) => StatusLine::error(format!("{e:#} (the current character is kept)")),
             });
@@ -469,21 +427,21 @@ impl App {
             self.switch_terrain(choice);
         }
         if requests.save_recording {
-            let stem = format!("mann-demo-{}", unix_seconds());
+            let stem = format!("mann-demo-{}", platform::unix_seconds());
             let dir = PathBuf::from(self.panels.files.record_dir.trim());
-            self.panels.files.status = Some(match self.sim.recorder.save(&dir, &stem) {
+            self.panels.files.status = Some(match self.sim.recorder().save(&dir, &stem) {
                 Ok((bvh, script)) => StatusLine::ok(format!("saved {} and {}", bvh.display(), script.display())),
                 Err(e) => StatusLine::error(format!("{e:#}")),
             });
         }
         if requests.save_gltf
-            && let Some(w) = &self.window
+            && let Some(gfx) = &self.gfx
         {
-            let stem = format!("mann-demo-{}", unix_seconds());
+            let stem = format!("mann-demo-{}", platform::unix_seconds());
             let dir = PathBuf::from(self.panels.files.record_dir.trim());
-            let (names, standing) = w.gfx.skeleton();
+            let (names, standing) = gfx.skeleton();
             self.panels.files.status =
-                Some(match self.sim.recorder.save_gltf(&dir, &stem, &w.gfx.character.model, names, standing) {
+                Some(match self.sim.recorder().save_gltf(&dir, &stem, &gfx.character.model, names, standing) {
                     Ok(glb) => StatusLine::ok(format!("saved {}", glb.display())),
                     Err(e) => StatusLine::error(format!("{e:#}")),
                 });
@@ -510,8 +468,8 @@ impl App {
             return;
         };
         self.spheres.clear();
-        self.spheres.push(pick::bounding_sphere(self.sim.character.joint_positions()));
-        self.spheres.extend(self.sim.crowd.dogs().iter().map(|d| pick::bounding_sphere(d.joint_positions())));
+        self.spheres.push(pick::bounding_sphere(self.sim.character().joint_positions()));
+        self.spheres.extend(self.sim.crowd_dogs().iter().map(|d| pick::bounding_sphere(d.joint_positions())));
         if let Some((i, _)) = pick::nearest_hit(&ray, self.spheres.iter().copied()) {
             self.select(if i == 0 { sim::Selection::User } else { sim::Selection::Crowd(i - 1) });
         }
@@ -521,8 +479,8 @@ impl App {
     /// Files panel says why and the current terrain stays.
     fn switch_terrain(&mut self, choice: sim::TerrainChoice) {
         let result = sim::load_terrain(&choice).and_then(|t| {
-            if let Some(w) = &mut self.window {
-                w.gfx.set_ground(t.as_deref())?;
+            if let Some(gfx) = &mut self.gfx {
+                gfx.set_ground(t.as_deref())?;
             }
             Ok(t)
         });
@@ -530,7 +488,7 @@ impl App {
             Ok(t) => {
                 self.sim.set_terrain(t);
                 let text = format!("terrain {}", choice.label());
-                self.panels.terrain.set_current(choice);
+                self.panels.set_terrain(choice);
                 StatusLine::ok(text)
             }
             Err(e) => StatusLine::error(format!("{e:#} (the current terrain is kept)")),
@@ -571,7 +529,7 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
         lines.arrow(root, c.target_velocity(), c.target_velocity().length() * 0.5, colors::VELOCITY);
         lines.arrow(root, c.target_direction(), 0.5, colors::TARGET);
     }
-    if !sim.crowd.is_empty() {
+    if sim.crowd_len() > 0 {
         let root = c.root_position();
         let y = ground(root.x, root.z) + 0.01;
         lines.ring(Vec3::new(root.x, y, root.z), 0.55, SELECTED);
@@ -617,44 +575,13 @@ fn behaviour_name(b: controller::Behaviour) -> &'static str {
     }
 }
 
-/// 1–4 choose a camera preset, C the next one.
-fn camera_key(rig: &mut CameraRig, code: KeyCode) {
-    let preset = match code {
-        KeyCode::Digit1 => CameraPreset::Follow,
-        KeyCode::Digit2 => CameraPreset::Side,
-        KeyCode::Digit3 => CameraPreset::Top,
-        KeyCode::Digit4 => CameraPreset::Free,
-        KeyCode::KeyC => rig.preset().next(),
-        _ => return,
-    };
-    rig.select(preset);
-}
-
-fn map_key(code: KeyCode) -> Option<Key> {
-    Some(match code {
-        KeyCode::KeyW => Key::W,
-        KeyCode::KeyA => Key::A,
-        KeyCode::KeyS => Key::S,
-        KeyCode::KeyD => Key::D,
-        KeyCode::KeyQ => Key::Q,
-        KeyCode::KeyE => Key::E,
-        KeyCode::AltLeft => Key::LeftAlt,
-        KeyCode::ControlLeft => Key::LeftCtrl,
-        KeyCode::ShiftLeft => Key::LeftShift,
-        KeyCode::Space => Key::Space,
-        KeyCode::KeyV => Key::V,
-        KeyCode::KeyR => Key::R,
-        KeyCode::KeyF => Key::F,
-        _ => return None,
-    })
-}
-
-fn release_all_keys(sim: &mut Sim) {
-    sim.keyboard.clear();
-}
-
-fn unix_seconds() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs())
+/// A shortcut's effect on the camera (1–4: a preset, C: the next one).
+pub(crate) fn camera_shortcut(rig: &mut CameraRig, shortcut: Shortcut) {
+    match shortcut {
+        Shortcut::Camera(preset) => rig.select(preset),
+        Shortcut::NextCamera => rig.select(rig.preset().next()),
+        Shortcut::YourDog => {}
+    }
 }
 
 #[cfg(test)]
@@ -669,17 +596,16 @@ mod tests {
             return;
         }
         let mut sim = Sim::new(sim::load_model(&path).unwrap(), None).unwrap();
-        sim.gamepads = controller::Gamepads::inert();
         sim.set_crowd_size(2).unwrap();
         for _ in 0..10 {
             sim.step();
         }
         let at = |s: &Subject| Vec2::new(s.focus.x, s.focus.z);
         let flat = |p: Vec3| Vec2::new(p.x, p.z);
-        assert_eq!(at(&camera_subject(&sim, 0.0)), flat(sim.character.root_position()));
+        assert_eq!(at(&camera_subject(&sim, 0.0)), flat(sim.character().root_position()));
         sim.select(sim::Selection::Crowd(1));
-        let dog = flat(sim.crowd.dogs()[1].root_position());
-        assert!(dog.distance(flat(sim.character.root_position())) > 0.4, "the dogs stand apart");
+        let dog = flat(sim.crowd_dogs()[1].root_position());
+        assert!(dog.distance(flat(sim.character().root_position())) > 0.4, "the dogs stand apart");
         assert_eq!(at(&camera_subject(&sim, 0.0)), dog, "the camera frames dog 2");
         // The selection ring lies around the selected dog.
         let mut lines = DebugLines::default();
@@ -693,27 +619,5 @@ mod tests {
         sim.set_crowd_size(0).unwrap();
         build_lines(&mut lines, &sim, &view, &[None; 4]);
         assert!(lines.overlay.is_empty());
-    }
-
-    #[test]
-    fn number_keys_choose_camera_presets_and_c_cycles_them() {
-        let mut rig = CameraRig::new(OrbitCamera::default());
-        assert_eq!(rig.preset(), CameraPreset::Free);
-        for (code, preset) in [
-            (KeyCode::Digit2, CameraPreset::Side),
-            (KeyCode::Digit3, CameraPreset::Top),
-            (KeyCode::Digit1, CameraPreset::Follow),
-            (KeyCode::KeyC, CameraPreset::Side),
-            (KeyCode::Digit4, CameraPreset::Free),
-            (KeyCode::KeyC, CameraPreset::Follow),
-            (KeyCode::KeyW, CameraPreset::Follow),
-        ] {
-            camera_key(&mut rig, code);
-            assert_eq!(rig.preset(), preset, "after {code:?}");
-        }
-        // The camera keys steer nothing: they are not the dog's keys.
-        for code in [KeyCode::Digit1, KeyCode::Digit2, KeyCode::Digit3, KeyCode::Digit4, KeyCode::KeyC] {
-            assert_eq!(map_key(code), None, "{code:?}");
-        }
     }
 }

@@ -3,8 +3,6 @@
 //! composited frame is read back for `--screenshot`.
 
 use std::path::Path;
-use std::sync::Arc;
-use std::time::Instant;
 
 use anyhow::{Context as _, anyhow};
 use glam::{Mat4, Vec3};
@@ -12,7 +10,8 @@ use renderer::{
     Acquired, DebugLines, FrameData, Gpu, Lighting, Model, ModelDraw, ModelId, OffscreenTarget, OrbitCamera,
 };
 use renderer::{PoseBinding, Quality, RenderSettings, Renderer, WindowSurface};
-use winit::window::Window;
+
+use crate::platform::{self, Instant};
 
 /// A glTF character bound to the network's joints (see
 /// [`PoseBinding::for_skeleton`]).
@@ -88,7 +87,7 @@ pub enum Drawn {
 pub struct Gfx {
     pub gpu: Gpu,
     pub surface: WindowSurface<'static>,
-    pub window: Arc<Window>,
+    pub window: platform::WindowHandle,
     renderer: Renderer,
     egui_renderer: egui_wgpu::Renderer,
     pub character: CharacterModel,
@@ -134,8 +133,8 @@ impl Gfx {
     /// `quality` picks the render settings ([`Quality::Auto`]: cheap ones on
     /// a software rasteriser, full ones on a GPU).
     pub fn new(
-        window: Arc<Window>,
-        display: winit::event_loop::OwnedDisplayHandle,
+        window: platform::WindowHandle,
+        display: platform::DisplayHandle,
         character: Model,
         joint_names: &[&str],
         standing: &[Mat4],

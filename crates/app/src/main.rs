@@ -7,13 +7,12 @@
 
 mod app;
 mod camera_rig;
-mod footfall;
 mod gfx;
 mod panels;
 mod pick;
+mod platform;
 mod record;
 mod sim;
-mod weights;
 
 use std::path::PathBuf;
 
@@ -130,21 +129,8 @@ fn parse_behaviour(s: &str) -> Result<controller::Behaviour, String> {
     }
 }
 
-/// Mesa's software rasterisers (lavapipe, llvmpipe) take their number of
-/// rasteriser threads from `LP_NUM_THREADS`; measured on the project's
-/// 2-core machine, lavapipe without it rasterised on one thread (wall time
-/// equal to CPU time) and the app drew 9.5 instead of 14.5 fps. A value the
-/// user set stays; a GPU driver ignores it.
-fn default_software_rasteriser_threads() {
-    if std::env::var_os("LP_NUM_THREADS").is_none() {
-        let n = std::thread::available_parallelism().map_or(1, |n| n.get());
-        // SAFETY: the first thing `main` does, while no other thread exists to read the environment.
-        unsafe { std::env::set_var("LP_NUM_THREADS", n.to_string()) };
-    }
-}
-
 fn main() -> anyhow::Result<()> {
-    default_software_rasteriser_threads();
+    platform::default_software_rasteriser_threads();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()

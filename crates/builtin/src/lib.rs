@@ -177,6 +177,17 @@ impl Source {
         self.path().map_or_else(|| PathBuf::from(self.asset().builtin_name()), Path::to_path_buf)
     }
 
+    /// A short name for a panel: the file or folder name (the whole path if
+    /// it has none), or `built-in model`/`built-in dog`.
+    pub fn short_name(&self) -> String {
+        match self.path() {
+            Some(path) => {
+                path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
+            }
+            None => self.asset().builtin_name().to_string(),
+        }
+    }
+
     /// Size in bytes (a folder: its files together; 0 if unreadable).
     pub fn bytes_len(&self) -> u64 {
         match self.path() {
@@ -283,6 +294,8 @@ mod tests {
             Source::from_text(Asset::Model, "m.safetensors"),
             Source::Flag { asset: Asset::Model, path: "m.safetensors".into() }
         );
+        assert_eq!(Source::from_text(Asset::Model, "a/b/m.safetensors").short_name(), "m.safetensors");
+        assert_eq!(Source::BuiltIn(Asset::Model).short_name(), "built-in model");
         for unset in [None, Some(OsString::new())] {
             let s = Source::resolve_with(Asset::Character, None, unset);
             assert_eq!(s, Source::BuiltIn(Asset::Character));

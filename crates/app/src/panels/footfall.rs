@@ -6,6 +6,7 @@
 
 use egui::{Color32, Rect, Ui, pos2, vec2};
 
+use super::{Panel, PanelContext};
 use crate::sim::{FOOTFALL_S, STEP_S, Sim};
 
 /// Row labels, in the controller's contact order (`Character::contacts`).
@@ -21,12 +22,20 @@ const TICKS: [&str; 6] = ["now", "−1 s", "−2 s", "−3 s", "−4 s", "−5 s
 const TITLE: &str = "Footfalls, last 5 s";
 const _: () = assert!(TICKS.len() == FOOTFALL_S as usize + 1);
 
-/// The gait diagram; it keeps no state (the ring is the simulation's).
+/// The gait diagram; it keeps only the size the layout gives it (the ring is the simulation's).
 #[derive(Debug, Default)]
-pub struct FootfallPanel;
+pub struct FootfallPanel {
+    /// Width and height the layout leaves it (egui points), set before each `ui`.
+    pub size: egui::Vec2,
+}
 
-impl FootfallPanel {
-    pub fn ui(&mut self, ui: &mut Ui, sim: &Sim, size: egui::Vec2) {
+impl Panel for FootfallPanel {
+    fn name(&self) -> &'static str {
+        "footfall"
+    }
+
+    fn ui(&mut self, ui: &mut Ui, ctx: &mut PanelContext<'_>) {
+        let (sim, size) = (&*ctx.sim, self.size);
         ui.vertical(|ui| {
             ui.set_width(size.x);
             ui.strong(TITLE)
@@ -43,7 +52,7 @@ fn draw(ui: &Ui, rect: Rect, sim: &Sim) {
     let text = visuals.text_color();
     let plot = Rect::from_min_max(pos2(rect.min.x + LABEL_W, rect.min.y), pos2(rect.max.x, rect.max.y - 14.0));
     painter.rect_filled(plot, 2.0, visuals.extreme_bg_color);
-    let now = sim.time_s;
+    let now = sim.time_s();
     let x_of = |t: f64| plot.max.x - ((now - t) / FOOTFALL_S) as f32 * plot.width();
     // Second ticks, the newest on the right.
     for s in 0..=FOOTFALL_S as i32 {
@@ -54,7 +63,7 @@ fn draw(ui: &Ui, rect: Rect, sim: &Sim) {
         painter.text(pos2(x, plot.max.y + 1.0), align, label, egui::FontId::proportional(10.0), text);
     }
     let row_h = plot.height() / 4.0;
-    let f = &sim.footfalls;
+    let f = sim.footfalls();
     for (p, name) in PAW_NAMES.iter().enumerate() {
         let top = plot.min.y + row_h * p as f32;
         painter.text(

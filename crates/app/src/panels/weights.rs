@@ -15,7 +15,7 @@ use std::sync::Arc;
 use egui::{Color32, ColorImage, RichText, TextureHandle, TextureOptions, Ui};
 use mann_core::ExpertParams;
 
-use crate::sim::Sim;
+use super::{Panel, PanelContext};
 
 /// Side of the blocks the weights are averaged over.
 pub const POOL: usize = 2;
@@ -31,7 +31,7 @@ pub struct WeightsView {
     pub open: bool,
     /// Show the change since the last update instead of the weights.
     pub show_change: bool,
-    /// The model the buffers were built for ([`Sim::model_serial`]).
+    /// The model the buffers were built for ([`Sim::model_serial`](crate::sim::Sim::model_serial)).
     serial: Option<u64>,
     /// The first expert layer averaged over [`POOL`]² blocks.
     pooled: ExpertParams,
@@ -77,55 +77,6 @@ impl WeightsView {
     /// Texture size: inputs across, hidden units down.
     pub fn image_size(&self) -> [usize; 2] {
         self.image.size
-    }
-
-    /// Draws the window (top right of the scene) if open; updates the image
-    /// at [`UPDATE_S`] intervals of wall time while the dog moves.
-    pub fn ui(&mut self, ui: &mut Ui, sim: &Sim) {
-        if !self.open {
-            return;
-        }
-        if self.serial != Some(sim.model_serial) {
-            self.rebuild(&sim.first_layer);
-            self.serial = Some(sim.model_serial);
-        }
-        let now = ui.input(|i| i.time);
-        if now - self.last_update_s >= UPDATE_S && sim.steps != self.last_step {
-            self.update(sim.watched().gating_weights());
-            self.last_update_s = now;
-            self.last_step = sim.steps;
-        }
-        let image = &self.image;
-        let texture = self
-            .texture
-            .get_or_insert_with(|| ui.ctx().load_texture("network-weights", image.clone(), TextureOptions::NEAREST))
-            .id();
-        let mut open = self.open;
-        let [w, h] = self.image_size();
-        let Self { show_change, caption, legend, .. } = self;
-        let display = egui::vec2(w as f32, h as f32) * (220.0 / w.max(1) as f32);
-        egui::Window::new("Network weights")
-            .open(&mut open)
-            .default_width(display.x)
-            .anchor(egui::Align2::RIGHT_TOP, [-8.0, 8.0])
-            .resizable(false)
-            .collapsible(true)
-            .show(ui.ctx(), |ui| {
-                let (rect, _) = ui.allocate_exact_size(display, egui::Sense::hover());
-                ui.painter().image(
-                    texture,
-                    rect,
-                    egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)),
-                    Color32::WHITE,
-                );
-                ui.set_max_width(display.x);
-                ui.add(egui::Label::new(RichText::new(caption.as_str()).small()).wrap());
-                ui.horizontal(|ui| {
-                    ui.label(RichText::new(legend.as_str()).small().color(Color32::from_rgb(120, 160, 255)));
-                    ui.checkbox(show_change, "change").on_hover_text("the change since the last update (0.1 s)");
-                });
-            });
-        self.open = open;
     }
 
     /// Averages the experts of `layer` over [`POOL`]² blocks and sizes every buffer.
@@ -180,6 +131,62 @@ impl WeightsView {
         if let Some(t) = &mut self.texture {
             t.set(self.image.clone(), TextureOptions::NEAREST);
         }
+    }
+}
+
+impl Panel for WeightsView {
+    fn name(&self) -> &'static str {
+        "weights"
+    }
+
+    /// Draws the window (top right of the scene) if open; updates the image
+    /// at [`UPDATE_S`] intervals of wall time while the dog moves.
+    fn ui(&mut self, ui: &mut Ui, ctx: &mut PanelContext<'_>) {
+        let sim = &*ctx.sim;
+        if !self.open {
+            return;
+        }
+        if self.serial != Some(sim.model_serial()) {
+            self.rebuild(sim.first_layer());
+            self.serial = Some(sim.model_serial());
+        }
+        let now = ui.input(|i| i.time);
+        if now - self.last_update_s >= UPDATE_S && sim.steps() != self.last_step {
+            self.update(sim.watched().gating_weights());
+            self.last_update_s = now;
+            self.last_step = sim.steps();
+        }
+        let image = &self.image;
+        let texture = self
+            .texture
+            .get_or_insert_with(|| ui.ctx().load_texture("network-weights", image.clone(), TextureOptions::NEAREST))
+            .id();
+        let mut open = self.open;
+        let [w, h] = self.image_size();
+        let Self { show_change, caption, legend, .. } = self;
+        let display = egui::vec2(w as f32, h as f32) * (220.0 / w.max(1) as f32);
+        egui::Window::new("Network weights")
+            .open(&mut open)
+            .default_width(display.x)
+            .anchor(egui::Align2::RIGHT_TOP, [-8.0, 8.0])
+            .resizable(false)
+            .collapsible(true)
+            .show(ui.ctx(), |ui| {
+                let (rect, _) = ui.allocate_exact_size(display, egui::Sense::hover());
+                ui.painter().image(
+                    texture,
+                    rect,
+                    egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)),
+                    Color32::WHITE,
+                );
+                ui.set_max_width(display.x);
+                ui.add(egui::Label::new(RichText::new(caption.as_str()).small()).wrap());
+                ui.horizontal(|ui| {
+                    ui.label(RichText::new(legend.as_str()).small().color(Color32::from_rgb(120, 160, 255)));
+                    ui.checkbox(show_change, "change").on_hover_text("the change since the last update (0.1 s)");
+                });
+            });
+        self.open = open;
     }
 }
 

@@ -1,0 +1,19 @@
+//! The platform seam: everything the app takes from the machine it runs on
+//! — the window and its event loop, keys, the clipboard (through
+//! `egui-winit`), gamepads, threads, the clock — comes through this module
+//! and no other. The rest of the app (simulation, panels, drawing) names
+//! only what is re-exported here, so a web front-end can supply its own
+//! `web.rs` with the same items.
+//!
+//! The surface, all in [`native`]:
+//! - [`run`]: opens the window, runs the event loop and hands the
+//!   [`App`](crate::app::App) its events (keys, resizes, redraws);
+//! - [`Window`]: the open window's egui input and output (clipboard, cursor);
+//!   [`WindowHandle`] and [`DisplayHandle`] for the GPU surface;
+//! - [`Gamepads`]: the connected pads (`poll`, `signal`, `camera_stick`);
+//! - [`Instant`] and [`unix_seconds`]: the clock;
+//! - [`network_threads`] and [`default_software_rasteriser_threads`]: threads.
+
+mod native;
+
+pub use native::*;

@@ -1,0 +1,240 @@
+//! The native platform: a winit window and event loop, egui-winit for the
+//! egui input, the clipboard and the cursor, gilrs gamepads (in
+//! `controller::Gamepads`), std threads and `std::time`.
+
+use std::sync::Arc;
+
+use anyhow::Context as _;
+use controller::Key;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::window::WindowId;
+
+use crate::app::{App, Shortcut};
+use crate::camera_rig::CameraPreset;
+
+/// The clock the frame timings and the step budget read.
+pub use std::time::Instant;
+
+/// The connected gamepads (gilrs; inert without the `gamepad` feature or udev).
+pub use controller::Gamepads;
+
+/// The window, shared with the GPU surface.
+pub type WindowHandle = Arc<winit::window::Window>;
+/// The display connection the GPU instance is opened on.
+pub type DisplayHandle = winit::event_loop::OwnedDisplayHandle;
+
+/// Seconds since 1970 (names the saved recordings).
+pub fn unix_seconds() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs())
+}
+
+/// Threads the user's dog's network steps on when it is not in a crowd's batch.
+pub fn network_threads() -> usize {
+    mann_core::Mann::default_threads()
+}
+
+/// Mesa's software rasterisers (lavapipe, llvmpipe) take their number of
+/// rasteriser threads from `LP_NUM_THREADS`; measured on the project's
+/// 2-core machine, lavapipe without it rasterised on one thread (wall time
+/// equal to CPU time) and the app drew 9.5 instead of 14.5 fps. A value the
+/// user set stays; a GPU driver ignores it.
+pub fn default_software_rasteriser_threads() {
+    if std::env::var_os("LP_NUM_THREADS").is_none() {
+        let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+        // SAFETY: the first thing `main` does, while no other thread exists to read the environment.
+        unsafe { std::env::set_var("LP_NUM_THREADS", n.to_string()) };
+    }
+}
+
+/// The open window: what egui reads from it and writes back to it.
+pub struct Window {
+    handle: WindowHandle,
+    egui: egui_winit::State,
+}
+
+impl Window {
+    /// This frame's egui input (events, size, time, clipboard pastes).
+    pub fn take_input(&mut self) -> egui::RawInput {
+        self.egui.take_egui_input(&self.handle)
+    }
+
+    /// egui's requests of the platform: clipboard copies, the cursor, IME.
+    pub fn handle_output(&mut self, output: egui::PlatformOutput) {
+        self.egui.handle_platform_output(&self.handle, output);
+    }
+
+    pub fn is_minimized(&self) -> bool {
+        self.handle.is_minimized() == Some(true)
+    }
+}
+
+/// Opens the display, runs the event loop until the window closes or the
+/// app asks to exit, and returns the first error of a frame.
+pub fn run(app: &mut App) -> anyhow::Result<()> {
+    let event_loop = EventLoop::new().context("opening the display (is DISPLAY or WAYLAND_DISPLAY set?)")?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let mut shell = Shell { app, window: None, error: None };
+    event_loop.run_app(&mut shell).context("event loop")?;
+    match shell.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// The event loop's side of the app: the window once it exists.
+struct Shell<'a> {
+    app: &'a mut App,
+    window: Option<Window>,
+    error: Option<anyhow::Error>,
+}
+
+impl Shell<'_> {
+    fn open_window(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
+        let (width, height) = self.app.window_size();
+        let attributes = winit::window::Window::default_attributes()
+            .with_title(crate::app::TITLE)
+            .with_inner_size(winit::dpi::LogicalSize::new(width, height));
+        let handle = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
+        let max_texture = self.app.open(handle.clone(), event_loop.owned_display_handle())?;
+        let egui = egui_winit::State::new(
+            self.app.egui_ctx().clone(),
+            egui::ViewportId::ROOT,
+            &handle,
+            Some(handle.scale_factor() as f32),
+            None,
+            Some(max_texture),
+        );
+        self.window = Some(Window { handle, egui });
+        Ok(())
+    }
+}
+
+impl ApplicationHandler for Shell<'_> {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.window.is_some() {
+            return;
+        }
+        if let Err(e) = self.open_window(event_loop) {
+            self.error = Some(e);
+            event_loop.exit();
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(w) = &mut self.window else { return };
+        match &event {
+            WindowEvent::CloseRequested => {
+                event_loop.exit();
+                return;
+            }
+            WindowEvent::Resized(size) => self.app.resize(size.width, size.height),
+            WindowEvent::RedrawRequested => {
+                match self.app.frame(w) {
+                    Ok(false) => {}
+                    Ok(true) => event_loop.exit(),
+                    Err(e) => {
+                        self.error = Some(e);
+                        event_loop.exit();
+                    }
+                }
+                return;
+            }
+            WindowEvent::Focused(false) => self.app.release_keys(),
+            _ => {}
+        }
+        let response = w.egui.on_window_event(&w.handle, &event);
+        if let WindowEvent::KeyboardInput { event: key, .. } = &event {
+            // Typing into a path field must not steer the dog; releases always pass.
+            let released = key.state == ElementState::Released;
+            if (released || !(response.consumed || self.app.egui_ctx().egui_wants_keyboard_input()))
+                && let PhysicalKey::Code(code) = key.physical_key
+                && let Some(k) = map_key(code)
+            {
+                self.app.set_key(k, key.state == ElementState::Pressed);
+            }
+            if key.state == ElementState::Pressed
+                && !key.repeat
+                && !(response.consumed || self.app.egui_ctx().egui_wants_keyboard_input())
+                && let PhysicalKey::Code(code) = key.physical_key
+                && let Some(s) = shortcut(code)
+            {
+                self.app.shortcut(s);
+            }
+        }
+    }
+
+    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
+        if let Some(w) = &self.window {
+            w.handle.request_redraw();
+        }
+    }
+}
+
+/// Esc shows the user's dog; 1–4 choose a camera preset, C the next one.
+fn shortcut(code: KeyCode) -> Option<Shortcut> {
+    Some(match code {
+        KeyCode::Escape => Shortcut::YourDog,
+        KeyCode::Digit1 => Shortcut::Camera(CameraPreset::Follow),
+        KeyCode::Digit2 => Shortcut::Camera(CameraPreset::Side),
+        KeyCode::Digit3 => Shortcut::Camera(CameraPreset::Top),
+        KeyCode::Digit4 => Shortcut::Camera(CameraPreset::Free),
+        KeyCode::KeyC => Shortcut::NextCamera,
+        _ => return None,
+    })
+}
+
+/// The keys that steer the user's dog.
+fn map_key(code: KeyCode) -> Option<Key> {
+    Some(match code {
+        KeyCode::KeyW => Key::W,
+        KeyCode::KeyA => Key::A,
+        KeyCode::KeyS => Key::S,
+        KeyCode::KeyD => Key::D,
+        KeyCode::KeyQ => Key::Q,
+        KeyCode::KeyE => Key::E,
+        KeyCode::AltLeft => Key::LeftAlt,
+        KeyCode::ControlLeft => Key::LeftCtrl,
+        KeyCode::ShiftLeft => Key::LeftShift,
+        KeyCode::Space => Key::Space,
+        KeyCode::KeyV => Key::V,
+        KeyCode::KeyR => Key::R,
+        KeyCode::KeyF => Key::F,
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera_rig::CameraRig;
+
+    #[test]
+    fn number_keys_choose_camera_presets_and_c_cycles_them() {
+        let mut rig = CameraRig::new(renderer::OrbitCamera::default());
+        assert_eq!(rig.preset(), CameraPreset::Free);
+        let camera_key = |rig: &mut CameraRig, code| {
+            if let Some(s) = shortcut(code) {
+                crate::app::camera_shortcut(rig, s);
+            }
+        };
+        for (code, preset) in [
+            (KeyCode::Digit2, CameraPreset::Side),
+            (KeyCode::Digit3, CameraPreset::Top),
+            (KeyCode::Digit1, CameraPreset::Follow),
+            (KeyCode::KeyC, CameraPreset::Side),
+            (KeyCode::Digit4, CameraPreset::Free),
+            (KeyCode::KeyC, CameraPreset::Follow),
+            (KeyCode::KeyW, CameraPreset::Follow),
+        ] {
+            camera_key(&mut rig, code);
+            assert_eq!(rig.preset(), preset, "after {code:?}");
+        }
+        // The camera keys steer nothing: they are not the dog's keys.
+        for code in [KeyCode::Digit1, KeyCode::Digit2, KeyCode::Digit3, KeyCode::Digit4, KeyCode::KeyC] {
+            assert_eq!(map_key(code), None, "{code:?}");
+        }
+    }
+}
