@@ -1,9 +1,10 @@
 //! `mann-demo`: steer the MANN dog with keys or a gamepad, switch actions,
 //! and watch the experts' gating weights live.
 //!
-//! Loop: winit events → egui input / camera / keyboard → fixed 60 Hz
-//! simulation steps (`sim`) → scene (`renderer`) + egui panels (`panels`)
-//! drawn into the window surface (`gfx`). See `docs/app.md`.
+//! Loop: the platform's events (`platform`: winit, gamepads, the clock) →
+//! egui input / camera / keyboard → fixed 60 Hz simulation steps (`sim`) →
+//! scene (`renderer`) + egui panels (`panels`) drawn into the window
+//! surface (`gfx`), frame by frame in `app`. See `docs/app.md`.
 
 mod app;
 mod camera_rig;

@@ -20,8 +20,7 @@ pub struct LoadedModel {
     pub file_bytes: u64,
 }
 
-/// Loads the model from where the command line, the environment or the
-/// built-in copy says (see `mann_builtin`), its f32 expert weights kept in f32.
+/// [`load_model_as`] with the f32 expert weights kept in f32.
 #[cfg(test)]
 pub fn load_model_from(source: &mann_builtin::Source) -> anyhow::Result<LoadedModel> {
     load_model_as(source, mann_core::Precision::F32)
@@ -34,8 +33,9 @@ pub fn load_model(path: &std::path::Path) -> anyhow::Result<LoadedModel> {
     load_model_from(&source)
 }
 
-/// [`load_model_from`], the expert weights stored in `precision`
-/// (`--precision f16`: half the bytes to stream per step).
+/// Loads the model from where the command line, the environment or the
+/// built-in copy says (`mann_builtin`'s one lookup), the expert weights
+/// stored in `precision` (`--precision f16`: half the bytes to stream per step).
 pub fn load_model_as(source: &mann_builtin::Source, precision: mann_core::Precision) -> anyhow::Result<LoadedModel> {
     // A missing path says whether the flag or the environment named it.
     source.check_exists()?;
