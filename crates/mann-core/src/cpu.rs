@@ -10,11 +10,16 @@
 //! | AVX2 | `avx2`, `fma`, `f16c` (or fewer of them) | [`Kernel::Avx2`]`.is_available()` |
 //! | AVX-512 | `avx512f` (which implies the AVX2 set) | [`Kernel::Avx512`]`.is_available()` |
 //!
+//! WebAssembly cannot ask at run time: the SIMD128 kernel
+//! ([`Kernel::Simd128`]) is compiled in, and supported, exactly when the
+//! binary is built for `wasm32` with `-C target-feature=+simd128`
+//! (an engine without SIMD refuses to load such a module at all).
+//!
 //! AVX-512 code lives only in modules named `avx512`, so the release
 //! binaries can be checked for stray AVX-512 instructions by function name
 //! (`crates/cli/tests/isa.rs`).
 //!
-//! `MANN_KERNEL=avx512|avx2|portable` caps the kernels at run time: a kernel
+//! `MANN_KERNEL=avx512|avx2|simd128|portable` caps the kernels at run time: a kernel
 //! above the one named is treated as absent by every check, the matrix
 //! kernels, the trainer's and the benchmarks' probes alike. A binary calls
 //! [`kernel_from_env`] at start-up to turn a bad value into an error; the
@@ -35,6 +40,8 @@ pub struct Features {
     pub fma: bool,
     pub f16c: bool,
     pub avx512f: bool,
+    /// WebAssembly SIMD128, compiled in (`wasm32` only).
+    pub simd128: bool,
 }
 
 impl Features {
@@ -49,10 +56,11 @@ impl Features {
                     fma: std::is_x86_feature_detected!("fma"),
                     f16c: std::is_x86_feature_detected!("f16c"),
                     avx512f: std::is_x86_feature_detected!("avx512f"),
+                    simd128: false,
                 }
             }
             #[cfg(not(target_arch = "x86_64"))]
-            Features::default()
+            Features { simd128: cfg!(all(target_arch = "wasm32", target_feature = "simd128")), ..Features::default() }
         })
     }
 
@@ -62,6 +70,7 @@ impl Features {
         match kernel {
             Kernel::Avx512 => avx2 && self.avx512f,
             Kernel::Avx2 => avx2,
+            Kernel::Simd128 => self.simd128,
             Kernel::Portable => true,
         }
     }
@@ -73,7 +82,13 @@ impl Features {
 
     /// The features' names as reports print them, e.g. `avx2+fma+f16c`.
     pub fn names(self) -> String {
-        let all = [("avx512f", self.avx512f), ("avx2", self.avx2), ("fma", self.fma), ("f16c", self.f16c)];
+        let all = [
+            ("avx512f", self.avx512f),
+            ("avx2", self.avx2),
+            ("fma", self.fma),
+            ("f16c", self.f16c),
+            ("simd128", self.simd128),
+        ];
         let names: Vec<&str> = all.iter().filter(|(_, on)| *on).map(|(n, _)| *n).collect();
         if names.is_empty() { "none".to_owned() } else { names.join("+") }
     }
@@ -82,7 +97,7 @@ impl Features {
 /// `MANN_KERNEL` names no kernel, or one this CPU cannot run.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum KernelEnvError {
-    #[error("{KERNEL_ENV}={value}: not a kernel (expected avx512, avx2 or portable; this CPU runs {here})")]
+    #[error("{KERNEL_ENV}={value}: not a kernel (expected avx512, avx2, simd128 or portable; this CPU runs {here})")]
     Unknown { value: String, here: String },
     #[error("{KERNEL_ENV}={kernel}: this CPU lacks its instructions (it has {features}; it runs {here})")]
     Unsupported { kernel: Kernel, features: String, here: String },
@@ -136,8 +151,9 @@ pub(crate) fn ceiling() -> Kernel {
 pub(crate) fn rank(kernel: Kernel) -> u8 {
     match kernel {
         Kernel::Portable => 0,
-        Kernel::Avx2 => 1,
-        Kernel::Avx512 => 2,
+        Kernel::Simd128 => 1,
+        Kernel::Avx2 => 2,
+        Kernel::Avx512 => 3,
     }
 }
 
@@ -145,8 +161,10 @@ pub(crate) fn rank(kernel: Kernel) -> u8 {
 mod tests {
     use super::*;
 
-    const AVX2: Features = Features { avx2: true, fma: true, f16c: true, avx512f: false };
-    const AVX512: Features = Features { avx2: true, fma: true, f16c: true, avx512f: true };
+    const AVX2: Features = Features { avx2: true, fma: true, f16c: true, avx512f: false, simd128: false };
+    const AVX512: Features = Features { avx2: true, fma: true, f16c: true, avx512f: true, simd128: false };
+    const SIMD128: Features = Features { simd128: true, ..NONE };
+    const NONE: Features = Features { avx2: false, fma: false, f16c: false, avx512f: false, simd128: false };
 
     #[test]
     fn the_variable_chooses_a_kernel_the_cpu_has() {
@@ -168,6 +186,23 @@ mod tests {
         assert!(parse_kernel_env(Some("avx2"), no_fma).is_err());
         assert_eq!(no_fma.kernels().collect::<Vec<_>>(), [Kernel::Portable]);
         assert!(!Features { avx2: false, ..AVX512 }.supports(Kernel::Avx512));
+    }
+
+    #[test]
+    fn simd128_is_a_kernel_of_wasm_builds_only() {
+        assert_eq!(parse_kernel_env(Some("simd128"), SIMD128), Ok(Some(Kernel::Simd128)));
+        assert_eq!(SIMD128.kernels().collect::<Vec<_>>(), [Kernel::Simd128, Kernel::Portable]);
+        assert_eq!(SIMD128.names(), "simd128");
+        assert_eq!(NONE.names(), "none");
+        let e = parse_kernel_env(Some("simd128"), AVX512).unwrap_err().to_string();
+        assert!(
+            e.contains("MANN_KERNEL=simd128") && e.contains("lacks") && e.contains("runs avx512, avx2, portable"),
+            "{e}"
+        );
+        assert!(!AVX512.supports(Kernel::Simd128) && !SIMD128.supports(Kernel::Avx2));
+        // Compiled in exactly when the binary is built for it.
+        let built = cfg!(all(target_arch = "wasm32", target_feature = "simd128"));
+        assert_eq!(Features::detect().simd128, built);
     }
 
     #[test]

@@ -12,6 +12,7 @@
 //!
 //! On x86-64 with AVX2/FMA/F16C (detected at run time, [`crate::cpu`]) the
 //! kernels use those instructions, batches AVX-512F where the CPU has it;
+//! on `wasm32` built with `simd128`, 128-bit lanes (module `simd128`);
 //! elsewhere a portable loop over the same layout. The AVX-512 code is all
 //! in `x86::avx512`, reached only after [`Kernel::Avx512`] is available.
 
@@ -171,6 +172,14 @@ impl PackedMatrix {
                 _ => {}
             }
         }
+        #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+        if kernel == Kernel::Simd128 && Kernel::Simd128.is_available() {
+            match &self.data {
+                Store::F32(w) => simd128::multiply::<f32>(w, rp, cp, x, chars, z, z_stride),
+                Store::F16(w) => simd128::multiply::<f16>(w, rp, cp, x, chars, z, z_stride),
+            }
+            return;
+        }
         #[cfg(not(target_arch = "x86_64"))]
         let _ = kernel;
         match &self.data {
@@ -223,6 +232,14 @@ impl PackedMatrix {
         }
         let _ = kernel;
         let w = p0 * PANEL * cp..p1 * PANEL * cp;
+        #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+        if kernel == Kernel::Simd128 && Kernel::Simd128.is_available() {
+            match &self.data {
+                Store::F32(v) => simd128::multiply::<f32>(&v[w], band, cp, x, 1, z, band),
+                Store::F16(v) => simd128::multiply::<f16>(&v[w], band, cp, x, 1, z, band),
+            }
+            return;
+        }
         match &self.data {
             Store::F32(v) => portable::multiply(&v[w], |v| v, band, cp, x, 1, z, band),
             Store::F16(v) => portable::multiply(&v[w], f16::to_f32, band, cp, x, 1, z, band),
@@ -284,13 +301,15 @@ pub enum Kernel {
     Avx512,
     /// AVX2 + FMA + F16C.
     Avx2,
+    /// WebAssembly SIMD128 (`wasm32` built with `-C target-feature=+simd128`).
+    Simd128,
     /// Plain Rust, any CPU.
     Portable,
 }
 
 impl Kernel {
     /// Every kernel, fastest first.
-    pub const ALL: [Kernel; 3] = [Kernel::Avx512, Kernel::Avx2, Kernel::Portable];
+    pub const ALL: [Kernel; 4] = [Kernel::Avx512, Kernel::Avx2, Kernel::Simd128, Kernel::Portable];
 
     /// The fastest kernel this CPU runs, or the one `MANN_KERNEL` names.
     pub fn detect() -> Self {
@@ -315,6 +334,7 @@ impl Kernel {
         match self {
             Self::Avx512 => "avx512f+avx2+fma+f16c",
             Self::Avx2 => "avx2+fma+f16c",
+            Self::Simd128 => "simd128",
             Self::Portable => "portable",
         }
     }
@@ -323,6 +343,7 @@ impl Kernel {
         match self {
             Self::Avx512 => "avx512",
             Self::Avx2 => "avx2",
+            Self::Simd128 => "simd128",
             Self::Portable => "portable",
         }
     }
@@ -340,7 +361,7 @@ impl std::str::FromStr for Kernel {
         Self::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| format!("unknown kernel `{s}` (expected avx512, avx2 or portable)"))
+            .ok_or_else(|| format!("unknown kernel `{s}` (expected avx512, avx2, simd128 or portable)"))
     }
 }
 
@@ -452,6 +473,9 @@ mod portable {
         }
     }
 }
+
+#[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+mod simd128;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {

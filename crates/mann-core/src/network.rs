@@ -270,9 +270,10 @@ impl Mann {
     /// memory bandwidth, which one core cannot saturate; the results are bit
     /// for bit those of one thread. A clone evaluating while another holds
     /// the threads runs on its own thread instead (never waits). Fails if
-    /// the operating system refuses a thread.
+    /// the operating system refuses a thread. On `wasm32` it keeps the
+    /// calling thread only (no threads there, see [`Mann::default_threads`]).
     pub fn set_threads(&mut self, threads: usize) -> std::io::Result<()> {
-        if threads <= 1 {
+        if crate::pool::os_threads(threads) <= 1 {
             self.parallel = None;
             return Ok(());
         }
@@ -287,8 +288,12 @@ impl Mann {
     /// few cores the memory system, not the cores, is the limit, and each
     /// thread adds barrier waits).
     /// `MANN_THREADS=N` (1 to 64) sets it instead (a word that is no such
-    /// number is logged and ignored).
+    /// number is logged and ignored). On `wasm32`: 1, as every pool there
+    /// runs on the calling thread alone.
     pub fn default_threads() -> usize {
+        if cfg!(target_arch = "wasm32") {
+            return 1;
+        }
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get().clamp(1, 4));
         match std::env::var("MANN_THREADS") {
             Err(_) => cores,

@@ -3,12 +3,25 @@
 //! General-purpose pools (rayon) allocate now and then on their job queues;
 //! a crowd step must allocate nothing, and it only ever needs "run this
 //! closure on every thread, wait for all", which two barriers give exactly.
+//!
+//! On `wasm32` ([`os_threads`]) no pool starts a thread: everything runs
+//! on the calling thread.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Barrier, Mutex};
 use std::thread::JoinHandle;
 
 type Task = dyn Fn(usize) + Sync;
+
+/// The threads, counting the caller, that a pool asked for `threads` runs
+/// on here: on `wasm32` the caller alone, since its `std` starts no thread
+/// (`wasm32-unknown-unknown` and `wasm32-wasip1` refuse; threads in a page
+/// would be Web Workers on shared memory, which needs a page served
+/// cross-origin isolated and a `std` rebuilt with atomics), so the network
+/// in a page runs single-threaded, with the same results.
+pub(crate) fn os_threads(threads: usize) -> usize {
+    if cfg!(target_arch = "wasm32") { 1 } else { threads.max(1) }
+}
 
 /// A lifetime-erased pointer to the current task; only dereferenced between
 /// the two barriers of [`StepPool::run`], while the task is borrowed.
@@ -37,7 +50,7 @@ impl StepPool {
         // so the barriers count exactly the threads that really started.
         let mut senders = Vec::new();
         let mut workers = Vec::new();
-        for t in 1..threads.max(1) {
+        for t in 1..os_threads(threads) {
             let (tx, rx) = std::sync::mpsc::channel::<Arc<Shared>>();
             let handle = std::thread::Builder::new().name(format!("mann-crowd-{t}")).spawn(move || {
                 if let Ok(s) = rx.recv() {

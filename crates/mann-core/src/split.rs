@@ -123,7 +123,7 @@ pub(crate) struct HelperPool {
 impl HelperPool {
     /// `threads` in all, counting the calling thread.
     pub(crate) fn new(threads: usize) -> std::io::Result<Self> {
-        let helpers = threads.max(1) - 1;
+        let helpers = crate::pool::os_threads(threads) - 1;
         let shared = Arc::new(HelperShared {
             task: Mutex::new(None),
             ready: AtomicUsize::new(0),

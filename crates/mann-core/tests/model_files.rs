@@ -1,3 +1,7 @@
+// Model files in temporary folders: WASI has no temporary directory, so
+// not on wasm (`.ci/wasm-tests` runs the kernel and network tests there).
+#![cfg(not(target_family = "wasm"))]
+
 mod common;
 
 use std::path::Path;

@@ -285,6 +285,7 @@ fn per_character_work_runs_on_the_evaluators_threads_in_its_split() {
 /// f32 and f16 weights, a MANN and a PFNN, 2 and 3 threads; a size whose
 /// rows do not divide evenly (an odd output layer) included.
 #[test]
+#[cfg_attr(target_family = "wasm", ignore = "threads: wasm32 runs every pool on the calling thread")]
 fn one_character_on_several_threads_is_bit_for_bit_one_thread() {
     for config in [MannConfig::paper_io(4, 64), MannConfig::paper_pfnn(40), odd_config()] {
         let p = MannParameters::random(config, 23);
@@ -336,6 +337,7 @@ fn one_character_on_several_threads_is_bit_for_bit_one_thread() {
 /// Clones share the threads; one evaluating while another holds them runs
 /// alone, with the same result.
 #[test]
+#[cfg_attr(target_family = "wasm", ignore = "threads: wasm32 runs every pool on the calling thread")]
 fn clones_share_the_threads_and_never_wait_for_each_other() {
     let p = MannParameters::random(MannConfig::paper_io(4, 64), 5);
     let mut net = Mann::new(&p, Precision::F32).unwrap();

@@ -109,6 +109,7 @@ fn catmull_rom_weights_interpolate_the_control_points_cyclically() {
 }
 
 #[test]
+#[cfg_attr(target_family = "wasm", ignore = "temporary files: WASI has no temporary directory")]
 fn a_pfnn_file_round_trips_and_records_its_kind() {
     let mut p = MannParameters::random(MannConfig::paper_pfnn(16), 5);
     p.info.schema = "mann-2018".into();
@@ -157,6 +158,7 @@ fn edit_metadata(path: &Path, key: &str, value: Option<&str>) {
 }
 
 #[test]
+#[cfg_attr(target_family = "wasm", ignore = "temporary files: WASI has no temporary directory")]
 fn the_wrong_kind_of_model_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let pfnn = dir.path().join("pfnn.safetensors");
