@@ -12,10 +12,11 @@
 //!   [`CrowdEvaluator`] (many) into caller-owned buffers, allocating nothing.
 //!   With the `ndarray` feature, `Mann::evaluate_array` takes a batch as
 //!   `ndarray` views.
-//! * [`Kernel`]: the matrix kernels (AVX-512 for batches, AVX2, portable),
-//!   chosen at run time from the CPU's features ([`cpu`]: detected in one
-//!   place, capped by `MANN_KERNEL`); [`Mann::set_kernel`] forces one (to
-//!   compare them, or test each on one machine).
+//! * [`Kernel`]: the matrix kernels (AVX-512 for batches, AVX2, portable;
+//!   SIMD128 on `wasm32` built with it), chosen at run time from the CPU's
+//!   features ([`cpu`]: detected in one place, capped by `MANN_KERNEL`);
+//!   [`Mann::set_kernel`] forces one (to compare them, or test each on one
+//!   machine). On `wasm32` everything runs on the calling thread.
 //!
 //! ```
 //! use mann_core::{Mann, MannConfig, MannParameters, Precision};

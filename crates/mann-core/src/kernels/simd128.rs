@@ -48,7 +48,7 @@ impl Lanes for f16 {
         // SAFETY: 8 f16 (`repr(transparent)` u16) are the 16 bytes read;
         // wasm loads need no alignment.
         let h = unsafe { v128_load(w.as_ptr().cast()) };
-        [widen4(u32x4_extend_low_u16x8(h)), widen4(u32x4_extend_high_u16x8(h))]
+        [widen4(i32x4_extend_low_i16x8(h)), widen4(i32x4_extend_high_i16x8(h))]
     }
     fn widen_into(src: &[f16], dst: &mut [f32]) {
         for (s, d) in src.chunks_exact(CHUNK).zip(dst.chunks_exact_mut(CHUNK)) {
@@ -75,19 +75,19 @@ fn store4(out: &mut [f32], v: v128) {
     unsafe { v128_store(out.as_mut_ptr().cast(), v) }
 }
 
-/// Four f16 (their bits in the low halves of u32 lanes) as f32, exactly,
-/// zeros, subnormals, infinities and NaNs included: the exponent and
-/// mantissa bits shifted into f32 position are the value × 2⁻¹¹², which a
-/// multiplication by 2¹¹² restores without rounding (f16 subnormals become
-/// f32 normals; wasm keeps subnormals); exponent 31 (infinity, NaN) is set
-/// to f32's 255 instead.
+/// Four f16 (their bits sign-extended into i32 lanes) as f32, exactly,
+/// zeros, subnormals, infinities and NaNs included: shifted left by 13, the
+/// sign lands on f32's and the exponent and mantissa bits in f32 position
+/// are the magnitude × 2⁻¹¹², which a multiplication by 2¹¹² restores
+/// without rounding (f16 subnormals become f32 normals; wasm keeps
+/// subnormals). Exponent 31 (infinity, NaN) scales to 2¹⁶ or more, above
+/// every finite f16, and gets f32's exponent 255 instead.
 #[inline(always)]
 pub(super) fn widen4(h: v128) -> v128 {
-    let sign = i32x4_shl(v128_and(h, u32x4_splat(0x8000)), 16);
-    let magnitude = v128_and(h, u32x4_splat(0x7fff));
-    let scaled = f32x4_mul(i32x4_shl(magnitude, 13), f32x4_splat(f32::from_bits((127 + 112) << 23)));
-    let inf_nan = v128_and(u32x4_ge(magnitude, u32x4_splat(0x7c00)), u32x4_splat(0x7f80_0000));
-    v128_or(v128_or(scaled, inf_nan), sign)
+    let bits = v128_and(i32x4_shl(h, 13), u32x4_splat(0x8fff_e000));
+    let scaled = f32x4_mul(bits, f32x4_splat(f32::from_bits((127 + 112) << 23)));
+    let inf_nan = v128_and(f32x4_ge(f32x4_abs(scaled), f32x4_splat(65536.0)), u32x4_splat(0x7f80_0000));
+    v128_or(scaled, inf_nan)
 }
 
 /// The 4 lane sums of `a[0..4]`, as one vector (row r in lane r).
@@ -182,7 +182,8 @@ mod tests {
         for base in (0..=u16::MAX).step_by(4) {
             let bits = [base, base + 1, base + 2, base + 3];
             let mut out = [0.0f32; 4];
-            store4(&mut out, widen4(u32x4(bits[0].into(), bits[1].into(), bits[2].into(), bits[3].into())));
+            let lanes = bits.map(|b| i32::from(b as i16));
+            store4(&mut out, widen4(i32x4(lanes[0], lanes[1], lanes[2], lanes[3])));
             for (&b, &o) in bits.iter().zip(&out) {
                 let want = f16::from_bits(b).to_f32();
                 if want.is_nan() {
