@@ -207,7 +207,7 @@ pub fn layout_json(params: &MannParameters, mann_2018: bool) -> serde_json::Valu
     }
     let layout = mann_2018.then(|| {
         serde_json::json!({
-            "fps": controller::FPS,
+            "fps": motion::MANN_FPS,
             "trajectory": {
                 "samples": f::TRAJECTORY_SAMPLES,
                 "sample_step_frames": f::SAMPLE_STEP,

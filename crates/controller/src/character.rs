@@ -14,14 +14,14 @@ use motion::features::{
     self, CURRENT_SAMPLE, FUTURE_SAMPLES, FutureSample, INPUT_DIM, InputFeatures, OUTPUT_DIM, OutputFeatures,
     RootUpdate, SAMPLE_STEP, SCHEMA, TRAJECTORY_SAMPLES, TrajectorySample,
 };
-use motion::{Action, ActionWeights, JointPose, MANN_JOINTS, RootFrame};
+use motion::{Action, ActionWeights, JointPose, MANN_FPS, MANN_JOINTS, RootFrame};
 use terrain::Terrain;
 
 use crate::ground::{self, GroundState, Surface};
 use crate::input::ControlSignal;
 use crate::post::{self, JOINTS, PawLock, PostSettings, Rig};
 use crate::trajectory::{FUTURE_POINTS, POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
-use crate::{ControllerError, FPS, Gait};
+use crate::{ControllerError, Gait};
 
 /// Gains of the controller (the original demo's values unless noted).
 pub mod constants {
@@ -694,7 +694,7 @@ impl Character {
         let mix_speed = actions[Action::Move] * gait_speed + actions[Action::Jump] * jump_speed;
         let mut speed_bias = mix_speed;
         if turn == 0.0 {
-            speed_bias += self.pid.update(lerp(mix_speed, speed, curvature), speed, 1.0 / FPS);
+            speed_bias += self.pid.update(lerp(mix_speed, speed, curvature), speed, 1.0 / MANN_FPS);
         } else {
             self.pid.reset();
         }
@@ -727,7 +727,7 @@ impl Character {
 
     /// Future points: blended toward the targets, more so further ahead.
     fn blend_future_toward_targets(&mut self) {
-        let dt = 1.0 / FPS;
+        let dt = 1.0 / MANN_FPS;
         let mut previous_old = self.points[ROOT_POINT].position;
         let mut previous_new = previous_old;
         for i in ROOT_POINT + 1..POINTS {
@@ -800,7 +800,7 @@ impl Character {
         };
         let root_velocity = Vec3::new(prediction.root_update.dx_mps, 0.0, prediction.root_update.dz_mps);
         for joint in prediction.joints.iter_mut() {
-            joint.position += (joint.velocity - root_velocity) / FPS;
+            joint.position += (joint.velocity - root_velocity) / MANN_FPS;
         }
         self.animate_with(&prediction, self.last_phase_step);
         self.last_prediction = Some(prediction);
@@ -878,13 +878,13 @@ impl Character {
             .max(0.0)
             .powf(ROOT_DAMPING_IDLE_EXP)
             .min((1.0 - a[Action::Sit] - a[Action::Stand] - a[Action::Lie]).max(0.0).powf(ROOT_DAMPING_STATIC_EXP));
-        let translation = Vec3::new(root_update.dx_mps, 0.0, root_update.dz_mps) * (damping / FPS);
-        let turn_deg = root_update.dyaw_deg_per_s * damping / FPS;
+        let translation = Vec3::new(root_update.dx_mps, 0.0, root_update.dz_mps) * (damping / MANN_FPS);
+        let turn_deg = root_update.dyaw_deg_per_s * damping / MANN_FPS;
         let world_step = current_root.vector_from_local(translation);
         let p = &mut self.points[ROOT_POINT];
         p.position = current_root.point_from_local(translation);
         p.direction = turn_right(p.direction, turn_deg).normalize();
-        p.velocity = world_step * FPS;
+        p.velocity = world_step * MANN_FPS;
         RootStep { translation, turn_deg }
     }
 
@@ -914,7 +914,7 @@ impl Character {
             let predicted_direction = direction0.lerp(direction1, between).normalize_or_zero();
             let predicted_velocity = velocity0.lerp(velocity1, between);
             let p = &mut self.points[i];
-            let integrated = (p.position + predicted_velocity / FPS).lerp(predicted_position, 0.5);
+            let integrated = (p.position + predicted_velocity / MANN_FPS).lerp(predicted_position, 0.5);
             p.position = lerp3(p.position, integrated, correction);
             p.direction =
                 horizontal(lerp3(p.direction, predicted_direction, correction)).try_normalize().unwrap_or(p.direction);
@@ -931,7 +931,7 @@ impl Character {
         let n = &mut self.net;
         for (j, local) in predicted.iter().enumerate() {
             let world = features::joint_from_local(current_root, local);
-            n.positions[j] = (n.positions[j] + world.velocity / FPS).lerp(world.position, blend);
+            n.positions[j] = (n.positions[j] + world.velocity / MANN_FPS).lerp(world.position, blend);
             n.forwards[j] = world.forward.try_normalize().unwrap_or(n.forwards[j]);
             n.ups[j] = world.up.try_normalize().unwrap_or(n.ups[j]);
             n.velocities[j] = world.velocity;

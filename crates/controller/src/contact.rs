@@ -29,9 +29,8 @@
 //! the displayed paw is low exactly while the network's paw is.
 
 use glam::{Vec2, Vec3};
-use motion::ContactThresholds;
+use motion::{ContactThresholds, MANN_FPS};
 
-use crate::FPS;
 use crate::post::PostSettings;
 
 /// Thresholds of the contact detector, on the network's paw (see the module docs).
@@ -232,7 +231,7 @@ impl PawLock {
         shown: Vec3,
         ground: impl Fn(Vec2) -> f32,
     ) -> Vec3 {
-        let dt = 1.0 / FPS;
+        let dt = 1.0 / MANN_FPS;
         let was = self.detector.contact();
         let contact = self.detector.update(&s.detector, &s.thresholds, s.ground_m, paw, previous, body_speed_mps, dt);
         let free = Vec2::new(shown.x, shown.z);

@@ -17,11 +17,12 @@ use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg32;
 use terrain::Terrain;
 
+use crate::ControllerError;
 use crate::character::{Character, CharacterOptions, StepRejected, StepReport, check_model};
 use crate::input::ControlSignal;
 use crate::lod::{LodSettings, LodState, MAX_LEVELS};
 use crate::steering::{Behaviour, DogState, Steering, WorldBound};
-use crate::{ControllerError, FPS};
+use motion::MANN_FPS;
 use motion::skeleton::mann;
 
 /// The most dogs a crowd holds: the per-frame neighbour search is
@@ -379,7 +380,7 @@ impl Crowd {
     ) -> CrowdReport {
         let started = Instant::now();
         let n = self.dogs.len();
-        let dt = 1.0 / FPS;
+        let dt = 1.0 / MANN_FPS;
         let world = self.world();
         let leader_state =
             leader.get().map(|l| DogState::from_world(l.root_position(), l.root_direction(), l.speed_mps()));

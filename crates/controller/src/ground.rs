@@ -21,11 +21,11 @@
 //! Nothing here feeds back into the network; with no terrain nothing runs.
 
 use glam::{Quat, Vec3};
+use motion::MANN_FPS;
 use motion::rig::LEGS;
 use motion::skeleton::mann;
 use terrain::Terrain;
 
-use crate::FPS;
 use crate::post::{self, JOINTS};
 
 /// The ground the paws stand on: a terrain, or the flat plane y = 0.
@@ -120,7 +120,7 @@ pub fn adapt(
     let points = [middle + half + side, middle + half - side, middle - half + side, middle - half - side];
     let sampled = points.map(|p| footprint_height(terrain, p + lead, forward));
     if state.primed {
-        let a = 1.0 - (-1.0 / (FPS * BODY_FILTER_S)).exp();
+        let a = 1.0 - (-1.0 / (MANN_FPS * BODY_FILTER_S)).exp();
         for (h, s) in state.heights.iter_mut().zip(sampled) {
             *h += (s - *h) * a;
         }
@@ -258,7 +258,7 @@ mod tests {
         let mut state = GroundState::default();
         let v = Vec3::new(0.0, 0.0, 2.0);
         for f in 0..60 {
-            let shift = Vec3::new(0.0, 0.0, -2.0 + f as f32 * 2.0 / FPS);
+            let shift = Vec3::new(0.0, 0.0, -2.0 + f as f32 * 2.0 / MANN_FPS);
             let (mut pos, mut rot) = (flat_pos.map(|p| p + shift), flat_rot);
             adapt(&mut state, &t, Vec3::Z, v, &mut pos, &mut rot);
             let hips = pos[mann::HIPS];

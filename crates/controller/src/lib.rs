@@ -60,8 +60,11 @@ pub use steering::Behaviour;
 pub use terrain::Terrain;
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 
-/// The character loop's fixed rate (the training data's).
-pub const FPS: f32 = 60.0;
+/// The frame rate's home is [`motion::MANN_FPS`]; this old name stays for
+/// the cli (`rollout`, `crowd`, `eval`) and this crate's contact test until
+/// they name it there.
+#[doc(hidden)]
+pub use motion::MANN_FPS as FPS;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {

@@ -5,9 +5,8 @@
 
 use glam::{Mat3, Quat, Vec2, Vec3};
 use motion::rig::{LEGS, Leg, LegIk};
-use motion::{ContactThresholds, MANN_JOINTS, Skeleton};
+use motion::{ContactThresholds, MANN_FPS, MANN_JOINTS, Skeleton};
 
-use crate::FPS;
 pub use crate::contact::{ContactRules, PawLock};
 use crate::ground::Surface;
 
@@ -183,7 +182,7 @@ pub fn lock_paws(
     rot: &mut [Quat; JOINTS],
 ) {
     let body = raw[0] - raw_prev[0];
-    let body_speed = Vec2::new(body.x, body.z).length() * FPS;
+    let body_speed = Vec2::new(body.x, body.z).length() * MANN_FPS;
     for (lock, leg) in locks.iter_mut().zip(LEGS.iter()) {
         let paw = leg.site;
         let mut goal =

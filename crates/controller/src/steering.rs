@@ -365,7 +365,7 @@ mod tests {
         let run = |seed| {
             let mut s = Steering::new(seed, 3);
             (0..600)
-                .map(|_| s.control(&dog(0.0, 0.0), &[], None, Behaviour::Wander, &WORLD, 1.0 / 60.0))
+                .map(|_| s.control(&dog(0.0, 0.0), &[], None, Behaviour::Wander, &WORLD, 1.0 / motion::MANN_FPS))
                 .collect::<Vec<_>>()
         };
         assert_eq!(run(1), run(1));
@@ -376,7 +376,7 @@ mod tests {
     fn a_close_neighbour_pushes_away() {
         let mut s = Steering::new(0, 0);
         // The neighbour 0.4 m to the dog's right (−x for a +z heading): it should turn left (negative turn).
-        let c = s.control(&dog(0.0, 0.0), &[dog(-0.4, 0.0)], None, Behaviour::Wander, &WORLD, 1.0 / 60.0);
+        let c = s.control(&dog(0.0, 0.0), &[dog(-0.4, 0.0)], None, Behaviour::Wander, &WORLD, 1.0 / motion::MANN_FPS);
         assert!(c.turn < 0.0, "{c:?}");
         assert!(c.move_dir.y > 0.0, "{c:?}");
     }
@@ -385,7 +385,7 @@ mod tests {
     fn near_the_edge_dogs_turn_inward() {
         let mut s = Steering::new(5, 1);
         // At the +z edge heading +z: turning back either way is fine, but it must turn hard.
-        let c = s.control(&dog(0.0, 49.5), &[], None, Behaviour::Wander, &WORLD, 1.0 / 60.0);
+        let c = s.control(&dog(0.0, 49.5), &[], None, Behaviour::Wander, &WORLD, 1.0 / motion::MANN_FPS);
         assert!(c.turn.abs() > 0.9, "{c:?}");
     }
 
@@ -393,7 +393,7 @@ mod tests {
     fn followers_head_for_the_leader() {
         let mut s = Steering::new(9, 4);
         let leader = DogState { position: Vec2::new(20.0, 0.0), heading: Vec2::Y, speed_mps: 2.0 };
-        let c = s.control(&dog(0.0, 0.0), &[], Some(&leader), Behaviour::Follow, &WORLD, 1.0 / 60.0);
+        let c = s.control(&dog(0.0, 0.0), &[], Some(&leader), Behaviour::Follow, &WORLD, 1.0 / motion::MANN_FPS);
         // The leader is at +x, the dog's left: a left (negative) turn, at speed.
         assert!(c.turn < -0.5 && c.move_dir.y > 0.3, "{c:?}");
         assert_eq!(c.gait, Gait::Canter);

@@ -83,6 +83,7 @@ impl PawPenetration {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::MANN_FPS;
 
     #[test]
     fn slip_counts_horizontal_motion_of_paws_in_contact_only() {
@@ -91,7 +92,7 @@ mod tests {
         let prev = [Vec3::ZERO; 4];
         // Paw 0 slides 1 cm sideways and 5 cm up (height does not count), paw 1 lifts off, paw 2 stays.
         let cur = [Vec3::new(0.01, 0.05, 0.0), Vec3::new(0.5, 0.0, 0.0), Vec3::ZERO, Vec3::new(0.0, 0.0, 0.02)];
-        s.add_paws(prev, cur, [true, true, true, false], [true, false, true, true], 60.0);
+        s.add_paws(prev, cur, [true, true, true, false], [true, false, true, true], MANN_FPS);
         assert_eq!(s.samples, 2);
         assert!((s.max_mps - 0.6).abs() < 1e-5, "{}", s.max_mps);
         assert!((s.mean_mps().unwrap() - 0.3).abs() < 1e-5);

@@ -265,6 +265,7 @@ impl PhaseFile {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::MANN_FPS;
 
     #[test]
     fn deltas_wrap_forward() {
@@ -287,7 +288,7 @@ mod tests {
     /// A paw stepping every `period` frames while the hips move at `speed`.
     fn stepping(frames: usize, period: usize, speed: f32) -> (Vec<bool>, Vec<[f32; 2]>) {
         let contact = (0..frames).map(|f| f % period < period / 2).collect();
-        let hips = (0..frames).map(|f| [0.0, speed * f as f32 / 60.0]).collect();
+        let hips = (0..frames).map(|f| [0.0, speed * f as f32 / MANN_FPS]).collect();
         (contact, hips)
     }
 
@@ -295,7 +296,7 @@ mod tests {
     fn phase_rises_linearly_between_touchdowns_and_holds_outside_strides() {
         let rules = PhaseRules::default();
         let (contact, hips) = stepping(200, 30, 1.0);
-        let p = GaitPhase::from_touchdowns(&contact, &hips, 60.0, &rules);
+        let p = GaitPhase::from_touchdowns(&contact, &hips, MANN_FPS, &rules);
         p.check().unwrap();
         // Touchdowns at 30, 60, …, 180: phase 0 there, k/30 between.
         assert_eq!(p.phase[30], 0.0);
@@ -307,11 +308,11 @@ mod tests {
         assert!(p.phase[..30].iter().chain(&p.phase[180..]).all(|&v| v == 0.0));
         // Stepping on the spot is no locomotion: the phase holds.
         let (contact, hips) = stepping(200, 30, 0.05);
-        let still = GaitPhase::from_touchdowns(&contact, &hips, 60.0, &rules);
+        let still = GaitPhase::from_touchdowns(&contact, &hips, MANN_FPS, &rules);
         assert!(still.phase.iter().all(|&v| v == 0.0));
         // Nor are touchdowns 2 s apart.
         let (contact, hips) = stepping(400, 120, 1.0);
-        assert!(GaitPhase::from_touchdowns(&contact, &hips, 60.0, &rules).phase.iter().all(|&v| v == 0.0));
+        assert!(GaitPhase::from_touchdowns(&contact, &hips, MANN_FPS, &rules).phase.iter().all(|&v| v == 0.0));
     }
 
     #[test]

@@ -180,8 +180,7 @@ pub fn percentile(values: &[f32], q: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    const FPS: f32 = 60.0;
+    use crate::MANN_FPS as FPS;
 
     /// A paw stepping at `hz`: planted for `duty` of each cycle (sliding
     /// `slide_m` per stance along x), lifted `lift_m` in a sine arch otherwise.
@@ -310,7 +309,7 @@ mod tests {
         let ranges = stance_ranges(&h, &rules);
         assert_eq!(ranges, vec![0..6, 16..21]);
         let xz = vec![Vec2::ZERO; h.len()];
-        assert_eq!(measure_paw(&h, &xz, 60.0, &rules).stances, ranges.len());
+        assert_eq!(measure_paw(&h, &xz, FPS, &rules).stances, ranges.len());
         assert!(stance_ranges(&[0.0, f32::NAN], &rules).is_empty());
     }
 }

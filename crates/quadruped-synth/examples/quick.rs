@@ -27,7 +27,7 @@ pub fn diag(take: &Take) {
         for (i, &paw) in paws.iter().enumerate() {
             if take.contacts[f][i] && take.contacts[f - 1][i] {
                 let d = kin.position(f, paw) - kin.position(f - 1, paw);
-                let v = (d.x * d.x + d.z * d.z).sqrt() * 60.0;
+                let v = (d.x * d.x + d.z * d.z).sqrt() * motion::MANN_FPS;
                 let key = format!("{:?}/{:?}/{}", take.dominant(f), take.gaits[f], if i < 2 { "fore" } else { "hind" });
                 let e = by_label.entry(key).or_default();
                 e.0 += v;

@@ -34,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let mid = (best.0 + best.1) / 2;
         let speed = take.speed_mps[mid].max(0.1);
-        let stride = (60.0 / quadruped_synth::stride_frequency_hz(speed, g.duty_factor(speed))) as usize;
+        let stride = (motion::MANN_FPS / quadruped_synth::stride_frequency_hz(speed, g.duty_factor(speed))) as usize;
         let frames: Vec<usize> = (0..8).map(|k| mid + k * stride / 8).collect();
         render::skeleton_strip(&kin, &sk.names, &sk.parents, &frames, &out.join(format!("synth-{}.png", g.name())))?;
     }

@@ -98,7 +98,7 @@ pub fn skeleton_strip(
                 let l = r.point_to_local(kin.position(f, j));
                 (l.z as f64, l.y as f64)
             });
-            let title = format!("frame {f} ({:.2} s)", f as f32 / 60.0);
+            let title = format!("frame {f} ({:.2} s)", f as f32 / motion::MANN_FPS);
             let view = SideView {
                 title: &title,
                 forward: FORWARD,
