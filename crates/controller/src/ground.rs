@@ -21,8 +21,8 @@
 //! Nothing here feeds back into the network; with no terrain nothing runs.
 
 use glam::{Quat, Vec3};
+use motion::LEGS;
 use motion::MANN_FPS;
-use motion::rig::LEGS;
 use motion::skeleton::mann;
 use terrain::Terrain;
 

@@ -4,8 +4,8 @@
 //! feeds back into the network.
 
 use glam::{Mat3, Quat, Vec2, Vec3};
-use motion::rig::{LEGS, Leg, LegIk};
 use motion::{ContactThresholds, MANN_FPS, MANN_JOINTS, Skeleton};
+use motion::{LEGS, Leg, LegIk};
 
 pub use crate::contact::{ContactRules, PawLock};
 use crate::ground::Surface;

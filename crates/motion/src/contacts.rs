@@ -3,15 +3,6 @@
 use crate::clip::Kinematics;
 use crate::skeleton::mann;
 
-/// The four paws, in the order of [`mann::PAWS`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Paw {
-    LeftHand,
-    RightHand,
-    LeftFoot,
-    RightFoot,
-}
-
 /// When a paw touches the ground. Heights are above the paw's own ground
 /// level (its 5th-percentile height over the clip, so a rig whose paw joint
 /// sits above the sole still works); a paw enters contact below the `on`
@@ -24,13 +15,41 @@ pub struct ContactThresholds {
     pub speed_off_mps: f32,
 }
 
+/// A paw within this height of its ground level (m) may enter contact: the
+/// training labels' entry height, which every other contact rule (the gait
+/// phase, the stride calibration, the app's "planted" strip) shares so that
+/// all of them call the same paw planted.
+pub const PLANTED_HEIGHT_M: f32 = 0.035;
+/// A paw in contact stays so up to this height above its ground level (m):
+/// above [`PLANTED_HEIGHT_M`], so that a paw skimming the ground does not
+/// flicker in and out (hysteresis).
+pub const LIFTED_HEIGHT_M: f32 = 0.05;
+
 impl Default for ContactThresholds {
     fn default() -> Self {
-        ContactThresholds { height_on_m: 0.035, height_off_m: 0.05, speed_on_mps: 0.3, speed_off_mps: 0.5 }
+        ContactThresholds::LABELS
     }
 }
 
 impl ContactThresholds {
+    /// The training labels' thresholds (the default).
+    pub const LABELS: ContactThresholds = ContactThresholds {
+        height_on_m: PLANTED_HEIGHT_M,
+        height_off_m: LIFTED_HEIGHT_M,
+        speed_on_mps: 0.3,
+        speed_off_mps: 0.5,
+    };
+    /// Height first, with a lenient speed gate: a retargeted paw skids a
+    /// little at a run and would lose contact under the labels' 0.3 m/s
+    /// (the gait phase's [`PhaseRules`](crate::PhaseRules) and the stride
+    /// calibration in `docs/synthetic-data.md`).
+    pub const HEIGHT_FIRST: ContactThresholds = ContactThresholds {
+        height_on_m: PLANTED_HEIGHT_M,
+        height_off_m: LIFTED_HEIGHT_M,
+        speed_on_mps: 0.8,
+        speed_off_mps: 1.2,
+    };
+
     /// The contact state one frame later, for a paw that `was` in contact
     /// and is now `height_m` above its ground level moving at `speed_mps`:
     /// it enters below both `on` thresholds and stays until either `off`

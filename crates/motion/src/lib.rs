@@ -6,7 +6,8 @@
 //! * BVH import and export ([`bvh`]);
 //! * rig maps and position-based retargeting onto the 27-joint MANN dog
 //!   ([`retarget`](mod@retarget));
-//! * the dog's legs, paw sites, the two-bone leg IK and the `align` helper
+//! * the dog's joints by name, its legs and paw sites in the one paw order
+//!   ([`skeleton::mann`]), the two-bone leg IK and the `align` helper
 //!   ([`rig`]), its gaits ([`Gait`]) and action weights ([`ActionWeights`]);
 //! * root trajectory, paw contacts and automatic action labels ([`root`], [`contacts`], [`labels`]);
 //! * the gait phase for phase-functioned networks ([`phase`]);
@@ -18,7 +19,7 @@
 //!
 //! ```
 //! use glam::Vec3;
-//! use motion::{Clip, LegIk, Skeleton, rig};
+//! use motion::{Clip, LegIk, Skeleton};
 //!
 //! // Two seconds of the MANN dog's rest pose, written as BVH and read back.
 //! let clip = Clip::rest(Skeleton::mann(), motion::MANN_FPS, 120);
@@ -29,8 +30,8 @@
 //!
 //! // Its paw sites, found by name, and the (straight) left hind leg bent by IK.
 //! let names: Vec<&str> = back.skeleton.names.iter().map(String::as_str).collect();
-//! assert_eq!(rig::find_paw_sites(&names), rig::LEGS.map(|leg| Some(leg.site)));
-//! let (leg, kin) = (rig::LEGS[2], back.kinematics());
+//! assert_eq!(motion::skeleton::mann::find_paw_sites(&names), motion::LEGS.map(|leg| Some(leg.site)));
+//! let (leg, kin) = (motion::LEGS[2], back.kinematics());
 //! let p = |j: usize| kin.position(0, j);
 //! let goal = p(leg.site) + (p(leg.top) - p(leg.low)) * 0.1 + Vec3::new(0.0, 0.02, 0.0);
 //! let solved = LegIk {
@@ -60,14 +61,15 @@ pub use skeleton::{MANN_JOINTS, Skeleton};
 pub mod retarget;
 pub use retarget::{RigMap, RigMapError, retarget};
 pub mod rig;
-pub use rig::{LEGS, Leg, LegIk, LegIkSolution, PAW_SITES};
+pub use rig::{LegIk, LegIkSolution};
+pub use skeleton::mann::{LEGS, Leg, PAW_SITES};
 pub mod gait;
 pub use gait::Gait;
 pub mod contacts;
 pub mod labels;
 pub mod measure;
 pub mod root;
-pub use contacts::{ContactThresholds, FootContacts, Paw};
+pub use contacts::{ContactThresholds, FootContacts, LIFTED_HEIGHT_M, PLANTED_HEIGHT_M};
 pub use labels::{Action, ActionLabels, ActionShare, ActionTable, ActionWeights, LabelRules};
 pub use measure::{PawPenetration, PawSlip};
 pub use root::{RootFrame, RootTrajectory};

@@ -61,12 +61,7 @@ pub struct PhaseRules {
 impl Default for PhaseRules {
     fn default() -> Self {
         PhaseRules {
-            contacts: ContactThresholds {
-                height_on_m: 0.035,
-                height_off_m: 0.05,
-                speed_on_mps: 0.8,
-                speed_off_mps: 1.2,
-            },
+            contacts: ContactThresholds::HEIGHT_FIRST,
             min_swing_frames: 3,
             min_stride_s: 0.2,
             max_stride_s: 1.5,

@@ -16,7 +16,8 @@ use thiserror::Error;
 
 use crate::bvh::{BvhImport, Handedness};
 use crate::clip::{Clip, MANN_FPS};
-use crate::rig::{LEGS, Leg, LegIk, REST_LATERALS, align};
+use crate::rig::{LegIk, REST_LATERALS, align};
+use crate::skeleton::mann::{LEGS, Leg};
 use crate::skeleton::{MANN_JOINTS, Skeleton, mann};
 
 /// Which source joint drives each MANN joint, and how to read the source.

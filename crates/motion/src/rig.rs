@@ -1,10 +1,10 @@
-//! The MANN dog's legs and the leg IK shared by the generator
-//! (`quadruped-synth`), retargeting ([`retarget`](mod@crate::retarget)) and the
-//! controller's display post-processing.
+//! The leg IK shared by the generator (`quadruped-synth`), retargeting
+//! ([`retarget`](mod@crate::retarget)) and the controller's display
+//! post-processing.
 //!
-//! * [`LEGS`]: the four leg chains as named [`Leg`]s (top, middle, lower
-//!   joint and paw site), in [`Paw`](crate::Paw) order, and [`PAW_SITES`],
-//!   the paw sites' joint names;
+//! * the four leg chains ([`LEGS`], [`Leg`]; their home is
+//!   [`skeleton::mann`](crate::skeleton::mann), re-exported here for the
+//!   callers that name them through `rig`);
 //! * [`LegIk`]: two-bone IK of one leg with a rigid foot, a pole vector that
 //!   picks the bend, and the result's reach and miss reported, after
 //!   ozz-animation's `IKTwoBoneJob`;
@@ -13,82 +13,7 @@
 
 use glam::{Mat3, Quat, Vec3};
 
-use crate::skeleton::{MANN_JOINTS, mann};
-
-/// One leg of the MANN skeleton: joint indices into [`MANN_JOINTS`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Leg {
-    /// `"left fore"`, `"right fore"`, `"left hind"` or `"right hind"`.
-    pub name: &'static str,
-    /// The chain's fixed top joint: the shoulder (`LeftArm`) or the hip (`LeftUpLeg`).
-    pub top: usize,
-    /// The joint that bends: the elbow (`LeftForeArm`) or the knee (`LeftLeg`).
-    pub mid: usize,
-    /// The wrist (`LeftHand`) or the hock (`LeftFoot`).
-    pub low: usize,
-    /// The paw site (`LeftHandSite`, `LeftFootSite`): the end of the foot segment.
-    pub site: usize,
-}
-
-impl Leg {
-    /// `[top, mid, low, site]`.
-    pub const fn chain(&self) -> [usize; 4] {
-        [self.top, self.mid, self.low, self.site]
-    }
-
-    /// The paw site's joint name.
-    pub const fn site_name(&self) -> &'static str {
-        MANN_JOINTS[self.site]
-    }
-
-    /// A fore leg (its top joint hangs from the shoulder blade, not the pelvis).
-    pub const fn is_fore(&self) -> bool {
-        self.top < mann::LEFT_UP_LEG
-    }
-}
-
-/// The four legs in [`Paw`](crate::Paw) order (left fore, right fore, left
-/// hind, right hind), the order of [`mann::PAWS`] and of the contact labels.
-pub const LEGS: [Leg; 4] = [
-    Leg {
-        name: "left fore",
-        top: mann::LEFT_ARM,
-        mid: mann::LEFT_FORE_ARM,
-        low: mann::LEFT_HAND,
-        site: mann::LEFT_HAND_SITE,
-    },
-    Leg {
-        name: "right fore",
-        top: mann::RIGHT_ARM,
-        mid: mann::RIGHT_FORE_ARM,
-        low: mann::RIGHT_HAND,
-        site: mann::RIGHT_HAND_SITE,
-    },
-    Leg {
-        name: "left hind",
-        top: mann::LEFT_UP_LEG,
-        mid: mann::LEFT_LEG,
-        low: mann::LEFT_FOOT,
-        site: mann::LEFT_FOOT_SITE,
-    },
-    Leg {
-        name: "right hind",
-        top: mann::RIGHT_UP_LEG,
-        mid: mann::RIGHT_LEG,
-        low: mann::RIGHT_FOOT,
-        site: mann::RIGHT_FOOT_SITE,
-    },
-];
-
-/// The paw sites' joint names, in [`LEGS`] order (as in CSV headers and
-/// glTF joint lookups).
-pub const PAW_SITES: [&str; 4] = [LEGS[0].site_name(), LEGS[1].site_name(), LEGS[2].site_name(), LEGS[3].site_name()];
-
-/// The joint indices of the paw sites in `names` (a model's or a file's
-/// joint list), in [`LEGS`] order; `None` for a site it lacks.
-pub fn find_paw_sites(names: &[&str]) -> [Option<usize>; 4] {
-    PAW_SITES.map(|n| names.iter().position(|m| *m == n))
-}
+pub use crate::skeleton::mann::{LEGS, Leg, find_paw_sites};
 
 /// Each joint's lateral axis in its own frame (the joint-space direction of
 /// the body's left) on the MANN captures, so that solved joints get the
@@ -191,25 +116,6 @@ pub fn align(rest_aim: Vec3, rest_lateral: Vec3, aim: Vec3, lateral: Vec3) -> Op
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Skeleton;
-
-    #[test]
-    fn legs_are_chains_of_the_mann_skeleton() {
-        let sk = Skeleton::mann();
-        for leg in LEGS {
-            let [top, mid, low, site] = leg.chain();
-            assert_eq!(sk.parents[mid], Some(top), "{}", leg.name);
-            assert_eq!(sk.parents[low], Some(mid), "{}", leg.name);
-            assert_eq!(sk.parents[site], Some(low), "{}", leg.name);
-            assert!(sk.names[site].ends_with("Site"));
-        }
-        assert_eq!(LEGS.map(|l| l.site), mann::PAWS);
-        assert_eq!(PAW_SITES, ["LeftHandSite", "RightHandSite", "LeftFootSite", "RightFootSite"]);
-        assert_eq!(LEGS.map(|l| l.is_fore()), [true, true, false, false]);
-        let names: Vec<&str> = MANN_JOINTS.iter().rev().copied().collect();
-        assert_eq!(find_paw_sites(&names), [Some(16), Some(11), Some(7), Some(3)]);
-        assert_eq!(find_paw_sites(&["Hips"]), [None; 4]);
-    }
 
     fn hind_leg(target: Vec3) -> LegIk {
         LegIk {

@@ -45,38 +45,7 @@ pub const MANN_JOINTS: [&str; 27] = [
     "Tail1Site",
 ];
 
-/// Indices of [`MANN_JOINTS`] (the legs as chains: [`crate::rig::LEGS`]).
-pub mod mann {
-    pub const HIPS: usize = 0;
-    pub const SPINE: usize = 1;
-    pub const SPINE1: usize = 2;
-    pub const NECK: usize = 3;
-    pub const HEAD: usize = 4;
-    pub const HEAD_SITE: usize = 5;
-    pub const LEFT_SHOULDER: usize = 6;
-    pub const LEFT_ARM: usize = 7;
-    pub const LEFT_FORE_ARM: usize = 8;
-    pub const LEFT_HAND: usize = 9;
-    pub const LEFT_HAND_SITE: usize = 10;
-    pub const RIGHT_SHOULDER: usize = 11;
-    pub const RIGHT_ARM: usize = 12;
-    pub const RIGHT_FORE_ARM: usize = 13;
-    pub const RIGHT_HAND: usize = 14;
-    pub const RIGHT_HAND_SITE: usize = 15;
-    pub const LEFT_UP_LEG: usize = 16;
-    pub const LEFT_LEG: usize = 17;
-    pub const LEFT_FOOT: usize = 18;
-    pub const LEFT_FOOT_SITE: usize = 19;
-    pub const RIGHT_UP_LEG: usize = 20;
-    pub const RIGHT_LEG: usize = 21;
-    pub const RIGHT_FOOT: usize = 22;
-    pub const RIGHT_FOOT_SITE: usize = 23;
-    pub const TAIL: usize = 24;
-    pub const TAIL1: usize = 25;
-    pub const TAIL1_SITE: usize = 26;
-    /// The four paws, in the order of [`crate::contacts::Paw`].
-    pub const PAWS: [usize; 4] = [LEFT_HAND_SITE, RIGHT_HAND_SITE, LEFT_FOOT_SITE, RIGHT_FOOT_SITE];
-}
+pub mod mann;
 
 const MANN_PARENTS: [Option<usize>; 27] = [
     None,

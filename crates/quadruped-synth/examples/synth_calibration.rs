@@ -177,8 +177,7 @@ fn poses(shared: &Path, takes: &[Take], out: &Path) -> Result<(), Error> {
 /// Contacts by height first: the default detector's 0.3 m/s paw-speed gate
 /// loses the retargeted Labrador's hind paws at a run (they skid a little
 /// through the retarget's IK), which halves its duty factors above 1.5 m/s.
-const STRIDE_CONTACTS: ContactThresholds =
-    ContactThresholds { height_on_m: 0.035, height_off_m: 0.05, speed_on_mps: 0.8, speed_off_mps: 1.2 };
+const STRIDE_CONTACTS: ContactThresholds = ContactThresholds::HEIGHT_FIRST;
 
 fn samples(kin: &motion::Kinematics) -> Vec<StrideSample> {
     let contacts = FootContacts::detect(kin, &STRIDE_CONTACTS);

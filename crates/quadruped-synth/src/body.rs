@@ -7,7 +7,8 @@
 
 use glam::{Quat, Vec3};
 use motion::Skeleton;
-use motion::rig::{LEGS, Leg, LegIk, REST_LATERALS, align};
+use motion::rig::{LegIk, REST_LATERALS, align};
+use motion::{LEGS, Leg};
 
 /// The body of one frame, in world space.
 #[derive(Debug, Clone, Copy)]

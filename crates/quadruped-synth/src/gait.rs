@@ -4,7 +4,7 @@
 pub use motion::Gait;
 
 /// The generator's footfall pattern of a [`Gait`]: phase offsets, duty
-/// factor and the speed bands that pick it. Paws in [`motion::Paw`] order
+/// factor and the speed bands that pick it. Paws in [`motion::LEGS`] order
 /// (left fore, right fore, left hind, right hind).
 pub trait GaitPattern: Sized {
     /// Touchdown phase of each paw within the stride (left hind at 0).

@@ -16,7 +16,7 @@ use crate::take::Take;
 pub struct GaitStats {
     pub strides: usize,
     /// Touchdown phase of each paw within the left-hind stride (circular
-    /// mean), paws in [`motion::Paw`] order: left fore, right fore, left hind (0), right hind.
+    /// mean), paws in [`motion::LEGS`] order: left fore, right fore, left hind (0), right hind.
     /// Canter strides are given in the right-lead form ([`canter_right_lead_form`]).
     pub phase_offsets: [f32; 4],
     pub duty_factor: f32,

@@ -53,7 +53,7 @@ pub struct Take {
     pub clip: Clip,
     /// Ground-truth soft action weights per frame (sum 1).
     pub labels: Vec<ActionWeights>,
-    /// Ground-truth paw contacts per frame, in [`motion::Paw`] order.
+    /// Ground-truth paw contacts per frame, in [`motion::LEGS`] order.
     pub contacts: Vec<[bool; 4]>,
     /// The gait per frame while moving.
     pub gaits: Vec<Option<Gait>>,

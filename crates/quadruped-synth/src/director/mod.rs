@@ -232,7 +232,7 @@ impl Director {
     /// Planted paws the leg IK could not reach: where they are against the leg's top joint.
     fn trace_missed_paws(&self, body: &BodyPose, solved: &SolvedPose) {
         let q = self.yaw_quat();
-        for (i, leg) in motion::rig::LEGS.iter().enumerate() {
+        for (i, leg) in motion::LEGS.iter().enumerate() {
             if solved.paw_miss_m[i] > 0.002 && matches!(self.paws[i], PawState::Planted { .. }) {
                 let paw = q.inverse() * (body.paws[i] - self.root);
                 let top = q.inverse() * (solved.positions[leg.top] - self.root);
@@ -343,7 +343,7 @@ pub(crate) struct Frame {
     pub local: [Quat; 27],
     /// Ground-truth action weights (sum 1).
     pub labels: ActionWeights,
-    /// Planted paws, in [`motion::Paw`] order.
+    /// Planted paws, in [`motion::LEGS`] order.
     pub contacts: [bool; 4],
     /// The gait while moving.
     pub gait: Option<Gait>,
