@@ -17,9 +17,12 @@ use motion::features::{
 use motion::{Action, ActionWeights, JointPose, MANN_FPS, MANN_JOINTS, RootFrame};
 use terrain::Terrain;
 
+use crate::bones::{self, JOINTS, Rig};
+use crate::contact::PawLock;
 use crate::ground::{self, GroundState, Surface};
 use crate::input::ControlSignal;
-use crate::post::{self, JOINTS, PawLock, PostSettings, Rig};
+use crate::post;
+use crate::settings::PostSettings;
 use crate::trajectory::{FUTURE_POINTS, POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 use crate::{ControllerError, Gait};
 
@@ -942,14 +945,14 @@ impl Character {
         let started = Instant::now();
         let n = &self.net;
         for j in 0..JOINTS {
-            self.rotations[j] = post::rotation_from_axes(n.forwards[j], n.ups[j]);
+            self.rotations[j] = bones::rotation_from_axes(n.forwards[j], n.ups[j]);
         }
         if self.options.fixed_bone_lengths {
-            post::fix_bone_lengths(&self.rig, &n.positions, &self.rotations, &mut self.positions);
+            bones::fix_bone_lengths(&self.rig, &n.positions, &self.rotations, &mut self.positions);
         } else {
             self.positions = n.positions;
         }
-        post::aim_rotations(&self.rig, &self.positions, &mut self.rotations);
+        bones::aim_rotations(&self.rig, &self.positions, &mut self.rotations);
         if let Some(t) = self.terrain.as_deref() {
             let root = &self.points[ROOT_POINT];
             ground::adapt(&mut self.ground, t, root.direction, root.velocity, &mut self.positions, &mut self.rotations);

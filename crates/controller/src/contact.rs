@@ -31,42 +31,7 @@
 use glam::{Vec2, Vec3};
 use motion::{ContactThresholds, MANN_FPS};
 
-use crate::post::PostSettings;
-
-/// Thresholds of the contact detector, on the network's paw (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ContactRules {
-    /// A paw touches down within this height of its stance level, metres.
-    pub touchdown_m: f32,
-    /// … and below this horizontal speed (m/s) plus `touchdown_speed_per_body` × the body's speed.
-    pub touchdown_speed_mps: f32,
-    pub touchdown_speed_per_body: f32,
-    /// A paw lifts off more than this above its stance level, metres.
-    pub liftoff_m: f32,
-    /// After a lift-off the paw re-arms above this height over its stance level, metres …
-    pub rearm_m: f32,
-    /// … once it has been off the ground this long, seconds;
-    pub min_swing_s: f32,
-    /// or in any case after this long off the ground, seconds.
-    pub rearm_timeout_s: f32,
-}
-
-impl Default for ContactRules {
-    fn default() -> Self {
-        // Measured on the built-in model's gaits (docs/controller.md): its stance
-        // wobbles by up to 3 mm, its swing clears 4–9 cm, and it arrives at up to
-        // half the body's speed over its last 5 mm.
-        ContactRules {
-            touchdown_m: 0.006,
-            touchdown_speed_mps: 0.3,
-            touchdown_speed_per_body: 0.6,
-            liftoff_m: 0.01,
-            rearm_m: 0.02,
-            min_swing_s: 0.1,
-            rearm_timeout_s: 0.25,
-        }
-    }
-}
+use crate::settings::{ContactRules, PostSettings};
 
 /// The contact detector of one paw.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -25,9 +25,7 @@ use crate::steering::{Behaviour, DogState, Steering, WorldBound};
 use motion::MANN_FPS;
 use motion::skeleton::mann;
 
-/// The most dogs a crowd holds: the per-frame neighbour search is
-/// quadratic, and a few thousand dogs would no longer run at 60 Hz anyway.
-pub const MAX_DOGS: usize = 1024;
+pub use crate::MAX_DOGS;
 
 /// Roots closer than this are pushed apart after each frame (m).
 pub const MIN_SEPARATION_M: f32 = 0.55;

@@ -26,7 +26,7 @@ use motion::MANN_FPS;
 use motion::skeleton::mann;
 use terrain::Terrain;
 
-use crate::post::{self, JOINTS};
+use crate::bones::{self, JOINTS};
 
 /// The ground the paws stand on: a terrain, or the flat plane y = 0.
 #[derive(Clone, Copy, Debug)]
@@ -164,7 +164,7 @@ pub fn adapt(
         let p = r[leg.site];
         let goal = Vec3::new(p.x, flat_pos[leg.site].y + terrain.height(p.x, p.z), p.z);
         if goal.distance_squared(p) > 1e-12 {
-            post::solve_leg(leg, goal, r, rot);
+            bones::solve_leg(leg, goal, r, rot);
         }
     }
 }
@@ -225,7 +225,7 @@ mod tests {
             assert!(gap.abs() < 1e-3, "{}: {gap} m off its height above the ground", motion::MANN_JOINTS[p]);
         }
         // Bone lengths stay.
-        let rig = post::Rig::mann();
+        let rig = bones::Rig::mann();
         for j in 1..JOINTS {
             let p = rig.parents[j].unwrap();
             let (a, b) = ((pos[j] - pos[p]).length(), (flat_pos[j] - flat_pos[p]).length());

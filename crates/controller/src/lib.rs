@@ -35,6 +35,7 @@
 
 use std::path::{Path, PathBuf};
 
+mod bones;
 mod character;
 mod contact;
 pub mod crowd;
@@ -44,18 +45,19 @@ mod input;
 pub mod lod;
 mod post;
 mod script;
+mod settings;
 pub mod steering;
 mod trajectory;
 
 pub use character::{Character, CharacterOptions, MAX_PHASE_STEP, StepRejected, StepReport, constants};
-pub use contact::{ContactRules, PawContact, PawLock};
-pub use crowd::{BODY_HALF_WIDTH_M, Crowd, CrowdReport, CrowdSettings, MAX_DOGS, body_gap_m};
+pub use contact::{PawContact, PawLock};
+pub use crowd::{BODY_HALF_WIDTH_M, Crowd, CrowdReport, CrowdSettings, body_gap_m};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
 pub use input::{ControlSignal, Gait, Key, Keyboard};
 pub use lod::{LodError, LodSettings};
 pub use motion::{Action, ContactThresholds};
-pub use post::PostSettings;
 pub use script::{Command, MAX_SCRIPT_BYTES, MAX_SCRIPT_DURATION_S, Script, ScriptError};
+pub use settings::{ContactRules, PostSettings};
 pub use steering::Behaviour;
 pub use terrain::Terrain;
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
@@ -65,6 +67,12 @@ pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 /// they name it there.
 #[doc(hidden)]
 pub use motion::MANN_FPS as FPS;
+
+/// The most dogs a crowd holds: the per-frame neighbour search is
+/// quadratic, and a few thousand dogs would no longer run at 60 Hz anyway.
+/// (Here rather than in `crowd`: the crowd and the steering's pack places
+/// both size by it.)
+pub const MAX_DOGS: usize = 1024;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {

@@ -122,7 +122,7 @@ impl Steering {
         // apart whatever the pack's size, so resting dogs do not jostle (the
         // outer ones further behind); a little jitter so the pack does not
         // look like a pattern.
-        let i = (index % crate::crowd::MAX_DOGS) as f32;
+        let i = (index % crate::MAX_DOGS) as f32;
         let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
         let r = PACK_SPACING_M * (i + 1.5).sqrt();
         let jitter = Vec2::new(uniform(&mut rng, -0.3, 0.3), uniform(&mut rng, -0.3, 0.3));
