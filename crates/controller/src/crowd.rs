@@ -18,9 +18,11 @@ use rand_pcg::Pcg32;
 use terrain::Terrain;
 
 use crate::ControllerError;
-use crate::character::{Character, CharacterOptions, StepRejected, StepReport, check_model};
+use crate::character::{Character, StepReport};
 use crate::input::ControlSignal;
 use crate::lod::{LodSettings, LodState, MAX_LEVELS};
+use crate::network::{StepRejected, check_model};
+use crate::settings::CharacterOptions;
 use crate::steering::{Behaviour, DogState, Steering, WorldBound};
 use motion::MANN_FPS;
 use motion::skeleton::mann;

@@ -1,16 +1,102 @@
-//! Paw locking, the last step of the post-processing: every paw placed by
-//! leg IK where the contact detector and paw lock (`contact`) put it, on
-//! the display's ground. The steps before it (rotations, bone lengths,
-//! aiming) are in `bones`, the terrain adaptation in `ground`. Nothing here
-//! feeds back into the network.
+//! The post-processing: the pose as shown ([`DisplayPose`]) from the
+//! network's own, in order: joint rotations from the predicted axes, fixed
+//! bone lengths and aimed rotations (`bones`), the terrain adaptation
+//! (`ground`), and paw locking — every paw placed by leg IK where the
+//! contact detector and paw lock (`contact`) put it, on the display's
+//! ground. Nothing here feeds back into the network.
 
-use glam::{Quat, Vec2, Vec3};
+use glam::{Mat4, Quat, Vec2, Vec3};
 use motion::{LEGS, MANN_FPS};
+use terrain::Terrain;
 
-use crate::bones::{JOINTS, solve_leg};
+use crate::bones::{self, JOINTS, Rig, solve_leg};
 use crate::contact::PawLock;
-use crate::ground::Surface;
-use crate::settings::PostSettings;
+use crate::ground::{self, GroundState, Surface};
+use crate::network::NetPose;
+use crate::settings::{CharacterOptions, PostSettings};
+
+/// The pose as shown, with what the post-processing carries between
+/// frames (the paw locks, the terrain adaptation's filter).
+#[derive(Debug, Clone)]
+pub(crate) struct DisplayPose {
+    pub locks: [PawLock; 4],
+    /// World positions (metres, y up).
+    pub positions: [Vec3; JOINTS],
+    pub rotations: [Quat; JOINTS],
+    /// Rotation and translation per joint, for skinning.
+    pub matrices: [Mat4; JOINTS],
+    /// The terrain adaptation's filtered ground samples.
+    pub ground: GroundState,
+}
+
+impl DisplayPose {
+    /// Every joint at the origin, unrotated; no paw held.
+    pub(crate) fn origin() -> DisplayPose {
+        DisplayPose {
+            locks: [PawLock::default(); 4],
+            positions: [Vec3::ZERO; JOINTS],
+            rotations: [Quat::IDENTITY; JOINTS],
+            matrices: [Mat4::IDENTITY; JOINTS],
+            ground: GroundState::default(),
+        }
+    }
+
+    /// Lets go of every held paw.
+    pub(crate) fn release_paws(&mut self) {
+        self.locks = [PawLock::default(); 4];
+    }
+
+    /// One frame of post-processing of the network's pose `net`, the root
+    /// heading `heading` and moving at `velocity` (m/s), on `terrain`
+    /// (`None`: flat ground at y = 0). Allocates nothing.
+    pub(crate) fn update(
+        &mut self,
+        rig: &Rig,
+        options: &CharacterOptions,
+        net: &NetPose,
+        terrain: Option<&Terrain>,
+        heading: Vec3,
+        velocity: Vec3,
+    ) {
+        let n = net;
+        for j in 0..JOINTS {
+            self.rotations[j] = bones::rotation_from_axes(n.forwards[j], n.ups[j]);
+        }
+        if options.fixed_bone_lengths {
+            bones::fix_bone_lengths(rig, &n.positions, &self.rotations, &mut self.positions);
+        } else {
+            self.positions = n.positions;
+        }
+        bones::aim_rotations(rig, &self.positions, &mut self.rotations);
+        if let Some(t) = terrain {
+            ground::adapt(&mut self.ground, t, heading, velocity, &mut self.positions, &mut self.rotations);
+        }
+        lock_paws(
+            &options.post,
+            &mut self.locks,
+            &net.positions,
+            &net.previous_positions,
+            options.ik,
+            &Surface::new(terrain),
+            &mut self.positions,
+            &mut self.rotations,
+        );
+        for j in 0..JOINTS {
+            self.matrices[j] = Mat4::from_rotation_translation(self.rotations[j], self.positions[j]);
+        }
+    }
+
+    /// Shifts the shown pose and the held paws by `d` (horizontal).
+    pub(crate) fn translate(&mut self, d: Vec3) {
+        for j in 0..JOINTS {
+            self.positions[j] += d;
+            self.matrices[j].w_axis += d.extend(0.0);
+        }
+        for lock in &mut self.locks {
+            lock.translate(Vec2::new(d.x, d.z));
+        }
+    }
+}
 
 /// Height of a displayed paw site standing on the ground at `xz` (world x,
 /// z): the one place the display's ground is decided (the surface — the

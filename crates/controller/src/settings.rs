@@ -1,9 +1,33 @@
-//! The post-processing's tunable settings: [`PostSettings`] (paw locking,
-//! the display's ground) and the contact detector's [`ContactRules`] in
-//! it. A leaf: the contact detector, the paw locking and the character all
-//! read them.
+//! The character's tunable settings: [`CharacterOptions`] (the
+//! post-processing's switches and the pose blend), the post-processing's
+//! [`PostSettings`] (paw locking, the display's ground) and the contact
+//! detector's [`ContactRules`] in them. A leaf: the contact detector, the
+//! post-processing and the character all read them.
 
 use motion::ContactThresholds;
+
+use crate::constants::POSE_BLEND;
+
+/// Post-processing switches and settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CharacterOptions {
+    /// Lock paws in contact with leg IK.
+    pub ik: bool,
+    /// Show bones with the skeleton's lengths (directions from the network).
+    pub fixed_bone_lengths: bool,
+    pub post: PostSettings,
+    /// Weight of the predicted position in the network's own pose state:
+    /// each joint becomes lerp(old + velocity·dt, predicted, `pose_blend`)
+    /// (0: velocities integrated only, 1: predicted positions only;
+    /// default [`POSE_BLEND`](crate::constants::POSE_BLEND), the original's 0.5).
+    pub pose_blend: f32,
+}
+
+impl Default for CharacterOptions {
+    fn default() -> Self {
+        CharacterOptions { ik: true, fixed_bone_lengths: true, post: PostSettings::default(), pose_blend: POSE_BLEND }
+    }
+}
 
 /// Thresholds of the contact detector, on the network's paw (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,7 +2,7 @@
 //! future ones (111, as in the original demo), in world space. The network
 //! sees every 10th point (12 samples).
 
-use glam::Vec3;
+use glam::{Quat, Vec3};
 use motion::ActionWeights;
 use motion::features::{CURRENT_SAMPLE, SAMPLE_STEP, TRAJECTORY_SAMPLES};
 
@@ -96,4 +96,25 @@ impl<'a> TrajectoryView<'a> {
     pub fn points(&self) -> &'a [TrajectoryPoint] {
         self.points
     }
+}
+
+/// `a` toward `b` by `t`, clamped to 0..1.
+pub(crate) fn lerp(a: f32, b: f32, t: f32) -> f32 {
+    a + (b - a) * t.clamp(0.0, 1.0)
+}
+
+/// `a` toward `b` by `t`, clamped to 0..1.
+pub(crate) fn lerp3(a: Vec3, b: Vec3, t: f32) -> Vec3 {
+    a.lerp(b, t.clamp(0.0, 1.0))
+}
+
+/// The vector on the ground plane (y = 0).
+pub(crate) fn horizontal(v: Vec3) -> Vec3 {
+    Vec3::new(v.x, 0.0, v.z)
+}
+
+/// Rotates a world vector about +Y so that a facing turns `deg` degrees to
+/// the right (the dog's right is forward × up; see `RootFrame`).
+pub(crate) fn turn_right(v: Vec3, deg: f32) -> Vec3 {
+    Quat::from_rotation_y(-deg.to_radians()) * v
 }
