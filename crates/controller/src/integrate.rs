@@ -81,7 +81,7 @@ fn correct_future(
     next_root: &RootFrame,
     predicted: &[FutureSample; FUTURE_SAMPLES],
 ) {
-    for i in ROOT_POINT + 1..POINTS {
+    for (i, p) in points.iter_mut().enumerate().skip(ROOT_POINT + 1) {
         let before = i / SAMPLE_STEP;
         let after = i.div_ceil(SAMPLE_STEP).min(TRAJECTORY_SAMPLES - 1);
         let between = (i % SAMPLE_STEP) as f32 / SAMPLE_STEP as f32;
@@ -90,7 +90,6 @@ fn correct_future(
         let predicted_position = position0.lerp(position1, between);
         let predicted_direction = direction0.lerp(direction1, between).normalize_or_zero();
         let predicted_velocity = velocity0.lerp(velocity1, between);
-        let p = &mut points[i];
         let integrated = (p.position + predicted_velocity / MANN_FPS).lerp(predicted_position, 0.5);
         p.position = lerp3(p.position, integrated, correction);
         p.direction =

@@ -144,12 +144,11 @@ impl Targets {
         let dt = 1.0 / MANN_FPS;
         let mut previous_old = points[ROOT_POINT].position;
         let mut previous_new = previous_old;
-        for i in ROOT_POINT + 1..POINTS {
+        for (i, p) in points.iter_mut().enumerate().skip(ROOT_POINT + 1) {
             let ahead = future_weight(i);
             let position_blend = future_blend(ahead, BLEND_BIAS_POSITION);
             let direction_blend = future_blend(ahead, BLEND_BIAS_DIRECTION);
             let velocity_blend = future_blend(ahead, BLEND_BIAS_VELOCITY);
-            let p = &mut points[i];
             let old = p.position;
             // One point per 60 Hz frame (the original used 1/50 here, which
             // stretched the future by 20 % against its 60 Hz training data).
@@ -168,9 +167,8 @@ impl Targets {
     /// desired speeds follow the target speed.
     fn blend_future_actions(&self, points: &mut [TrajectoryPoint; POINTS], styles: &ActionWeights, gain: f32) {
         let target_speed = self.velocity.length();
-        for i in ROOT_POINT..POINTS {
+        for (i, p) in points.iter_mut().enumerate().skip(ROOT_POINT) {
             let rate = ACTION_TRANSITION + (1.0 - ACTION_TRANSITION) * future_weight(i);
-            let p = &mut points[i];
             for (weight, style) in p.actions.iter_mut().zip(styles.iter()) {
                 *weight = lerp(*weight, *style, rate);
             }

@@ -6,7 +6,8 @@
 //! * [`plan`]: which activity comes next and for how long, and the jumps;
 //! * [`paws`]: root motion, gait phase, planted and swinging paws;
 //! * [`pose`]: the body of a frame (torso, gaze, legs' poles, tail) with its
-//!   footfall-coupled and secondary motion.
+//!   footfall-coupled and secondary motion;
+//! * [`state`]: the activity, jump and paw states those three share.
 //!
 //! The director is internal: [`Take::generate`](crate::Take::generate)
 //! drives one frame by frame.
@@ -23,10 +24,10 @@ use crate::rng::{Rng, SmoothNoise};
 mod paws;
 mod plan;
 mod pose;
+mod state;
 
-use paws::PawState;
-use plan::{Activity, JumpStage, JumpState};
 use pose::Spring;
+use state::{Activity, JumpStage, JumpState, PawState};
 
 const GRAVITY: f32 = 9.81;
 

@@ -5,29 +5,9 @@
 use glam::{Quat, Vec3};
 
 use super::Director;
-use super::plan::{Activity, JumpStage};
+use super::state::{Activity, JumpStage, PawState, SwingTarget};
 use crate::gait::{Gait, GaitPattern, MAX_STANCE_M, blend_offsets, stride_frequency_hz};
 use crate::posture::{self, PAW_HEIGHT_M, Posture};
-
-/// Where a swinging paw is heading.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum SwingTarget {
-    /// A footfall of the gait: where the paw must land to pass under its hip mid-stance.
-    Gait,
-    /// The paw's rest place of the current posture, on the ground.
-    Ground,
-    /// The paw's place of the current posture in the air (lifted, not bearing weight).
-    Air,
-}
-
-/// One paw: planted (since a time), swinging (`u` 0..1 of `dur` seconds,
-/// arc `height`), or held in the air.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum PawState {
-    Planted { at: Vec3, since: f32 },
-    Swing { from: Vec3, u: f32, dur: f32, height: f32, target: SwingTarget },
-    Air,
-}
 
 impl Director {
     /// Root speed and turning towards their targets (not in flight), then the root moves.

@@ -5,67 +5,9 @@ use glam::Vec3;
 use motion::Action;
 use tracing::debug;
 
-use super::paws::{PawState, SwingTarget};
+use super::state::{Activity, JumpStage, JumpState, PawState, SwingTarget};
 use super::{Director, GRAVITY, PostureTarget};
 use crate::gait::Gait;
-
-/// What the handler asks for next.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Activity {
-    Idle,
-    Move,
-    Sit,
-    Lie,
-    /// Rear up on the hind legs (the `stand` action).
-    RearUp,
-    /// Jump on the spot.
-    Jump,
-}
-
-impl Activity {
-    /// About how many seconds of its label one episode brings.
-    fn typical_seconds(self) -> f32 {
-        match self {
-            Activity::Idle => 4.5,
-            Activity::Move => 12.0,
-            Activity::Sit => 7.0,
-            Activity::Lie => 9.0,
-            Activity::RearUp => 2.6,
-            Activity::Jump => 1.0,
-        }
-    }
-
-    /// The action an episode is labelled with.
-    fn label(self) -> Action {
-        match self {
-            Activity::Idle => Action::Idle,
-            Activity::Move => Action::Move,
-            Activity::Sit => Action::Sit,
-            Activity::Lie => Action::Lie,
-            Activity::RearUp => Action::Stand,
-            Activity::Jump => Action::Jump,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum JumpStage {
-    Crouch,
-    Flight,
-    Land,
-}
-
-/// A jump in progress: on the spot or running, its stage and the time in it.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct JumpState {
-    pub running: bool,
-    pub stage: JumpStage,
-    pub t: f32,
-    pub crouch_s: f32,
-    /// Take-off speed upwards (m/s).
-    pub v0: f32,
-    pub flight_s: f32,
-}
 
 impl Director {
     /// Seconds each label is short of its share, looking 10 s ahead.

@@ -4,8 +4,8 @@
 
 use glam::{Quat, Vec3};
 
-use super::paws::PawState;
-use super::{Activity, Director, GRAVITY};
+use super::state::{Activity, PawState};
+use super::{Director, GRAVITY};
 use crate::body::BodyPose;
 use crate::gait::Gait;
 use crate::posture::Posture;
