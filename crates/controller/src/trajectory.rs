@@ -1,6 +1,7 @@
 //! The root trajectory at 60 Hz: 60 past points, the current one and 50
 //! future ones (111, as in the original demo), in world space. The network
-//! sees every 10th point (12 samples).
+//! sees every 10th point (12 samples). Also the small ground-plane helpers
+//! (clamped lerps, horizontal parts, turns about +Y) its points move by.
 
 use glam::{Quat, Vec3};
 use motion::ActionWeights;

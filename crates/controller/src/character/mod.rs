@@ -11,7 +11,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-use glam::{Quat, Vec3};
+use glam::{Mat4, Quat, Vec3};
 use mann_core::{Mann, ModelKind, Precision, Scratch};
 use motion::MANN_FPS;
 use motion::features::OutputFeatures;
@@ -65,7 +65,7 @@ pub struct Character {
     net: NetPose,
     display: DisplayPose,
     /// `display.matrices` at the end of the last `reset`.
-    standing: [glam::Mat4; JOINTS],
+    standing: [Mat4; JOINTS],
     last_network_ms: f32,
     last_postprocess_ms: f32,
     frame: u64,
@@ -114,7 +114,7 @@ impl Character {
             targets: Targets::default(),
             net: NetPose::ORIGIN,
             display: DisplayPose::origin(),
-            standing: [glam::Mat4::IDENTITY; JOINTS],
+            standing: [Mat4::IDENTITY; JOINTS],
             last_network_ms: 0.0,
             last_postprocess_ms: 0.0,
             frame: 0,

@@ -144,7 +144,7 @@ impl Character {
     pub fn frame(&self) -> u64 {
         self.frame
     }
-    /// Frames that were rejected ([`StepRejected`]: mostly network output
+    /// Frames that were rejected ([`StepRejected`](crate::StepRejected): mostly network output
     /// that was not finite or out of range) since the last reset (0 for a
     /// sound model).
     pub fn rejected_frames(&self) -> u64 {
