@@ -35,33 +35,49 @@
 
 use std::path::{Path, PathBuf};
 
+mod bones;
 mod character;
+pub mod constants;
 mod contact;
 pub mod crowd;
 mod gamepad;
 mod ground;
 mod input;
+mod integrate;
+mod intent;
 pub mod lod;
+mod network;
 mod post;
 mod script;
+mod settings;
 pub mod steering;
 mod trajectory;
 
-pub use character::{Character, CharacterOptions, MAX_PHASE_STEP, StepRejected, StepReport, constants};
-pub use contact::{ContactRules, PawContact, PawLock};
-pub use crowd::{BODY_HALF_WIDTH_M, Crowd, CrowdReport, CrowdSettings, MAX_DOGS, body_gap_m};
+pub use character::{Character, StepReport};
+pub use contact::{PawContact, PawLock};
+pub use crowd::{BODY_HALF_WIDTH_M, Crowd, CrowdReport, CrowdSettings, body_gap_m};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
 pub use input::{ControlSignal, Gait, Key, Keyboard};
 pub use lod::{LodError, LodSettings};
 pub use motion::{Action, ContactThresholds};
-pub use post::PostSettings;
+pub use network::{MAX_PHASE_STEP, StepRejected};
 pub use script::{Command, MAX_SCRIPT_BYTES, MAX_SCRIPT_DURATION_S, Script, ScriptError};
+pub use settings::{CharacterOptions, ContactRules, PostSettings};
 pub use steering::Behaviour;
 pub use terrain::Terrain;
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 
-/// The character loop's fixed rate (the training data's).
-pub const FPS: f32 = 60.0;
+/// The frame rate's home is [`motion::MANN_FPS`]; this old name stays for
+/// the cli (`rollout`, `crowd`, `eval`) and this crate's contact test until
+/// they name it there.
+#[doc(hidden)]
+pub use motion::MANN_FPS as FPS;
+
+/// The most dogs a crowd holds: the per-frame neighbour search is
+/// quadratic, and a few thousand dogs would no longer run at 60 Hz anyway.
+/// (Here rather than in `crowd`: the crowd and the steering's pack places
+/// both size by it.)
+pub const MAX_DOGS: usize = 1024;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {
