@@ -10,7 +10,8 @@ use super::{Panel, PanelContext};
 use crate::sim::{FOOTFALL_S, STEP_S, Sim};
 
 /// Row labels, in the controller's contact order (`Character::contacts`).
-pub const PAW_NAMES: [&str; 4] = ["fore L", "fore R", "hind L", "hind R"];
+pub const PAW_NAMES: [&str; 4] =
+    [motion::LEGS[0].short_name, motion::LEGS[1].short_name, motion::LEGS[2].short_name, motion::LEGS[3].short_name];
 /// Stance fill of the fore and hind paws.
 pub const FORE_COLOR: Color32 = Color32::from_rgb(240, 150, 50);
 pub const HIND_COLOR: Color32 = Color32::from_rgb(60, 170, 250);

@@ -39,9 +39,8 @@ pub use step::{MAX_CATCH_UP_S, STEP_BUDGET_S};
 /// The network's frame rate (the paper's 60 Hz).
 pub const STEP_S: f64 = 1.0 / motion::MANN_FPS as f64;
 /// A displayed paw site this close to the ground counts as planted in the
-/// Footfall view's measured strip (the training labels' contact height,
-/// `motion::ContactThresholds::height_on_m`).
-pub const PLANTED_HEIGHT_M: f32 = 0.035;
+/// Footfall view's measured strip: the training labels' contact height.
+pub use motion::contacts::PLANTED_HEIGHT_M;
 /// Seconds of motion Record saves.
 pub const RECORD_S: f64 = 20.0;
 /// Most dogs the Crowd panel offers (the user's dog not counted).

@@ -39,6 +39,9 @@ pub const TAIL1_SITE: usize = 26;
 pub struct Leg {
     /// `"left fore"`, `"right fore"`, `"left hind"` or `"right hind"`.
     pub name: &'static str,
+    /// `"fore L"`, `"fore R"`, `"hind L"` or `"hind R"`: the label of a
+    /// narrow column or row (the app's footfall diagram).
+    pub short_name: &'static str,
     /// The chain's fixed top joint: the shoulder (`LeftArm`) or the hip (`LeftUpLeg`).
     pub top: usize,
     /// The joint that bends: the elbow (`LeftForeArm`) or the knee (`LeftLeg`).
@@ -69,10 +72,38 @@ impl Leg {
 /// The four legs, in the paws' one order: left fore, right fore, left
 /// hind, right hind.
 pub const LEGS: [Leg; 4] = [
-    Leg { name: "left fore", top: LEFT_ARM, mid: LEFT_FORE_ARM, low: LEFT_HAND, site: LEFT_HAND_SITE },
-    Leg { name: "right fore", top: RIGHT_ARM, mid: RIGHT_FORE_ARM, low: RIGHT_HAND, site: RIGHT_HAND_SITE },
-    Leg { name: "left hind", top: LEFT_UP_LEG, mid: LEFT_LEG, low: LEFT_FOOT, site: LEFT_FOOT_SITE },
-    Leg { name: "right hind", top: RIGHT_UP_LEG, mid: RIGHT_LEG, low: RIGHT_FOOT, site: RIGHT_FOOT_SITE },
+    Leg {
+        name: "left fore",
+        short_name: "fore L",
+        top: LEFT_ARM,
+        mid: LEFT_FORE_ARM,
+        low: LEFT_HAND,
+        site: LEFT_HAND_SITE,
+    },
+    Leg {
+        name: "right fore",
+        short_name: "fore R",
+        top: RIGHT_ARM,
+        mid: RIGHT_FORE_ARM,
+        low: RIGHT_HAND,
+        site: RIGHT_HAND_SITE,
+    },
+    Leg {
+        name: "left hind",
+        short_name: "hind L",
+        top: LEFT_UP_LEG,
+        mid: LEFT_LEG,
+        low: LEFT_FOOT,
+        site: LEFT_FOOT_SITE,
+    },
+    Leg {
+        name: "right hind",
+        short_name: "hind R",
+        top: RIGHT_UP_LEG,
+        mid: RIGHT_LEG,
+        low: RIGHT_FOOT,
+        site: RIGHT_FOOT_SITE,
+    },
 ];
 
 /// The paw sites' joint indices, in [`LEGS`] order.
