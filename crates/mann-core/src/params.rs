@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::splitmix;
 use crate::{MannConfig, ModelError, ModelKind, ParamsError, ShapeError};
 
 /// Largest magnitude a weight, bias or mean may have. Trained networks stay
@@ -142,16 +143,9 @@ impl MannParameters {
     /// network's, for benchmarks and tests that need no trained model.
     pub fn random(config: MannConfig, seed: u64) -> Self {
         let mut p = Self::zeros(config);
-        let mut state = seed ^ 0x9E37_79B9_7F4A_7C15;
-        let mut next = move || {
-            // SplitMix64: tiny, deterministic, good enough for weights.
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut state = seed ^ splitmix::GAMMA;
+        // SplitMix64: tiny, deterministic, good enough for weights.
+        let mut next = move || splitmix::unit(splitmix::next(&mut state)) * 2.0 - 1.0;
         for d in &mut p.gating {
             let scale = (6.0 / (d.inputs + d.outputs) as f32).sqrt();
             d.weight.iter_mut().for_each(|w| *w = next() * scale);

@@ -1,4 +1,9 @@
-/// A small deterministic generator (SplitMix64): training must be exactly
+//! The trainer's random source: `mann_core`'s SplitMix64 with the
+//! distributions training draws (uniform, normal, index, shuffle).
+
+use mann_core::splitmix;
+
+/// A small deterministic generator ([`splitmix`]): training must be exactly
 /// reproducible from a seed, including after `--resume`, so its whole state
 /// is one `u64` that goes into the checkpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -11,15 +16,11 @@ impl Rng {
         Self { state: seed ^ 0x6A09_E667_F3BC_C909 }
     }
     pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        splitmix::next(&mut self.state)
     }
     /// Uniform in [0, 1).
     pub fn uniform(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+        splitmix::unit(self.next_u64())
     }
     /// Standard normal (Box–Muller).
     pub fn normal(&mut self) -> f32 {

@@ -1,13 +1,16 @@
-//! A small deterministic random source (SplitMix64) and smooth noise, so a
-//! take depends on its seed alone, on every platform.
+//! A small deterministic random source (`mann_core`'s SplitMix64, with the
+//! draws a take makes) and smooth noise, so a take depends on its seed
+//! alone, on every platform.
 
-/// SplitMix64: fast, and good enough for choosing a dog's next move.
+use mann_core::splitmix;
+
+/// SplitMix64 ([`splitmix`]): fast, and good enough for choosing a dog's next move.
 #[derive(Debug, Clone)]
 pub struct Rng(u64);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Rng(seed ^ 0x9E37_79B9_7F4A_7C15)
+        Rng(seed ^ splitmix::GAMMA)
     }
 
     /// An independent stream for item `index` of a seed (clip `index` of a corpus).
@@ -18,16 +21,12 @@ impl Rng {
     }
 
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        splitmix::next(&mut self.0)
     }
 
     /// Uniform in [0, 1).
     pub fn unit(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+        splitmix::unit(self.next_u64())
     }
 
     pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
