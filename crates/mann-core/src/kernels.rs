@@ -454,7 +454,7 @@ mod portable {
 }
 
 #[cfg(target_arch = "x86_64")]
-mod x86 {
+pub(crate) mod x86 {
     use super::{CHUNK, PANEL};
     use std::arch::x86_64::*;
 
@@ -853,9 +853,19 @@ mod x86 {
         }
     }
 
+    /// The sum of a vector's 8 lanes, ((0+4) + (2+6)) + ((1+5) + (3+7)), for
+    /// this crate's and `mann-train`'s AVX2 kernels (one home: both sum
+    /// their dot products in this order).
+    ///
+    /// Enabled for AVX2 and FMA, the features both crates' AVX2 kernels
+    /// share, so that it inlines into either. A safe function: code compiled
+    /// with those features calls it as it is; other code must first know
+    /// the CPU has them (`Kernel::Avx2.is_available()`) and call it in an
+    /// `unsafe` block that says so.
+    #[doc(hidden)]
     #[inline]
-    #[target_feature(enable = "avx2,fma,f16c")]
-    fn hsum(v: __m256) -> f32 {
+    #[target_feature(enable = "avx2,fma")]
+    pub fn hsum(v: __m256) -> f32 {
         let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
         let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
         let s = _mm_add_ss(s, _mm_shuffle_ps::<0b01>(s, s));

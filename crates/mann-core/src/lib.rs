@@ -58,6 +58,10 @@ pub use config::{
 };
 pub use error::{ModelError, ParamsError, ShapeError};
 pub use kernels::Kernel;
+// For mann-train's AVX2 kernels: one horizontal sum for both crates.
+#[cfg(target_arch = "x86_64")]
+#[doc(hidden)]
+pub use kernels::x86::hsum;
 pub use network::{ChunkTask, CrowdEvaluator, KernelUnavailable, Mann, Precision, Scratch};
 pub use params::{DenseParams, ExpertParams, MAX_ABS_VALUE, MIN_STD, MannParameters, ModelInfo};
 

@@ -444,21 +444,14 @@ mod avx512 {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
+    // The horizontal sum is mann-core's, so both crates sum lanes in one order.
+    use mann_core::hsum;
     use std::arch::x86_64::*;
 
     /// The one rule of `mann_core::cpu`, `MANN_KERNEL` included (the AVX2
     /// set has F16C too, which these kernels do not use).
     pub(super) fn available() -> bool {
         mann_core::Kernel::Avx2.is_available()
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx2,fma")]
-    fn hsum(v: __m256) -> f32 {
-        let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
-        let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
-        let s = _mm_add_ss(s, _mm_shuffle_ps::<0b01>(s, s));
-        _mm_cvtss_f32(s)
     }
 
     /// # Safety
