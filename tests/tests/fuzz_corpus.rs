@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use mann_core::{MannConfig, MannParameters, Precision, io};
+use mann_core::{MannParameters, Precision, io};
 use motion::{BvhExport, BvhImport};
 
 fn put(dir: &Path, name: &str, bytes: &[u8]) {
@@ -56,15 +56,7 @@ fn write_fuzz_corpus() {
     put(&c("gltf"), "dog.glb", &std::fs::read(repo.join("assets/dog.glb")).unwrap());
 
     // Models: small random ones in both precisions, and as an AI4Animation folder.
-    let config = MannConfig {
-        inputs: 8,
-        outputs: 5,
-        hidden: 4,
-        experts: 2,
-        gating_hidden: 3,
-        gating_indices: vec![0, 3],
-        kind: mann_core::ModelKind::Mann,
-    };
+    let config = test_support::small_mann_config();
     let p = MannParameters::random(config.clone(), 5);
     let tmp = tempfile::tempdir().unwrap();
     for (name, precision) in [("f32.safetensors", Precision::F32), ("f16.safetensors", Precision::F16)] {
@@ -121,7 +113,7 @@ fn write_fuzz_corpus() {
         mann_train::ClipRows { name: "b".into(), rows: 5..12 },
     ];
     let d = mann_train::Dataset { inputs: 4, outputs: 3, x, y, clips, phase: None };
-    let cfg = mann_train::TrainConfig { epochs: 3, ..mann_tests::tiny_train_config() };
+    let cfg = mann_train::TrainConfig { epochs: 3, ..mann_train::TrainConfig::tiny() };
     let mut t = mann_train::Trainer::new(cfg, &d).unwrap();
     t.train(Some(3), &AtomicBool::new(false), |_| {}, |_| Ok(())).unwrap();
     let ck = tmp.path().join("c.safetensors");

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use mann_core::{MannConfig, MannParameters, Precision, io};
+use mann_core::{MannParameters, Precision, io};
 use mann_tests::mutate::{Rng, mutate_bytes, mutate_json, run_cases};
 use motion::{BvhExport, BvhImport, Clip, RigMap};
 
@@ -107,18 +107,6 @@ fn rig_map_mutations_never_panic() {
     }
 }
 
-fn small_config() -> MannConfig {
-    MannConfig {
-        inputs: 8,
-        outputs: 5,
-        hidden: 4,
-        experts: 2,
-        gating_hidden: 3,
-        gating_indices: vec![0, 3],
-        kind: mann_core::ModelKind::Mann,
-    }
-}
-
 /// Safetensors: the JSON header (sizes are strings in its metadata) mutated
 /// as JSON, then the whole file as bytes.
 fn safetensors_cases(seeds: &[Vec<u8>], n: usize, seed: u64) -> Vec<Vec<u8>> {
@@ -151,7 +139,7 @@ fn safetensors_cases(seeds: &[Vec<u8>], n: usize, seed: u64) -> Vec<Vec<u8>> {
 #[test]
 fn model_file_mutations_never_panic() {
     let dir = tempfile::tempdir().unwrap();
-    let p = MannParameters::random(small_config(), 5);
+    let p = MannParameters::random(test_support::small_mann_config(), 5);
     let mut seeds = Vec::new();
     for (name, precision) in [("f32.safetensors", Precision::F32), ("f16.safetensors", Precision::F16)] {
         io::save_safetensors(&p, &dir.path().join(name), precision).unwrap();
@@ -210,7 +198,7 @@ fn ai4animation_folder_mutations_never_panic() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("trained");
     std::fs::create_dir(&dir).unwrap();
-    let p = MannParameters::random(small_config(), 6);
+    let p = MannParameters::random(test_support::small_mann_config(), 6);
     write_ai4animation(&p, &dir);
     assert_eq!(io::load_ai4animation(&dir, None).unwrap().experts, p.experts, "the seed folder loads");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
@@ -418,7 +406,7 @@ fn dataset_manifest_mutations_never_panic() {
         write(&dir.join("manifest.json"), c);
         match mann_train::Dataset::load(&dir) {
             Ok((data, _)) => {
-                let _ = mann_train::Trainer::new(mann_tests::tiny_train_config(), &data);
+                let _ = mann_train::Trainer::new(mann_train::TrainConfig::tiny(), &data);
                 true
             }
             Err(_) => false,
@@ -435,7 +423,7 @@ fn checkpoint_mutations_never_panic() {
     write_dataset(&dir);
     let (data, _) = mann_train::Dataset::load(&dir).unwrap();
     let mut t =
-        mann_train::Trainer::new(mann_train::TrainConfig { epochs: 3, ..mann_tests::tiny_train_config() }, &data)
+        mann_train::Trainer::new(mann_train::TrainConfig { epochs: 3, ..mann_train::TrainConfig::tiny() }, &data)
             .unwrap();
     let never = AtomicBool::new(false);
     t.train(Some(3), &never, |_| {}, |_| Ok(())).unwrap();

@@ -18,7 +18,7 @@ fn worst_relative(a: &[f32], b: &[f32]) -> f32 {
 
 #[test]
 fn ai4animation_reference_outputs_match() {
-    let Some(shared) = mann_tests::shared_data("ai4animation_reference_outputs_match") else { return };
+    let Some(shared) = test_support::shared_data("ai4animation_reference_outputs_match") else { return };
     let dir = shared.join("mann-reference/ai4animation-k4-h64");
     let p = load_ai4animation(&dir, None).unwrap();
     let c = p.config.clone();

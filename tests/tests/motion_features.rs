@@ -26,7 +26,7 @@ fn gating_indices_select_speed_actions_and_paw_velocities() {
 
 #[test]
 fn real_mann_dog_rows_have_the_networks_width() {
-    let Some(data) = mann_tests::shared_data("real_mann_dog_rows_have_the_networks_width") else { return };
+    let Some(data) = test_support::shared_data("real_mann_dog_rows_have_the_networks_width") else { return };
     let clip = read_bvh(&data.join("mocap/mann-dog/D1_004_KAN01_001.bvh"), &BvhImport::mann_dog()).unwrap();
     let kin = clip.kinematics();
     let root = RootTrajectory::from_kinematics(&kin);
@@ -46,7 +46,7 @@ fn real_rows_drive_the_reference_network_and_decode() {
     use mann_core::io::load_ai4animation;
     use mann_core::{Mann, Precision};
     use motion::features::{OUTPUT_DIM, decode_output};
-    let Some(data) = mann_tests::shared_data("real_rows_drive_the_reference_network_and_decode") else { return };
+    let Some(data) = test_support::shared_data("real_rows_drive_the_reference_network_and_decode") else { return };
     let params = load_ai4animation(&data.join("mann-reference/ai4animation-k4-h64"), None).unwrap();
     let net = Mann::new(&params, Precision::F32).unwrap();
     let clip = read_bvh(&data.join("mocap/mann-dog/D1_004_KAN01_001.bvh"), &BvhImport::mann_dog()).unwrap();

@@ -12,7 +12,7 @@ use render_common::*;
 use renderer::{Model, Pose, PoseBinding};
 
 fn shared_dog() -> Option<Model> {
-    let dir = mann_tests::shared_data("render_shared_dog")?;
+    let dir = test_support::shared_data("render_shared_dog")?;
     Some(Model::load(dir.join("characters/Dog.glb")).expect("load Dog.glb"))
 }
 

@@ -293,7 +293,8 @@ mod tests {
 
     #[test]
     fn dataset_rows_match_the_features_and_respect_clip_boundaries() {
-        let Some(data) = mann_tests::shared_data("dataset_rows_match_the_features_and_respect_clip_boundaries") else {
+        let Some(data) = test_support::shared_data("dataset_rows_match_the_features_and_respect_clip_boundaries")
+        else {
             return;
         };
         let dir = tempfile::tempdir().unwrap();

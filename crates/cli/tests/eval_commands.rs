@@ -21,7 +21,7 @@ fn json(path: &std::path::Path) -> serde_json::Value {
 
 #[test]
 fn eval_runs_its_built_in_scripts_from_any_folder_and_scripts_overrides_them() {
-    let Some(shared) = mann_tests::shared_data("eval_runs_its_built_in_scripts_from_any_folder") else { return };
+    let Some(shared) = test_support::shared_data("eval_runs_its_built_in_scripts_from_any_folder") else { return };
     let model = shared.join("mann-reference/ai4animation-k4-h64");
     let tmp = tempfile::tempdir().unwrap();
     let quick = ["--long-run-s", "2", "--corpus-minutes", "0.3"];

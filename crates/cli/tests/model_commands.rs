@@ -12,7 +12,7 @@ fn read_f32(path: &std::path::Path) -> Vec<f32> {
 
 #[test]
 fn import_then_predict_reproduces_the_reference() {
-    let Some(shared) = mann_tests::shared_data("import_then_predict_reproduces_the_reference") else { return };
+    let Some(shared) = test_support::shared_data("import_then_predict_reproduces_the_reference") else { return };
     let src = shared.join("mann-reference/ai4animation-k4-h64");
     let tmp = tempfile::tempdir().unwrap();
     let model = tmp.path().join("ref.safetensors");

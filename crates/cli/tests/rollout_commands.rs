@@ -11,7 +11,7 @@ use motion::MANN_JOINTS as JOINTS;
 
 #[test]
 fn rollout_writes_one_row_per_frame_with_the_documented_header() {
-    let Some(shared) = mann_tests::shared_data("rollout_writes_one_row_per_frame_with_the_documented_header") else {
+    let Some(shared) = test_support::shared_data("rollout_writes_one_row_per_frame_with_the_documented_header") else {
         return;
     };
     let model = shared.join("mann-reference/ai4animation-k4-h64");

@@ -26,11 +26,7 @@ fn rollout(dir: &Path, extra: &[&str]) -> Result<Vec<String>, String> {
 }
 
 fn model_missing() -> bool {
-    let missing = !controller::default_model_path().exists();
-    if missing {
-        eprintln!("skipped: no built-in model at {}", controller::default_model_path().display());
-    }
-    missing
+    test_support::built_in_model(controller::default_model_path()).is_none()
 }
 
 #[test]

@@ -8,7 +8,7 @@ fn mann() -> Command {
 
 #[test]
 fn a_small_model_trained_on_real_clips_beats_the_mean() {
-    let Some(shared) = mann_tests::shared_data("a_small_model_trained_on_real_clips_beats_the_mean") else { return };
+    let Some(shared) = test_support::shared_data("a_small_model_trained_on_real_clips_beats_the_mean") else { return };
     let tmp = tempfile::tempdir().unwrap();
     let (ds, model) = (tmp.path().join("ds"), tmp.path().join("out/dog.safetensors"));
     let mocap = shared.join("mocap");
@@ -64,7 +64,7 @@ fn a_small_model_trained_on_real_clips_beats_the_mean() {
 
 #[test]
 fn train_bench_prints_samples_per_second() {
-    let Some(shared) = mann_tests::shared_data("train_bench_prints_samples_per_second") else { return };
+    let Some(shared) = test_support::shared_data("train_bench_prints_samples_per_second") else { return };
     let tmp = tempfile::tempdir().unwrap();
     let ds = tmp.path().join("ds");
     let clip = shared.join("mocap/mann-dog/D1_001_KAN01_001.bvh");

@@ -2,8 +2,6 @@
 //! weights, same schema): sizes, errors, finiteness, determinism, the
 //! reference parameter folder.
 
-use std::path::PathBuf;
-
 use controller::{Action, Character, CharacterOptions, ControlSignal, ControllerError, Gait};
 use glam::Vec2;
 use mann_core::{Mann, MannConfig, MannParameters, Precision};
@@ -169,14 +167,8 @@ fn ik_and_bone_length_switches_change_only_the_display() {
 
 #[test]
 fn runs_the_ai4animation_reference_folder() {
-    let Some(root) = std::env::var_os("MANN_SHARED_DATA") else {
-        if std::env::var_os("CI").is_some() {
-            panic!("MANN_SHARED_DATA is not set");
-        }
-        eprintln!("skipped: MANN_SHARED_DATA is not set");
-        return;
-    };
-    let dir = PathBuf::from(root).join("mann-reference/ai4animation-k4-h64");
+    let Some(root) = test_support::shared_data("runs_the_ai4animation_reference_folder") else { return };
+    let dir = root.join("mann-reference/ai4animation-k4-h64");
     let mut c = Character::load(&dir, CharacterOptions::default()).unwrap();
     assert_eq!(c.gating_weights().len(), 4);
     let s = ControlSignal { move_dir: Vec2::Y, turn: 0.0, gait: Gait::Trot, action: None };

@@ -194,11 +194,7 @@ fn a_paw_skimming_the_ground_fast_does_not_touch_down() {
 
 #[test]
 fn the_built_in_model_plants_its_paws_at_a_walk() {
-    let path = controller::default_model_path();
-    if !path.exists() {
-        eprintln!("skipped: no built-in model at {}", path.display());
-        return;
-    }
+    let Some(path) = test_support::built_in_model(controller::default_model_path()) else { return };
     let mut c = Character::load(&path, CharacterOptions::default()).expect("the built-in model loads");
     let walk = ControlSignal { move_dir: Vec2::Y, gait: Gait::Walk, ..ControlSignal::IDLE };
     // 2 s to settle into the walk, then 4 s measured.

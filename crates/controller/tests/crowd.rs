@@ -17,11 +17,7 @@ fn small_model(seed: u64) -> Arc<Mann> {
 
 /// The built-in (trained) model, if present.
 fn built_in() -> Option<Arc<Mann>> {
-    let path = controller::default_model_path();
-    if !path.exists() {
-        eprintln!("skipped: no built-in model at {}", path.display());
-        return None;
-    }
+    let path = test_support::built_in_model(controller::default_model_path())?;
     let params = mann_core::io::load_model(&path).expect("the built-in model loads");
     Some(Arc::new(Mann::new(&params, Precision::F32).unwrap()))
 }

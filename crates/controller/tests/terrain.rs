@@ -13,17 +13,7 @@ use motion::skeleton::mann;
 use terrain::BuiltIn;
 
 fn model_path() -> Option<PathBuf> {
-    let builtin = controller::default_model_path();
-    if builtin.exists() {
-        return Some(builtin);
-    }
-    match std::env::var_os("MANN_MODEL") {
-        Some(p) => Some(PathBuf::from(p)),
-        None => {
-            eprintln!("skipped: no trained model (assets/models/dog.safetensors missing, MANN_MODEL not set)");
-            None
-        }
-    }
+    test_support::model_path(controller::default_model_path())
 }
 
 fn character(terrain: Option<Arc<Terrain>>) -> Option<Character> {

@@ -8,17 +8,7 @@ use controller::{Action, Character, CharacterOptions, ControlSignal, Gait};
 use glam::{Vec2, Vec3};
 
 fn model_path() -> Option<PathBuf> {
-    let builtin = controller::default_model_path();
-    if builtin.exists() {
-        return Some(builtin);
-    }
-    match std::env::var_os("MANN_MODEL") {
-        Some(p) => Some(PathBuf::from(p)),
-        None => {
-            eprintln!("skipped: no trained model (assets/models/dog.safetensors missing, MANN_MODEL not set)");
-            None
-        }
-    }
+    test_support::model_path(controller::default_model_path())
 }
 
 fn character(ik: bool) -> Option<Character> {

@@ -60,6 +60,23 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// A tiny network (2 experts of 4 hidden units, gated by inputs 0 and
+    /// 2; one epoch of batches of 4) for the tests and fuzz targets that
+    /// check files and errors, not learning.
+    #[doc(hidden)]
+    pub fn tiny() -> Self {
+        Self {
+            experts: 2,
+            hidden: 4,
+            gating_hidden: 3,
+            gating_indices: vec![0, 2],
+            epochs: 1,
+            batch_size: 4,
+            validation_fraction: 0.3,
+            ..Default::default()
+        }
+    }
+
     /// Sizes at least 1, probabilities and optimiser constants in range (a
     /// checkpoint's copy is checked too: its text could say anything).
     pub fn validate(&self) -> Result<(), TrainError> {

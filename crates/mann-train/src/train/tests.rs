@@ -16,16 +16,7 @@ fn toy() -> Dataset {
 }
 
 fn config() -> TrainConfig {
-    TrainConfig {
-        experts: 2,
-        hidden: 4,
-        gating_hidden: 3,
-        gating_indices: vec![0, 2],
-        epochs: 2,
-        batch_size: 8,
-        validation_fraction: 0.3,
-        ..Default::default()
-    }
+    TrainConfig { epochs: 2, batch_size: 8, ..TrainConfig::tiny() }
 }
 
 #[test]

@@ -1,26 +1,11 @@
 //! Helpers for the motion crate's tests.
 #![allow(dead_code)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use motion::{BvhImport, Clip, RigMap, read_bvh, retarget};
 
-/// The shared real-data folder (`MANN_SHARED_DATA`), or `None` after saying
-/// the test is skipped. In CI a missing folder fails the test.
-pub fn shared_data(test: &str) -> Option<PathBuf> {
-    match std::env::var_os("MANN_SHARED_DATA") {
-        Some(dir) => {
-            let dir = PathBuf::from(dir);
-            assert!(dir.is_dir(), "MANN_SHARED_DATA={} is not a folder", dir.display());
-            Some(dir)
-        }
-        None => {
-            assert!(std::env::var_os("CI").is_none(), "{test}: MANN_SHARED_DATA is not set, but CI must run it");
-            eprintln!("{test}: skipped (set MANN_SHARED_DATA to the shared data folder to run it)");
-            None
-        }
-    }
-}
+pub use test_support::shared_data;
 
 pub const MANN_CLIPS: [&str; 4] = ["D1_001_KAN01_001", "D1_003_KAN01_001", "D1_004_KAN01_001", "D1_005_KAN01_001"];
 pub const LABRADOR_CLIPS: [&str; 7] = [
