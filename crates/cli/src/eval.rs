@@ -9,52 +9,14 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use clap::Args as ClapArgs;
 use controller::{Action, Character, CharacterOptions, ControlSignal, FPS, Gait, Script};
 use glam::{Vec2, Vec3};
 use motion::{ActionWeights, MANN_JOINTS, PawPenetration, PawSlip, RootFrame};
 use serde_json::{Value, json};
 
+pub use crate::eval_setup::Args;
+use crate::eval_setup::{fmt, read_scripts, segments};
 use crate::stances::{self, GaitTable};
-use crate::terrain::TerrainArgs;
-
-#[derive(ClapArgs, Debug)]
-pub struct Args {
-    /// Models to evaluate (files or AI4Animation folders; repeatable) [default: $MANN_MODEL, else the built-in dog model].
-    #[arg(long)]
-    pub model: Vec<PathBuf>,
-    /// Folder of evaluation scripts [default: the built-in copies of assets/scripts/eval].
-    #[arg(long)]
-    pub scripts: Option<PathBuf>,
-    /// Real key poses [default: $MANN_SHARED_DATA/poses/reference-poses.json].
-    #[arg(long)]
-    pub reference_poses: Option<PathBuf>,
-    /// Length of the random-input stability run, seconds.
-    #[arg(long, default_value_t = 600.0)]
-    pub long_run_s: f32,
-    /// Minutes of the generator's corpus (the takes `mann synth --seed S` writes first) whose stances are measured beside the network's.
-    #[arg(long, default_value_t = 10.0)]
-    pub corpus_minutes: f32,
-    /// Seed of that corpus (the built-in model's is 1).
-    #[arg(long, default_value_t = 1)]
-    pub corpus_seed: u64,
-    /// Also write the results as JSON.
-    #[arg(short, long)]
-    pub output: Option<PathBuf>,
-    /// Measure on this ground instead (paws against the surface, hips
-    /// height and slip against flat ground, pitch on ramps): runs the
-    /// terrain scripts on it and on flat ground.
-    #[command(flatten)]
-    pub terrain: TerrainArgs,
-    /// Folder of the terrain scripts [default: the built-in copies of assets/scripts/eval/terrain].
-    #[arg(long, requires = "terrain")]
-    pub terrain_scripts: Option<PathBuf>,
-    /// Weight of the predicted joint positions in the network's pose state
-    /// (0: integrate the predicted velocities only, 1: take the predicted
-    /// positions; the controller's default 0.5 is the original's).
-    #[arg(long, default_value_t = controller::constants::POSE_BLEND, conflicts_with = "terrain")]
-    pub pose_blend: f32,
-}
 
 /// One frame of a rollout.
 #[derive(Clone)]
@@ -169,20 +131,6 @@ fn read_reference_poses(path: &Path) -> anyhow::Result<BTreeMap<String, Pose>> {
 fn pose_distance(f: &Frame, reference: &Pose) -> f32 {
     let sum: f32 = f.joints.iter().zip(reference).map(|(j, r)| (f.root.point_to_local(*j) - *r).length()).sum();
     sum / 27.0
-}
-
-/// Segments of a rollout: one per script command, as frame ranges.
-fn segments(script: &Script, frames: usize) -> Vec<(usize, usize, ControlSignal)> {
-    let cmds = script.commands();
-    cmds.iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let start = (c.at_s * FPS).round() as usize;
-            let end = cmds.get(i + 1).map(|n| (n.at_s * FPS).round() as usize).unwrap_or(frames);
-            (start.min(frames), end.min(frames), c.signal)
-        })
-        .filter(|(s, e, _)| e > s)
-        .collect()
 }
 
 /// A deterministic random control sequence: a new command every 1–4 s.
@@ -457,13 +405,6 @@ fn evaluate_model(
     }))
 }
 
-fn fmt(v: &Value, digits: usize) -> String {
-    match v.as_f64() {
-        Some(x) if x.is_finite() => format!("{x:.digits$}"),
-        _ => "—".into(),
-    }
-}
-
 fn markdown(r: &Value) -> String {
     let mut s = String::new();
     let g = |p: &str| r.pointer(p).cloned().unwrap_or(Value::Null);
@@ -596,11 +537,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             None
         }
     };
-    let models: Vec<_> = if a.model.is_empty() {
-        vec![crate::assets::model_source(None)]
-    } else {
-        a.model.iter().map(|m| crate::assets::model_source(Some(m))).collect()
-    };
+    let models = a.model_sources();
     tracing::info!("measuring the stances of {} min of generated takes (seed {})", a.corpus_minutes, a.corpus_seed);
     let corpus = stances::default_corpus_table(a.corpus_minutes, a.corpus_seed).to_json();
     let mut results = Vec::new();
@@ -623,37 +560,4 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
     }
     Ok(())
-}
-
-/// The `*.json` control scripts of `dir`, by file stem in name order;
-/// without `dir`, the copies built into the binary (`mann_builtin`), so an
-/// installed `mann eval` runs from any folder. Also says where they came from.
-pub(crate) fn read_scripts(
-    dir: Option<&Path>,
-    built_in: &mann_builtin::EmbeddedScripts,
-) -> anyhow::Result<(Vec<(String, Script)>, String)> {
-    let Some(dir) = dir else {
-        let mut scripts = Vec::new();
-        for (name, text) in built_in.scripts {
-            let script = Script::from_json_str(text)
-                .with_context(|| format!("the built-in script {}/{name}.json", built_in.folder))?;
-            scripts.push((name.to_string(), script));
-        }
-        return Ok((scripts, built_in.to_string()));
-    };
-    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read the script folder {}", dir.display()))?;
-    let mut paths: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    paths.sort();
-    let mut scripts = Vec::new();
-    for p in paths {
-        let name = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        scripts.push((name, Script::read(&p)?));
-    }
-    if scripts.is_empty() {
-        bail!("{}: no *.json scripts", dir.display());
-    }
-    Ok((scripts, dir.display().to_string()))
 }

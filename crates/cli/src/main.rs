@@ -9,6 +9,7 @@ mod bench;
 mod crowd;
 mod dataset;
 mod eval;
+mod eval_setup;
 mod export_onnx;
 mod labels;
 mod make_dog;

@@ -16,14 +16,14 @@
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
-use controller::{Character, CharacterOptions, ControlSignal, FPS, Script, Terrain};
+use controller::{Character, CharacterOptions, FPS, Script, Terrain};
 use glam::Vec3;
 use motion::PawSlip;
 use motion::skeleton::mann;
 use motion::stances::percentile;
 use serde_json::{Value, json};
 
-use crate::eval::Args;
+use crate::eval_setup::{Args, fmt, read_scripts, segments};
 
 /// Paws on ground steeper than this count as on a slope (degrees).
 const SLOPE_DEG: f32 = 5.0;
@@ -49,20 +49,6 @@ fn rollout(c: &mut Character, script: &Script) -> Run {
         contacts.push(c.contacts());
     }
     Run { poses, contacts }
-}
-
-/// The script's commands as frame ranges with their signals.
-fn segments(script: &Script, frames: usize) -> Vec<(usize, usize, ControlSignal)> {
-    let cmds = script.commands();
-    cmds.iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let start = ((c.at_s * FPS).round() as usize).min(frames);
-            let end = cmds.get(i + 1).map_or(frames, |n| ((n.at_s * FPS).round() as usize).min(frames));
-            (start, end, c.signal)
-        })
-        .filter(|(s, e, _)| e > s)
-        .collect()
 }
 
 /// Planted paw-frames of a flat run: low by `motion::stances`' rule within
@@ -272,13 +258,6 @@ fn evaluate_model(
     }))
 }
 
-fn fmt(v: &Value, digits: usize) -> String {
-    match v.as_f64() {
-        Some(x) if x.is_finite() => format!("{x:.digits$}"),
-        _ => "—".into(),
-    }
-}
-
 fn markdown(r: &Value, terrain: &str) -> String {
     let g = |v: &Value, p: &str| v.pointer(p).cloned().unwrap_or(Value::Null);
     let mut s = format!(
@@ -362,12 +341,8 @@ fn markdown(r: &Value, terrain: &str) -> String {
 /// The terrain evaluation (`mann eval --terrain …`).
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let Some(terrain) = a.terrain.load()? else { bail!("--terrain: no terrain given") };
-    let (scripts, from) = crate::eval::read_scripts(a.terrain_scripts.as_deref(), &mann_builtin::TERRAIN_EVAL_SCRIPTS)?;
-    let models: Vec<_> = if a.model.is_empty() {
-        vec![crate::assets::model_source(None)]
-    } else {
-        a.model.iter().map(|m| crate::assets::model_source(Some(m))).collect()
-    };
+    let (scripts, from) = read_scripts(a.terrain_scripts.as_deref(), &mann_builtin::TERRAIN_EVAL_SCRIPTS)?;
+    let models = a.model_sources();
     let mut results = Vec::new();
     for m in &models {
         tracing::info!("evaluating {} on {} with {} scripts from {from}", m, a.terrain.describe(), scripts.len());
