@@ -41,7 +41,7 @@ pub struct Rng(quadruped_synth::rng::Rng);
 impl Rng {
     pub fn new(seed: u64) -> Self {
         // The generator's SplitMix64, started where this mutator's stream always started.
-        Rng(quadruped_synth::rng::Rng::new(seed ^ 0x5DEE_CE66_D1A4_F87B ^ mann_core::splitmix::GAMMA))
+        Rng(quadruped_synth::rng::Rng::new(seed ^ 0x5DEE_CE66_D1A4_F87B ^ splitmix::GAMMA))
     }
     pub fn next_u64(&mut self) -> u64 {
         self.0.next_u64()

@@ -49,7 +49,6 @@ mod network;
 mod params;
 mod pool;
 mod split;
-pub mod splitmix;
 
 #[cfg(feature = "ndarray")]
 pub use array::ArrayError;

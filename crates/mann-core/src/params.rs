@@ -4,7 +4,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::splitmix;
 use crate::{MannConfig, ModelError, ModelKind, ParamsError, ShapeError};
 
 /// Largest magnitude a weight, bias or mean may have. Trained networks stay

@@ -1,7 +1,5 @@
-//! The trainer's random source: `mann_core`'s SplitMix64 with the
+//! The trainer's random source: the `splitmix` crate's SplitMix64 with the
 //! distributions training draws (uniform, normal, index, shuffle).
-
-use mann_core::splitmix;
 
 /// A small deterministic generator ([`splitmix`]): training must be exactly
 /// reproducible from a seed, including after `--resume`, so its whole state

@@ -1,8 +1,6 @@
-//! A small deterministic random source (`mann_core`'s SplitMix64, with the
-//! draws a take makes) and smooth noise, so a take depends on its seed
-//! alone, on every platform.
-
-use mann_core::splitmix;
+//! A small deterministic random source (the `splitmix` crate's SplitMix64,
+//! with the draws a take makes) and smooth noise, so a take depends on its
+//! seed alone, on every platform.
 
 /// SplitMix64 ([`splitmix`]): fast, and good enough for choosing a dog's next move.
 #[derive(Debug, Clone)]

@@ -1,11 +1,16 @@
-//! SplitMix64 (Steele, Lea & Flood 2014), the project's one deterministic
-//! random generator: its whole state is one `u64`, so a run depends on its
-//! seed alone, on every platform. The weights of [`MannParameters::random`],
-//! the trainer's shuffles, masks and initial weights (`mann_train::Rng`)
-//! and the synthesiser's takes (`quadruped_synth::rng::Rng`) all step it;
-//! each of those keeps its own seeding and distributions on top.
+//! `splitmix`: SplitMix64 (Steele, Lea & Flood 2014), the project's one
+//! deterministic random generator: its whole state is one `u64`, so a run
+//! depends on its seed alone, on every platform. The weights of
+//! `mann_core::MannParameters::random`, the trainer's shuffles, masks and
+//! initial weights (`mann_train::Rng`) and the synthesiser's takes
+//! (`quadruped_synth::rng::Rng`) all step it; each of those keeps its own
+//! seeding and distributions on top.
 //!
-//! [`MannParameters::random`]: crate::MannParameters::random
+//! ```
+//! let mut state = 7;
+//! let u = splitmix::unit(splitmix::next(&mut state));
+//! assert!((0.0..1.0).contains(&u));
+//! ```
 
 /// The generator's increment (2⁶⁴ / φ, odd); also what some seeds are mixed with.
 pub const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
