@@ -134,6 +134,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "camera_pitch_rad": app.camera.camera.pitch_rad,
             "terrain": app.panels.terrain.current.label(),
             "render_settings": format!("{:?}", app.panels.view.render),
+            // The last frame's dogs by level of detail and their triangles.
+            "last_frame": app.gfx.as_ref().map(|g| {
+                let f = g.frame_stats();
+                serde_json::json!({"drawn": f.drawn, "reduced": f.lod - f.coarse, "coarse": f.coarse, "triangles": f.triangles, "shadow_casters": f.shadow_casters})
+            }),
         });
         println!("{summary}");
     }
@@ -199,8 +204,15 @@ impl App {
     pub fn open(&mut self, window: platform::WindowHandle, display: platform::DisplayHandle) -> anyhow::Result<usize> {
         let character = self.pending_character.take().context("the character was already uploaded")?;
         let c = self.sim.character();
-        let mut gfx =
-            Gfx::new(window, display, character, c.joint_names(), c.standing_world_matrices(), self.args.quality)?;
+        let mut gfx = Gfx::new(
+            window,
+            display,
+            character,
+            c.joint_names(),
+            c.standing_world_matrices(),
+            self.args.quality,
+            self.args.triangle_budget,
+        )?;
         gfx.set_ground(self.sim.terrain().map(|t| t.as_ref()))?;
         self.panels.network.adapter = gfx.gpu.adapter_summary();
         let view = &mut self.panels.view;

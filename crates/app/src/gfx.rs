@@ -122,6 +122,30 @@ pub struct Gfx {
     clips: Vec<egui::Rect>,
 }
 
+/// The most dog triangles a frame draws (`--triangle-budget`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TriangleBudget {
+    /// [`SOFTWARE_TRIANGLE_BUDGET`] on a software rasteriser, none on a GPU.
+    Auto,
+    Off,
+    Triangles(u32),
+}
+
+/// Measured with 64 and 256 dogs on lavapipe (docs/performance.md): about
+/// two dogs at full detail and a few more at the reduced level, the rest
+/// coarse.
+pub const SOFTWARE_TRIANGLE_BUDGET: u32 = 40_000;
+
+impl TriangleBudget {
+    pub fn triangles(self, software: bool) -> Option<u32> {
+        match self {
+            TriangleBudget::Auto => software.then_some(SOFTWARE_TRIANGLE_BUDGET),
+            TriangleBudget::Off => None,
+            TriangleBudget::Triangles(n) => Some(n),
+        }
+    }
+}
+
 /// How often the panels are redrawn on a software rasteriser by default:
 /// the plots still move smoothly, and most frames only copy them.
 pub const SOFTWARE_PANEL_HZ: f32 = 10.0;
@@ -139,6 +163,7 @@ impl Gfx {
         joint_names: &[&str],
         standing: &[Mat4],
         quality: Quality,
+        triangle_budget: TriangleBudget,
     ) -> anyhow::Result<Gfx> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(display)));
@@ -175,6 +200,7 @@ impl Gfx {
         };
         tracing::info!(?settings, note = %render_note, "render settings");
         let mut renderer = Renderer::with_settings(&gpu.device, &gpu.queue, &gpu.adapter, format, w, h, settings);
+        renderer.set_triangle_budget(triangle_budget.triangles(software));
         let egui_renderer = egui_wgpu::Renderer::new(&gpu.device, format, egui_wgpu::RendererOptions::default());
         let character = bind_character(&mut renderer, character, joint_names, standing)?;
         Ok(Gfx {
@@ -245,6 +271,11 @@ impl Gfx {
     }
 
     /// The render settings in force (see [`Renderer::settings`]).
+    /// What the renderer drew in the last frame.
+    pub fn frame_stats(&self) -> renderer::FrameStats {
+        self.renderer.stats()
+    }
+
     pub fn render_settings(&self) -> RenderSettings {
         self.renderer.settings()
     }

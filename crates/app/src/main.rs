@@ -49,6 +49,12 @@ pub struct Args {
     /// rasteriser, 0 on a GPU]. The View panel changes it live.
     #[arg(long, value_parser = parse_panel_hz)]
     pub panel_hz: Option<f32>,
+    /// The most dog triangles a frame draws: auto, off or a number. Nearest
+    /// first, each dog gets the finest level of detail that fits; auto is
+    /// SOFTWARE_TRIANGLE_BUDGET on a software rasteriser (whose vertex stage
+    /// runs on one thread) and off on a GPU.
+    #[arg(long, default_value = "auto", value_parser = parse_triangle_budget)]
+    pub triangle_budget: gfx::TriangleBudget,
     /// Storage precision of the network's expert weights: f32, or f16 (half
     /// the bytes to stream per step; the arithmetic stays f32).
     #[arg(long, default_value = "f32")]
@@ -101,6 +107,17 @@ fn parse_panel_hz(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(hz) if hz.is_finite() && (0.0..=240.0).contains(&hz) => Ok(hz),
         _ => Err(format!("panel rate '{s}' must be a number of redraws per second from 0 (every frame) to 240")),
+    }
+}
+
+fn parse_triangle_budget(s: &str) -> Result<gfx::TriangleBudget, String> {
+    match s {
+        "auto" => Ok(gfx::TriangleBudget::Auto),
+        "off" => Ok(gfx::TriangleBudget::Off),
+        n => match n.parse::<u32>() {
+            Ok(n) if n > 0 => Ok(gfx::TriangleBudget::Triangles(n)),
+            _ => Err(format!("triangle budget '{s}' must be auto, off or a positive number of triangles")),
+        },
     }
 }
 

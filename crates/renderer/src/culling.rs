@@ -10,23 +10,26 @@ use crate::frame::FrameData;
 use crate::instances::{BoundingSphere, FrameStats, Frustum, MAX_INSTANCES, palette_sphere};
 use crate::layouts::Layouts;
 use crate::mesh_kind::Alpha;
-use crate::upload::GpuModel;
+use crate::upload::{GpuModel, LEVELS};
 
 /// Where one [`ModelDraw`](crate::ModelDraw)'s instance lists are in the frame's instance
 /// buffer (each entry: the first palette slot of one instance).
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct DrawLists {
     /// Visible instances, front to back (opaque: near dogs hide far ones
-    /// before those are shaded): `full` at full detail, then `lod` small
-    /// enough on screen for the reduced level of detail.
+    /// before those are shaded), by level of detail: `levels[0]` at full
+    /// detail, then `levels[1]` small enough on screen for the reduced
+    /// level (or beyond the triangle budget), then `levels[2]` coarse
+    /// (beyond the budget at the reduced level too).
     pub visible: u32,
     pub visible_count: u32,
-    pub full: u32,
+    pub levels: [u32; LEVELS],
     /// The same, back to front (only for models with blended primitives).
     pub back_to_front: u32,
-    /// Instances inside the focus's shadow map's box, then inside the crowd's.
+    /// Instances inside the focus's shadow map's box, then inside the
+    /// crowd's, each by level of detail as the visible ones.
     pub shadow: [u32; 2],
-    pub shadow_count: [u32; 2],
+    pub shadow_levels: [[u32; LEVELS]; 2],
     /// The nearest visible instance's first palette slot.
     pub nearest: u32,
     /// Instances of this draw in the frame's sphere scratch.
@@ -53,10 +56,13 @@ pub(crate) struct InstanceBuffers {
     max_matrices: usize,
     lists: Vec<u32>,
     pub draws: Vec<DrawLists>,
-    /// (squared distance to the eye, first palette slot, reduced detail) of
-    /// visible instances.
-    order: Vec<(f32, u32, bool)>,
+    /// (squared distance to the eye, first palette slot, level of detail)
+    /// of visible instances.
+    order: Vec<(f32, u32, u8)>,
     spheres: Vec<BoundingSphere>,
+    /// The level each instance (as in `spheres`) is drawn at in the scene
+    /// pass; [`NOT_VISIBLE`] outside the view.
+    levels: Vec<u8>,
     clamp_warned: bool,
 }
 
@@ -68,15 +74,30 @@ pub(crate) struct CullView {
     /// Instances whose projected radius is below this draw the reduced
     /// level of detail; 0: never.
     pub lod_radius_px: f32,
+    /// The most character triangles the scene pass should draw: nearest
+    /// first, an instance takes the finest level that still fits (never
+    /// finer than its size allows, and at least the coarse one). `None`:
+    /// no budget, and no coarse level.
+    pub triangle_budget: Option<u32>,
 }
+
+/// An instance outside the camera's view (in [`InstanceBuffers`]' levels).
+const NOT_VISIBLE: u8 = u8::MAX;
 
 impl CullView {
     /// For a target `target_height` pixels high.
-    pub fn new(frame: &FrameData, view_proj: Mat4, target_height: u32, lod_radius_px: f32) -> CullView {
+    pub fn new(
+        frame: &FrameData,
+        view_proj: Mat4,
+        target_height: u32,
+        lod_radius_px: f32,
+        triangle_budget: Option<u32>,
+    ) -> CullView {
         CullView {
             frustum: Frustum::from_view_proj(view_proj),
             px_per_radian: frame.camera.proj.y_axis.y.abs() * target_height as f32 * 0.5,
             lod_radius_px,
+            triangle_budget,
         }
     }
 }
@@ -99,6 +120,7 @@ impl InstanceBuffers {
             draws: Vec::new(),
             order: Vec::new(),
             spheres: Vec::new(),
+            levels: Vec::new(),
             clamp_warned: false,
         }
     }
@@ -137,7 +159,9 @@ impl InstanceBuffers {
         self.draws.clear();
         self.lists.clear();
         self.spheres.clear();
+        self.levels.clear();
         let mut stats = FrameStats::default();
+        let mut budget_left = view.triangle_budget.unwrap_or(u32::MAX);
         let (mut matrices, mut budget) = (0usize, MAX_INSTANCES);
         for draw in frame.models {
             let Some(m) = models.get(draw.model.0) else {
@@ -180,11 +204,12 @@ impl InstanceBuffers {
                 // A palette that is not finite draws nothing.
                 let sphere = sphere.unwrap_or(BoundingSphere::new(Vec3::ZERO, f32::NEG_INFINITY));
                 self.spheres.push(sphere);
+                self.levels.push(NOT_VISIBLE);
                 if camera.intersects(&sphere) {
                     let slot = lists.base + (i * m.palette_len) as u32;
                     let d2 = (sphere.center - frame.camera.eye).length_squared();
                     let small = sphere.radius * px_per_radian < lod_px * d2.sqrt();
-                    self.order.push((d2, slot, small));
+                    self.order.push((d2, slot, small as u8));
                     let needs = (sphere.center - focus).length() + sphere.radius;
                     if needs <= reach {
                         stats.shadow_radius_m = stats.shadow_radius_m.max(needs);
@@ -192,13 +217,30 @@ impl InstanceBuffers {
                 }
             }
             self.order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            let triangles = m.level_triangles();
+            for o in self.order.iter_mut() {
+                let mut level = o.2 as usize;
+                while view.triangle_budget.is_some() && level + 1 < LEVELS && triangles[level] > budget_left {
+                    level += 1;
+                }
+                budget_left = budget_left.saturating_sub(triangles[level]);
+                stats.triangles += triangles[level];
+                o.2 = level as u8;
+            }
             lists.visible = self.lists.len() as u32;
             lists.visible_count = self.order.len() as u32;
             lists.nearest = self.order.first().map_or(lists.base, |o| o.1);
-            self.lists.extend(self.order.iter().filter(|o| !o.2).map(|o| o.1));
-            lists.full = self.lists.len() as u32 - lists.visible;
-            self.lists.extend(self.order.iter().filter(|o| o.2).map(|o| o.1));
-            stats.lod += lists.visible_count - lists.full;
+            for level in 0..LEVELS {
+                let before = self.lists.len();
+                self.lists.extend(self.order.iter().filter(|o| o.2 as usize == level).map(|o| o.1));
+                lists.levels[level] = (self.lists.len() - before) as u32;
+            }
+            for o in &self.order {
+                let instance = lists.spheres as usize + ((o.1 - lists.base) / lists.palette_len) as usize;
+                self.levels[instance] = o.2;
+            }
+            stats.lod += lists.visible_count - lists.levels[0];
+            stats.coarse += lists.levels[2];
             lists.back_to_front = lists.visible;
             if m.has_blend {
                 lists.back_to_front = self.lists.len() as u32;
@@ -211,19 +253,26 @@ impl InstanceBuffers {
     }
 
     /// Lists, per draw, the instances inside the box `light` of shadow map
-    /// `layer`; returns how many.
-    pub fn cull_shadow_casters(&mut self, light: &Frustum, layer: usize) -> u32 {
+    /// `layer`, by level of detail: each at `level` if given, else at its
+    /// scene level (the coarse level for those outside the view); returns
+    /// how many.
+    pub fn cull_shadow_casters(&mut self, light: &Frustum, layer: usize, level: Option<usize>) -> u32 {
         let mut casters = 0;
         for lists in self.draws.iter_mut() {
             lists.shadow[layer] = self.lists.len() as u32;
-            let spheres = &self.spheres[lists.spheres as usize..(lists.spheres + lists.instances) as usize];
-            for (i, sphere) in spheres.iter().enumerate() {
-                if light.intersects(sphere) {
-                    self.lists.push(lists.base + i as u32 * lists.palette_len);
+            let range = lists.spheres as usize..(lists.spheres + lists.instances) as usize;
+            let (spheres, levels) = (&self.spheres[range.clone()], &self.levels[range]);
+            for l in 0..LEVELS {
+                let before = self.lists.len();
+                for (i, (sphere, &seen)) in spheres.iter().zip(levels).enumerate() {
+                    let at = level.unwrap_or(if seen == NOT_VISIBLE { LEVELS - 1 } else { seen as usize });
+                    if at == l && light.intersects(sphere) {
+                        self.lists.push(lists.base + i as u32 * lists.palette_len);
+                    }
                 }
+                lists.shadow_levels[layer][l] = (self.lists.len() - before) as u32;
             }
-            lists.shadow_count[layer] = self.lists.len() as u32 - lists.shadow[layer];
-            casters += lists.shadow_count[layer];
+            casters += lists.shadow_levels[layer].iter().sum::<u32>();
         }
         casters
     }

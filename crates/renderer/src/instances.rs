@@ -31,8 +31,13 @@ pub struct FrameStats {
     pub instances: u32,
     /// Instances inside the camera's frustum: drawn in the scene pass.
     pub drawn: u32,
-    /// Of those, drawn at the reduced level of detail (small on screen).
+    /// Of those, drawn at a reduced level of detail (small on screen, or
+    /// beyond the triangle budget).
     pub lod: u32,
+    /// Of those, at the coarse level (beyond the triangle budget).
+    pub coarse: u32,
+    /// Character triangles drawn in the scene pass.
+    pub triangles: u32,
     /// Instances inside the shadow map's box: drawn in the shadow pass.
     pub shadow_casters: u32,
     /// Instances beyond the capacity, not drawn at all.

@@ -11,7 +11,7 @@ use crate::pipelines::Pipelines;
 use crate::settings::SkyStyle;
 use crate::targets::Targets;
 use crate::terrain_mesh::GpuTerrain;
-use crate::upload::GpuModel;
+use crate::upload::{GpuModel, GpuPrimitive, LEVELS};
 
 /// What the passes draw, all prepared for this frame: the instance lists
 /// and blend order culled and sorted, the uniform block, palettes and
@@ -32,8 +32,33 @@ pub(crate) struct Passes<'a> {
     /// cleared to (see `Renderer::set_visible_rect`).
     pub visible: Option<([u32; 4], wgpu::Color)>,
     pub sky: SkyStyle,
-    /// Whether the crowd's shadow map takes the reduced level of detail.
-    pub crowd_shadow_lod: bool,
+}
+
+/// Draws primitive `p` for the instances listed from `first` on, `counts`
+/// at each level of detail in turn, one call for each run of levels that
+/// resolve to the same mesh; returns the calls.
+fn draw_levels(pass: &mut wgpu::RenderPass<'_>, p: &GpuPrimitive, first: u32, counts: &[u32; LEVELS]) -> u32 {
+    let mut calls = 0;
+    let mut start = first;
+    let mut level = 0;
+    while level < LEVELS {
+        let mesh = p.resolve(level);
+        let mut end = start + counts[level];
+        level += 1;
+        while level < LEVELS && p.resolve(level) == mesh {
+            end += counts[level];
+            level += 1;
+        }
+        if end > start {
+            let (vertices, indices, index_count) = p.mesh(mesh);
+            pass.set_vertex_buffer(0, vertices.slice(..));
+            pass.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..index_count, 0, start..end);
+            calls += 1;
+        }
+        start = end;
+    }
+    calls
 }
 
 impl Passes<'_> {
@@ -69,26 +94,12 @@ impl Passes<'_> {
             pass.set_bind_group(1, &self.instances.palette_bind_group, &[]);
             pass.set_vertex_buffer(1, self.instances.list.slice(..));
             for (draw, lists) in frame.models.iter().zip(&self.instances.draws) {
-                let (first, count) = (lists.shadow[layer], lists.shadow_count[layer]);
-                let Some(m) = self.models.get(draw.model.0).filter(|_| count > 0) else { continue };
+                let Some(m) = self.models.get(draw.model.0) else { continue };
                 for p in m.primitives.iter().filter(|p| casts_masked(p.kind) == masked) {
-                    if masked {
+                    if masked && lists.shadow_levels[layer].iter().any(|&n| n > 0) {
                         pass.set_bind_group(2, &m.materials[p.material], &[]);
                     }
-                    pass.set_vertex_buffer(0, p.vertices.slice(..));
-                    // The crowd's coarse map takes the reduced detail.
-                    match p.lod.as_ref().filter(|_| layer == 1 && self.crowd_shadow_lod) {
-                        Some(lod) => {
-                            pass.set_vertex_buffer(0, lod.vertices.slice(..));
-                            pass.set_index_buffer(lod.indices.slice(..), wgpu::IndexFormat::Uint32);
-                            pass.draw_indexed(0..lod.index_count, 0, first..first + count);
-                        }
-                        None => {
-                            pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-                            pass.draw_indexed(0..p.index_count, 0, first..first + count);
-                        }
-                    }
-                    calls += 1;
+                    calls += draw_levels(&mut pass, p, lists.shadow[layer], &lists.shadow_levels[layer]);
                 }
             }
         }
@@ -162,24 +173,9 @@ impl Passes<'_> {
             pass.set_vertex_buffer(1, self.instances.list.slice(..));
             for (draw, lists) in frame.models.iter().zip(&self.instances.draws) {
                 let Some(m) = self.models.get(draw.model.0).filter(|_| lists.visible_count > 0) else { continue };
-                let (first, full, all) =
-                    (lists.visible, lists.visible + lists.full, lists.visible + lists.visible_count);
                 for p in m.primitives.iter().filter(|p| p.kind == kind) {
                     pass.set_bind_group(2, &m.materials[p.material], &[]);
-                    pass.set_vertex_buffer(0, p.vertices.slice(..));
-                    // Without a reduced level, every visible instance at full detail.
-                    let full = if p.lod.is_some() { full } else { all };
-                    if full > first {
-                        pass.set_index_buffer(p.indices.slice(..), wgpu::IndexFormat::Uint32);
-                        pass.draw_indexed(0..p.index_count, 0, first..full);
-                        calls += 1;
-                    }
-                    if let Some(lod) = p.lod.as_ref().filter(|_| all > full) {
-                        pass.set_vertex_buffer(0, lod.vertices.slice(..));
-                        pass.set_index_buffer(lod.indices.slice(..), wgpu::IndexFormat::Uint32);
-                        pass.draw_indexed(0..lod.index_count, 0, full..all);
-                        calls += 1;
-                    }
+                    calls += draw_levels(pass, p, lists.visible, &lists.levels);
                 }
             }
         }

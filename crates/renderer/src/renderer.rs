@@ -61,6 +61,7 @@ pub struct Renderer {
     /// Instances whose sphere's projected radius is below this (target
     /// pixels) draw the reduced level of detail; 0: never.
     lod_radius_px: f32,
+    triangle_budget: Option<u32>,
 }
 
 impl Renderer {
@@ -116,6 +117,7 @@ impl Renderer {
             layouts,
             stats: FrameStats::default(),
             lod_radius_px: DEFAULT_LOD_RADIUS_PX,
+            triangle_budget: None,
         }
     }
 
@@ -254,6 +256,26 @@ impl Renderer {
         self.lod_radius_px = if px.is_finite() { px.max(0.0) } else { 0.0 };
     }
 
+    /// At most `triangles` character triangles a frame in the scene pass
+    /// (`None`, the default: no limit). Nearest first, each visible
+    /// instance takes the finest level of detail that still fits — full,
+    /// reduced, then a coarse level of about a sixteenth of the triangles,
+    /// which every instance gets once the budget is spent — so a crowd's
+    /// cost stays bounded on a software rasteriser, whose vertex stage
+    /// runs on one thread. With a budget the shadow maps follow: the
+    /// focus's draws each caster at its scene level (coarse when outside
+    /// the view), the crowd's at the coarse level. Cheap; may change any
+    /// frame.
+    pub fn set_triangle_budget(&mut self, triangles: Option<u32>) {
+        self.triangle_budget = triangles;
+    }
+
+    /// Triangles of `model` at each level of detail: full, reduced,
+    /// coarse (a primitive without a level counts its next finer one).
+    pub fn level_triangles(&self, model: ModelId) -> [u32; 3] {
+        self.models.get(model.0).map_or([0; 3], GpuModel::level_triangles)
+    }
+
     /// Triangles of `model` at full and at reduced detail (primitives
     /// without a reduced level count the same in both).
     pub fn triangle_counts(&self, model: ModelId) -> (usize, usize) {
@@ -272,14 +294,24 @@ impl Renderer {
         let (device, queue) = (&self.device, &self.queue);
         // What each pass draws: the instances the camera and each shadow map see.
         let view_proj = frame.camera.proj * frame.camera.view;
-        let view = CullView::new(frame, view_proj, self.targets.height, self.lod_radius_px);
+        let view = CullView::new(frame, view_proj, self.targets.height, self.lod_radius_px, self.triangle_budget);
+        // With a budget the focus's casters take their scene level and the
+        // crowd's the coarse one; without, full detail and the reduced one.
+        let reduced = self.lod_radius_px > 0.0;
+        let (focus_level, crowd_level) = match (self.triangle_budget, reduced) {
+            (Some(_), _) => (None, Some(2)),
+            (None, true) => (Some(0), Some(1)),
+            (None, false) => (Some(0), Some(0)),
+        };
         let mut stats = self.instances.prepare(device, queue, &self.layouts, &self.models, frame, &view);
         let lights = LightViews::new(frame, stats.shadow_radius_m);
         if self.settings.shadows() {
-            stats.shadow_casters = self.instances.cull_shadow_casters(&Frustum::from_view_proj(lights.focus), 0);
+            stats.shadow_casters =
+                self.instances.cull_shadow_casters(&Frustum::from_view_proj(lights.focus), 0, focus_level);
             if lights.crowd_shadow {
                 // The crowd's box contains the focus's: its casters are all of them.
-                stats.shadow_casters = self.instances.cull_shadow_casters(&Frustum::from_view_proj(lights.crowd), 1);
+                stats.shadow_casters =
+                    self.instances.cull_shadow_casters(&Frustum::from_view_proj(lights.crowd), 1, crowd_level);
             }
         }
         if !lights.crowd_shadow {
@@ -318,7 +350,6 @@ impl Renderer {
             lines: &self.lines.buffer,
             visible: self.visible,
             sky: self.settings.sky,
-            crowd_shadow_lod: self.lod_radius_px > 0.0,
         }
     }
 }

@@ -27,6 +27,9 @@ pub(crate) struct GpuPrimitive {
     /// every vertex of the buffer range a draw touches, so a reduced index
     /// list over the full vertex buffer saved little).
     pub lod: Option<Lod>,
+    /// The coarse level (about a sixteenth of the triangles), for
+    /// instances a triangle budget leaves no more for.
+    pub coarse: Option<Lod>,
 }
 
 /// A primitive's reduced level of detail.
@@ -34,6 +37,24 @@ pub(crate) struct Lod {
     pub indices: wgpu::Buffer,
     pub index_count: u32,
     pub vertices: wgpu::Buffer,
+}
+
+impl Lod {
+    fn upload(device: &wgpu::Device, vertices: &[Vertex], indices: &[u32], what: &str) -> Lod {
+        Lod {
+            indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(&format!("indices ({what})")),
+                contents: bytemuck::cast_slice(indices),
+                usage: wgpu::BufferUsages::INDEX,
+            }),
+            index_count: indices.len() as u32,
+            vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(&format!("vertices ({what})")),
+                contents: bytemuck::cast_slice(vertices),
+                usage: wgpu::BufferUsages::VERTEX,
+            }),
+        }
+    }
 }
 
 /// A model on the GPU: what [`ModelId`](crate::ModelId) names.
@@ -45,6 +66,31 @@ pub(crate) struct GpuModel {
     /// (for [`palette_sphere`](crate::instances::palette_sphere)).
     pub slot_spheres: Vec<Option<(Vec3, f32)>>,
     pub has_blend: bool,
+}
+
+/// Levels of detail: full, reduced, coarse.
+pub(crate) const LEVELS: usize = 3;
+
+impl GpuPrimitive {
+    /// The level actually drawn for `level` (the next finer one where a
+    /// primitive lacks it): 0 full, 1 reduced, 2 coarse.
+    pub fn resolve(&self, level: usize) -> usize {
+        match level {
+            2 if self.coarse.is_some() => 2,
+            1 | 2 if self.lod.is_some() => 1,
+            _ => 0,
+        }
+    }
+
+    /// Vertex buffer, index buffer and index count of resolved `level`.
+    pub fn mesh(&self, level: usize) -> (&wgpu::Buffer, &wgpu::Buffer, u32) {
+        let lod = match self.resolve(level) {
+            2 => self.coarse.as_ref(),
+            1 => self.lod.as_ref(),
+            _ => None,
+        };
+        lod.map_or((&self.vertices, &self.indices, self.index_count), |l| (&l.vertices, &l.indices, l.index_count))
+    }
 }
 
 impl GpuModel {
@@ -78,6 +124,12 @@ impl GpuModel {
         let lod =
             self.primitives.iter().map(|p| p.lod.as_ref().map_or(p.index_count, |l| l.index_count) as usize / 3).sum();
         (full, lod)
+    }
+
+    /// Triangles at each level (a primitive without a level counting its
+    /// next finer one).
+    pub fn level_triangles(&self) -> [u32; LEVELS] {
+        std::array::from_fn(|level| self.primitives.iter().map(|p| p.mesh(level).2 / 3).sum())
     }
 }
 
@@ -117,21 +169,14 @@ impl GpuPrimitive {
             kind,
             centroid,
             anchor,
-            lod: (kind.alpha != Alpha::Blend).then(|| lod_mesh(&p.vertices, &p.indices)).flatten().map(
-                |(vertices, lod)| {
-                    let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some("indices (reduced detail)"),
-                        contents: bytemuck::cast_slice(&lod),
-                        usage: wgpu::BufferUsages::INDEX,
-                    });
-                    let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some("vertices (reduced detail)"),
-                        contents: bytemuck::cast_slice(&vertices),
-                        usage: wgpu::BufferUsages::VERTEX,
-                    });
-                    Lod { indices: buffer, index_count: lod.len() as u32, vertices }
-                },
-            ),
+            lod: (kind.alpha != Alpha::Blend)
+                .then(|| lod_mesh(&p.vertices, &p.indices, 4, 0.02))
+                .flatten()
+                .map(|(vertices, indices)| Lod::upload(device, &vertices, &indices, "reduced detail")),
+            coarse: (kind.alpha != Alpha::Blend)
+                .then(|| lod_mesh(&p.vertices, &p.indices, 16, 0.08))
+                .flatten()
+                .map(|(vertices, indices)| Lod::upload(device, &vertices, &indices, "coarse detail")),
         }
     }
 }
@@ -225,16 +270,17 @@ impl MaterialDefaults {
 /// Triangles below which a primitive gets no reduced level of detail.
 const LOD_MIN_TRIANGLES: usize = 512;
 
-/// A simplified mesh (about a quarter of the triangles, within 2 % of the
-/// mesh's extent) with only the vertices it uses, or `None` where that
-/// would not save at least 40 % of the triangles.
-fn lod_mesh(vertices: &[Vertex], indices: &[u32]) -> Option<(Vec<Vertex>, Vec<u32>)> {
+/// A simplified mesh (about 1/`divisor` of the triangles, within `error`
+/// of the mesh's extent: the reduced level 1/4 within 2 %, the coarse 1/16
+/// within 8 %) with only the vertices it uses, or `None` where that would
+/// not save at least 40 % of the triangles.
+fn lod_mesh(vertices: &[Vertex], indices: &[u32], divisor: usize, error: f32) -> Option<(Vec<Vertex>, Vec<u32>)> {
     if indices.len() < 3 * LOD_MIN_TRIANGLES {
         return None;
     }
     let adapter = meshopt::VertexDataAdapter::new(bytemuck::cast_slice(vertices), size_of::<Vertex>(), 0).ok()?;
-    let target = indices.len() / 4 / 3 * 3;
-    let mut lod = meshopt::simplify(indices, &adapter, target, 0.02, meshopt::SimplifyOptions::empty(), None);
+    let target = indices.len() / divisor / 3 * 3;
+    let mut lod = meshopt::simplify(indices, &adapter, target, error, meshopt::SimplifyOptions::empty(), None);
     if lod.len() < 3 || lod.len() * 10 > indices.len() * 6 {
         return None;
     }

@@ -250,3 +250,39 @@ fn distant_dogs_take_the_reduced_level_of_detail_and_look_the_same() {
     snap.render_instances(&all[4 * len..5 * len], &near, focus, 0.0).expect("render");
     assert_eq!((snap.renderer.stats().drawn, snap.renderer.stats().lod), (1, 0));
 }
+
+#[test]
+fn a_triangle_budget_gives_the_nearest_dogs_detail_and_the_rest_the_coarse_level() {
+    let mut snap = snapshot();
+    let [full, reduced, coarse] = snap.renderer.level_triangles(snap.model_id);
+    assert!(coarse * 10 <= reduced * 6 && coarse > 0, "{full} / {reduced} / {coarse} triangles per level");
+    let camera = overview();
+    let all = palettes(&snap, &grid());
+    let focus = (Vec3::ZERO, 1.0);
+    snap.ground = false;
+    snap.show_model = false;
+    let empty = snap.render_instances(&[], &camera, focus, 0.0).expect("render");
+    snap.show_model = true;
+    snap.renderer.set_lod_radius_px(0.0);
+    let detailed = snap.render_instances(&all, &camera, focus, 0.0).expect("render");
+    let unlimited = snap.renderer.stats();
+    assert_eq!((unlimited.lod, unlimited.coarse, unlimited.triangles), (0, 0, 9 * full), "{unlimited:?}");
+    // Room for one dog in full and one reduced: the nearest takes the
+    // first, the next the second, the other seven the coarse level.
+    snap.renderer.set_triangle_budget(Some(full + reduced));
+    let budgeted = snap.render_instances(&all, &camera, focus, 0.0).expect("render");
+    let stats = snap.renderer.stats();
+    assert_eq!((stats.drawn, stats.lod, stats.coarse), (9, 8, 7), "{stats:?}");
+    assert_eq!(stats.triangles, full + reduced + 7 * coarse, "{stats:?}");
+    // A budget smaller than the crowd's coarse level draws every dog anyway.
+    snap.renderer.set_triangle_budget(Some(1));
+    snap.render_instances(&all, &camera, focus, 0.0).expect("render");
+    let stats = snap.renderer.stats();
+    assert_eq!((stats.drawn, stats.coarse, stats.triangles), (9, 9, 9 * coarse), "{stats:?}");
+    common::dump("crowd", "budget", &budgeted);
+    let (a, b) = (mask(&budgeted, &empty), mask(&detailed, &empty));
+    let covered = b.iter().filter(|m| **m).count();
+    let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+    assert!(differ * 100 < covered * 15, "the coarse dogs' silhouettes differ in {differ} of {covered} px");
+    snap.renderer.set_triangle_budget(None);
+}
