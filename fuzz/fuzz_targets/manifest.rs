@@ -10,16 +10,7 @@ fuzz_target!(|data: &[u8]| {
     std::fs::write(dir.path().join("output.f32"), floats(36)).unwrap();
     std::fs::write(dir.path().join("manifest.json"), data).unwrap();
     if let Ok((d, _)) = mann_train::Dataset::load(dir.path()) {
-        let config = mann_train::TrainConfig {
-            experts: 2,
-            hidden: 4,
-            gating_hidden: 3,
-            gating_indices: vec![0, 2],
-            epochs: 1,
-            batch_size: 4,
-            validation_fraction: 0.3,
-            ..Default::default()
-        };
+        let config = mann_train::TrainConfig::tiny();
         let _ = mann_train::Trainer::new(config, &d);
     }
 });

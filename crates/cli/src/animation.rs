@@ -20,8 +20,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, bail};
 use color_quant::NeuQuant;
-use controller::{Character, FPS, Script, Terrain};
+use controller::{Character, Script, Terrain};
 use indicatif::{ProgressBar, ProgressStyle};
+use motion::MANN_FPS;
 use renderer::glam::{Mat4, Vec3};
 use renderer::{DebugLines, OrbitCamera, PoseBinding, Snapshot, View};
 
@@ -244,9 +245,9 @@ impl<'a> Run<'a> {
         snap: &mut Snapshot,
         rest_bounds: (Vec3, Vec3),
     ) -> anyhow::Result<renderer::image::RgbaImage> {
-        let target_steps = ((t_s * FPS).round() as usize).max(1);
+        let target_steps = ((t_s * MANN_FPS).round() as usize).max(1);
         while self.steps < target_steps {
-            let _ = self.character.step(&self.script.signal_at(self.steps as f32 / FPS));
+            let _ = self.character.step(&self.script.signal_at(self.steps as f32 / MANN_FPS));
             self.steps += 1;
             // The camera eases after the dog at the loop's rate, so the
             // motion is the same at any --fps.
@@ -254,8 +255,8 @@ impl<'a> Run<'a> {
             // the lag of the exponential follow: a running dog stays centred.
             let root = self.character.root_position();
             let ground = Vec3::new(root.x, self.character.ground_height_m(), root.z);
-            let a = 1.0 - (-(1.0 / FPS) / FOLLOW_TAU_S).exp();
-            self.velocity += ((ground - self.last_ground) * FPS - self.velocity) * a;
+            let a = 1.0 - (-(1.0 / MANN_FPS) / FOLLOW_TAU_S).exp();
+            self.velocity += ((ground - self.last_ground) * MANN_FPS - self.velocity) * a;
             self.last_ground = ground;
             self.follow += (ground + self.velocity * FOLLOW_TAU_S - self.follow) * a;
         }

@@ -11,9 +11,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
 use controller::steering::{DogState, Steering};
-use controller::{Behaviour, Character, CharacterOptions, Crowd, CrowdSettings, FPS, MAX_DOGS};
+use controller::{Behaviour, Character, CharacterOptions, Crowd, CrowdSettings, MAX_DOGS};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
+use motion::MANN_FPS;
 
 use crate::output::OutputFile;
 use crate::terrain::TerrainArgs;
@@ -220,7 +221,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         tracing::warn!("no Ctrl-C handler ({e}): an interrupted run leaves its temporary file");
     }
 
-    let frames = (a.seconds * FPS).round().max(1.0) as usize;
+    let frames = (a.seconds * MANN_FPS).round().max(1.0) as usize;
     let bar = ProgressBar::new(frames as u64);
     bar.set_style(
         ProgressStyle::with_template("[{elapsed_precise}] {bar:40} {pos}/{len} frames ({eta} left)")
@@ -258,7 +259,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 crowd.dogs().iter().map(|d| DogState::from_world(d.root_position(), d.root_direction(), d.speed_mps())),
             );
             let me = DogState::from_world(c.root_position(), c.root_direction(), c.speed_mps());
-            let signal = s.control(&me, &pack, None, Behaviour::Wander, &world, 1.0 / FPS);
+            let signal = s.control(&me, &pack, None, Behaviour::Wander, &world, 1.0 / MANN_FPS);
             let _ = c.step(&signal);
         }
         let r = crowd.step(leader.as_ref().map(|(c, _)| c));
@@ -323,7 +324,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "hidden": c.hidden,
         "dogs": a.dogs,
         "frames": frames,
-        "seconds": r4(frames as f32 / FPS),
+        "seconds": r4(frames as f32 / MANN_FPS),
         "threads": a.threads,
         "seed": a.seed,
         "behaviour": a.behaviour,
@@ -396,7 +397,7 @@ fn quality_by_interval(
     at_interval: &[[usize; controller::lod::MAX_LEVELS]],
     intervals: &[u32],
 ) -> serde_json::Value {
-    let settle = (crate::stances::SETTLE_S * FPS) as usize;
+    let settle = (crate::stances::SETTLE_S * MANN_FPS) as usize;
     let mut table = crate::stances::GaitTable::default();
     let mut jerk = [(0.0f64, 0usize, 0usize); controller::lod::MAX_LEVELS];
     for (track, counts) in tracks.iter().zip(at_interval) {
@@ -408,7 +409,7 @@ fn quality_by_interval(
         for w in steady.windows(4) {
             for (((a, b), c), d) in w[0].iter().zip(&w[1]).zip(&w[2]).zip(&w[3]) {
                 let third = *d - 3.0 * *c + 3.0 * *b - *a;
-                *sum += (third.length() * FPS * FPS * FPS) as f64;
+                *sum += (third.length() * MANN_FPS * MANN_FPS * MANN_FPS) as f64;
                 *samples += 1;
             }
         }

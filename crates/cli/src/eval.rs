@@ -9,8 +9,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use controller::{Action, Character, CharacterOptions, ControlSignal, FPS, Gait, Script};
+use controller::{Action, Character, CharacterOptions, ControlSignal, Gait, Script};
 use glam::{Vec2, Vec3};
+use motion::MANN_FPS;
 use motion::{ActionWeights, MANN_JOINTS, PawPenetration, PawSlip, RootFrame};
 use serde_json::{Value, json};
 
@@ -51,10 +52,10 @@ fn record(c: &Character, signal: ControlSignal) -> Frame {
 
 fn rollout(c: &mut Character, script: &Script) -> Vec<Frame> {
     c.reset();
-    let n = (script.duration_s() * FPS).round() as usize;
+    let n = (script.duration_s() * MANN_FPS).round() as usize;
     (0..n)
         .map(|f| {
-            let s = script.signal_at(f as f32 / FPS);
+            let s = script.signal_at(f as f32 / MANN_FPS);
             let _ = c.step(&s);
             record(c, s)
         })
@@ -68,7 +69,7 @@ fn slip(frames: &[Frame]) -> PawSlip {
     let mut slip = PawSlip::default();
     for w in frames.windows(2) {
         let paws = |f: &Frame| PAWS.map(|p| f.joints[p]);
-        slip.add_paws(paws(&w[0]), paws(&w[1]), w[0].contacts, w[1].contacts, FPS);
+        slip.add_paws(paws(&w[0]), paws(&w[1]), w[0].contacts, w[1].contacts, MANN_FPS);
     }
     slip
 }
@@ -91,7 +92,7 @@ fn jerk(frames: &[Frame]) -> (f64, usize) {
     for w in frames.windows(4) {
         for j in 0..27 {
             let d3 = w[3].joints[j] - 3.0 * w[2].joints[j] + 3.0 * w[1].joints[j] - w[0].joints[j];
-            sum += (d3.length() * FPS * FPS * FPS) as f64;
+            sum += (d3.length() * MANN_FPS * MANN_FPS * MANN_FPS) as f64;
             n += 1;
         }
     }
@@ -140,13 +141,13 @@ fn random_signals(seconds: f32, seed: u64) -> Vec<ControlSignal> {
         state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (state >> 33) as f32 / (1u64 << 31) as f32
     };
-    let n = (seconds * FPS) as usize;
+    let n = (seconds * MANN_FPS) as usize;
     let mut out = Vec::with_capacity(n);
     let mut signal = ControlSignal::IDLE;
     let mut left = 0usize;
     while out.len() < n {
         if left == 0 {
-            left = ((1.0 + 3.0 * next()) * FPS) as usize;
+            left = ((1.0 + 3.0 * next()) * MANN_FPS) as usize;
             let gait = Gait::ALL[(next() * 4.0) as usize % 4];
             let r = next();
             signal = if r < 0.15 {
@@ -253,20 +254,20 @@ fn evaluate_model(
             }
         }
         for (s, e, sig) in segments(script, a.len()) {
-            let t = |f: usize| (f - s) as f32 / FPS;
+            let t = |f: usize| (f - s) as f32 / MANN_FPS;
             match sig.requested_action() {
                 Some(action @ (Action::Sit | Action::Lie | Action::Stand)) => {
                     let Some(reference) = references.and_then(|r| r.get(action.name())) else { continue };
                     let d: Vec<f32> = a[s..e].iter().map(|f| pose_distance(f, reference)).collect();
-                    let tail = (FPS as usize).min(d.len());
+                    let tail = (MANN_FPS as usize).min(d.len());
                     let end = d[d.len() - tail..].iter().sum::<f32>() / tail as f32;
                     let goal = end + 0.1 * (d[0] - end);
-                    let reached = d.iter().position(|&x| x <= goal).map(|i| i as f32 / FPS);
+                    let reached = d.iter().position(|&x| x <= goal).map(|i| i as f32 / MANN_FPS);
                     let last = &a[e - 1];
                     let hips = last.joints[0].y;
                     let head = last.joints[4].y;
                     pose_rows.push(json!({
-                        "script": name, "action": action.name(), "at_s": s as f32 / FPS,
+                        "script": name, "action": action.name(), "at_s": s as f32 / MANN_FPS,
                         "speed_at_request_mps": a[s].speed,
                         "time_to_pose_s": reached, "distance_cm": end * 100.0, "start_distance_cm": d[0] * 100.0,
                         "hips_m": hips, "reference_hips_m": reference[0].y, "head_m": head, "reference_head_m": reference[4].y,
@@ -278,37 +279,37 @@ fn evaluate_model(
                     let end = (e + 90).min(a.len());
                     let peak = a[s..end].iter().map(|f| f.joints[0].y).fold(0.0f32, f32::max);
                     jump_rows.push(json!({
-                        "script": name, "at_s": s as f32 / FPS, "speed_at_request_mps": a[s].speed,
-                        "time_to_jump_s": first.map(|i| i as f32 / FPS), "peak_hips_m": peak,
+                        "script": name, "at_s": s as f32 / MANN_FPS, "speed_at_request_mps": a[s].speed,
+                        "time_to_jump_s": first.map(|i| i as f32 / MANN_FPS), "peak_hips_m": peak,
                     }));
                 }
                 _ => {
                     let deflection = sig.move_dir.length().min(1.0);
                     if deflection > 0.0 && sig.turn == 0.0 {
-                        let steady = (s + (stances::SETTLE_S * FPS) as usize).min(e);
+                        let steady = (s + (stances::SETTLE_S * MANN_FPS) as usize).min(e);
                         let joints = |frames: &[Frame]| frames[steady..e].iter().map(|f| f.joints).collect::<Vec<_>>();
                         stances_net.add_segment(sig.gait, &joints(&alone));
                         stances_post.add_segment(sig.gait, &joints(&a));
                         let target = sig.gait.speed_mps() * deflection;
                         if a[s].speed < 0.5 * target {
                             let reached = (s..e).find(|&f| a[f].speed >= 0.9 * target).map(t);
-                            let settle = (s + 3 * FPS as usize).min(e);
+                            let settle = (s + 3 * MANN_FPS as usize).min(e);
                             let mean = if e > settle {
                                 a[settle..e].iter().map(|f| f.speed).sum::<f32>() / (e - settle) as f32
                             } else {
                                 f32::NAN
                             };
                             speed_rows.push(json!({
-                                "script": name, "at_s": s as f32 / FPS, "gait": sig.gait.name(), "target_mps": target,
+                                "script": name, "at_s": s as f32 / MANN_FPS, "gait": sig.gait.name(), "target_mps": target,
                                 "time_to_90_s": reached, "steady_mps": mean,
                             }));
                         }
                         // Straight segments, after 1.5 s of settling: heading error to the
                         // commanded (held) direction, and drift.
-                        let from = s + (1.5 * FPS) as usize;
+                        let from = s + (1.5 * MANN_FPS) as usize;
                         if e > from + 30 {
                             drift_deg += angle_deg(a[from].root.forward, a[e - 1].root.forward) as f64;
-                            drift_s += (e - 1 - from) as f64 / FPS as f64;
+                            drift_s += (e - 1 - from) as f64 / MANN_FPS as f64;
                             for f in &a[from..e] {
                                 steer_err += angle_deg(f.root.forward, f.target_direction) as f64;
                                 steer_n += 1;
@@ -320,7 +321,7 @@ fn evaluate_model(
                         let from = s + 30;
                         let mut sum = 0.0f64;
                         for w in a[from..e].windows(2) {
-                            sum += angle_deg(w[0].root.forward, w[1].root.forward) as f64 * FPS as f64;
+                            sum += angle_deg(w[0].root.forward, w[1].root.forward) as f64 * MANN_FPS as f64;
                         }
                         turn_rate += sum / (e - from - 1) as f64;
                         turn_n += 1;
@@ -366,10 +367,9 @@ fn evaluate_model(
     }
     let mean = |x: (f64, usize)| if x.1 == 0 { f64::NAN } else { x.0 / x.1 as f64 };
     // Cycles per second while each mode dominates (`null` for a MANN).
-    let phase_hz = ik
-        .phase()
-        .is_some()
-        .then(|| phase_rate.iter().map(|(m, (s, n))| (*m, s / *n as f64 * f64::from(FPS))).collect::<BTreeMap<_, _>>());
+    let phase_hz = ik.phase().is_some().then(|| {
+        phase_rate.iter().map(|(m, (s, n))| (*m, s / *n as f64 * f64::from(MANN_FPS))).collect::<BTreeMap<_, _>>()
+    });
     Ok(json!({
         "model": model.to_string(),
         "kind": ik.kind().name(),

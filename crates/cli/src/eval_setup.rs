@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
-use controller::{ControlSignal, FPS, Script};
+use controller::{ControlSignal, Script};
+use motion::MANN_FPS;
 use serde_json::Value;
 
 use crate::terrain::TerrainArgs;
@@ -100,8 +101,8 @@ pub(crate) fn segments(script: &Script, frames: usize) -> Vec<(usize, usize, Con
     cmds.iter()
         .enumerate()
         .map(|(i, c)| {
-            let start = (c.at_s * FPS).round() as usize;
-            let end = cmds.get(i + 1).map(|n| (n.at_s * FPS).round() as usize).unwrap_or(frames);
+            let start = (c.at_s * MANN_FPS).round() as usize;
+            let end = cmds.get(i + 1).map(|n| (n.at_s * MANN_FPS).round() as usize).unwrap_or(frames);
             (start.min(frames), end.min(frames), c.signal)
         })
         .filter(|(s, e, _)| e > s)

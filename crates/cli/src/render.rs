@@ -10,7 +10,8 @@ use std::time::Instant;
 
 use anyhow::{Context, anyhow, bail};
 use clap::Args as ClapArgs;
-use controller::{CharacterOptions, FPS, Script, Terrain};
+use controller::{CharacterOptions, Script, Terrain};
+use motion::MANN_FPS;
 use renderer::glam::{Mat4, Vec3};
 use renderer::{DebugLines, Model, PoseBinding, Snapshot, View};
 
@@ -263,9 +264,9 @@ fn rollout_pose(
     character.reset();
     let standing = character.standing_world_matrices().to_vec();
     // Frame f shows the state after the step at f / 60 s (as in `mann rollout`).
-    let frames = ((t_s * FPS).round() as usize).max(1);
+    let frames = ((t_s * MANN_FPS).round() as usize).max(1);
     for f in 0..frames {
-        let _ = character.step(&script.signal_at(f as f32 / FPS));
+        let _ = character.step(&script.signal_at(f as f32 / MANN_FPS));
     }
     tracing::info!(frames, model = %model, root = ?character.root_position(), "rolled out");
     let t = character.trajectory();

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
-use controller::{Character, CharacterOptions, FPS, Script};
+use controller::{Character, CharacterOptions, Script};
+use motion::MANN_FPS;
 
 use crate::output::OutputFile;
 use crate::terrain::TerrainArgs;
@@ -72,7 +73,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
         }
     }
-    let fps = a.fps.unwrap_or(FPS);
+    let fps = a.fps.unwrap_or(MANN_FPS);
     if !dog_asset::animation::FPS_RANGE.contains(&fps) {
         bail!("--fps {fps}: expected 1 to 240 keys per second");
     }
@@ -80,7 +81,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let frames = frame_count(&script)?;
     if format == Format::Glb && frames == 0 {
         bail!(
-            "{}: the script lasts {} s, less than one {FPS} Hz frame: no animation to export",
+            "{}: the script lasts {} s, less than one {MANN_FPS} Hz frame: no animation to export",
             a.script.display(),
             script.duration_s()
         );
@@ -111,7 +112,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     output.commit()?;
     tracing::info!(
         "{frames} frames ({:.1} s) of {} on {} with {} → {}",
-        frames as f32 / FPS,
+        frames as f32 / MANN_FPS,
         a.script.display(),
         a.terrain.describe(),
         model,
@@ -149,7 +150,7 @@ pub fn row(out: &mut String, frame: usize, c: &Character) {
     let _ = write!(
         out,
         "{frame},{:.4},{:.5},{:.5},{:.3},{:.4}",
-        frame as f32 / FPS,
+        frame as f32 / MANN_FPS,
         p.x,
         p.z,
         c.root_yaw_rad().to_degrees(),
@@ -229,7 +230,7 @@ fn frame_count(script: &Script) -> anyhow::Result<usize> {
             controller::MAX_SCRIPT_DURATION_S
         );
     }
-    Ok((script.duration_s() * FPS).round() as usize)
+    Ok((script.duration_s() * MANN_FPS).round() as usize)
 }
 
 /// Runs `script` from a reset, calling `each` after every frame's step.
@@ -244,7 +245,7 @@ fn rollout_frames(
     let frames = frame_count(script)?;
     character.reset();
     for f in 0..frames {
-        let signal = script.signal_at(f as f32 / FPS);
+        let signal = script.signal_at(f as f32 / MANN_FPS);
         match recorder.as_deref_mut() {
             Some(r) => r.step(character, &signal),
             None => {
@@ -289,7 +290,7 @@ pub fn rollout_to_glb(
 ) -> anyhow::Result<Vec<u8>> {
     character.reset();
     let standing = character.standing_world_matrices().to_vec();
-    let mut take = dog_asset::Take::new(dog, character.joint_names(), &standing, FPS)
+    let mut take = dog_asset::Take::new(dog, character.joint_names(), &standing, MANN_FPS)
         .with_context(|| format!("binding the run to {}", dog.source.display()))?;
     rollout_frames(character, script, recorder, |_, c| Ok(take.push(c.joint_world_matrices())?))?;
     Ok(take.encode(fps)?)

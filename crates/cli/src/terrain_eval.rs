@@ -16,8 +16,9 @@
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
-use controller::{Character, CharacterOptions, FPS, Script, Terrain};
+use controller::{Character, CharacterOptions, Script, Terrain};
 use glam::Vec3;
+use motion::MANN_FPS;
 use motion::PawSlip;
 use motion::skeleton::mann;
 use motion::stances::percentile;
@@ -39,10 +40,10 @@ struct Run {
 
 fn rollout(c: &mut Character, script: &Script) -> Run {
     c.reset();
-    let n = (script.duration_s() * FPS).round() as usize;
+    let n = (script.duration_s() * MANN_FPS).round() as usize;
     let (mut poses, mut contacts) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for f in 0..n {
-        let _ = c.step(&script.signal_at(f as f32 / FPS));
+        let _ = c.step(&script.signal_at(f as f32 / MANN_FPS));
         let mut p = [Vec3::ZERO; 27];
         p.copy_from_slice(c.joint_positions());
         poses.push(p);
@@ -119,7 +120,7 @@ impl Group {
         let cm = |x: f64| x * 100.0;
         let slip = |s: &PawSlip| cm(s.mean_mps().unwrap_or(f64::NAN));
         json!({
-            "seconds": self.frames as f64 / FPS as f64,
+            "seconds": self.frames as f64 / MANN_FPS as f64,
             "planted_paw_frames": self.planted_terrain.len(),
             "planted_above_standing_cm": {
                 "terrain_mean": cm(mean(&self.planted_terrain)), "terrain_mean_abs": cm(mean(&abs(&self.planted_terrain))),
@@ -175,7 +176,7 @@ fn measure(
             if f == range.start {
                 continue;
             }
-            let step = |run: &Run, s: &mut PawSlip| s.add(run.poses[f - 1][paw], run.poses[f][paw], FPS);
+            let step = |run: &Run, s: &mut PawSlip| s.add(run.poses[f - 1][paw], run.poses[f][paw], MANN_FPS);
             // The contact flags are the network's, the same in all three runs.
             if flat.contacts[f - 1][i] && flat.contacts[f][i] {
                 step(ik, &mut g.slip_ik);

@@ -67,12 +67,6 @@ pub use steering::Behaviour;
 pub use terrain::Terrain;
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 
-/// The frame rate's home is [`motion::MANN_FPS`]; this old name stays for
-/// the cli (`rollout`, `crowd`, `eval`) and this crate's contact test until
-/// they name it there.
-#[doc(hidden)]
-pub use motion::MANN_FPS as FPS;
-
 /// The most dogs a crowd holds: the per-frame neighbour search is
 /// quadratic, and a few thousand dogs would no longer run at 60 Hz anyway.
 /// (Here rather than in `crowd`: the crowd and the steering's pack places

@@ -2,8 +2,9 @@
 //! trajectories, and the built-in model's displayed paws at a walk measured
 //! from positions alone (`motion::stances`).
 
-use controller::{Character, CharacterOptions, ControlSignal, FPS, Gait, PawContact, PawLock, PostSettings};
+use controller::{Character, CharacterOptions, ControlSignal, Gait, PawContact, PawLock, PostSettings};
 use glam::{Vec2, Vec3};
+use motion::MANN_FPS;
 use motion::rig::LEGS;
 use motion::stances::{StanceRules, measure_paw};
 
@@ -14,21 +15,21 @@ const GROUND: f32 = 0.02;
 /// `bounce_m` up and back down in its middle (a sine), then swinging forward
 /// in an arch of `lift_m`. Returns (positions, body speed) per frame.
 fn stepping(seconds: f32, hz: f32, duty: f32, lift_m: f32, slide_m: f32, bounce_m: f32, speed: f32) -> Vec<Vec3> {
-    let n = (seconds * FPS) as usize;
+    let n = (seconds * MANN_FPS) as usize;
     let stride = speed / hz;
     let mut z = 0.0;
     let mut out = Vec::with_capacity(n);
     for k in 0..n {
-        let phase = (k as f32 / FPS * hz).fract();
+        let phase = (k as f32 / MANN_FPS * hz).fract();
         let y = if phase < duty {
             let s = phase / duty;
-            z += slide_m / (duty / hz * FPS);
+            z += slide_m / (duty / hz * MANN_FPS);
             GROUND + bounce_m * (std::f32::consts::PI * s).sin().powi(2)
         } else {
             let s = (phase - duty) / (1.0 - duty);
             // The swing covers the stride and takes back the stance's slide; it eases in and out.
             let ds = 0.5 * (1.0 - (std::f32::consts::PI * s).cos());
-            let prev_s = ((phase - duty - hz / FPS) / (1.0 - duty)).max(0.0);
+            let prev_s = ((phase - duty - hz / MANN_FPS) / (1.0 - duty)).max(0.0);
             let prev_ds = 0.5 * (1.0 - (std::f32::consts::PI * prev_s).cos());
             z += (stride - slide_m) * (ds - prev_ds);
             GROUND + lift_m * (std::f32::consts::PI * s).sin()
@@ -82,7 +83,7 @@ fn a_bump_above_the_lift_off_height_does_not_touch_down_again_at_once() {
     let rules = settings().detector;
     let paw: Vec<Vec3> = (0..120)
         .map(|k| {
-            let t = k as f32 / FPS;
+            let t = k as f32 / MANN_FPS;
             let bump = ((t - 1.0) / 0.12).clamp(0.0, 1.0);
             Vec3::new(0.0, GROUND + 0.015 * (std::f32::consts::PI * bump).sin(), 0.0)
         })
@@ -91,8 +92,8 @@ fn a_bump_above_the_lift_off_height_does_not_touch_down_again_at_once() {
     let lift_off = (1..120).find(|&k| !contacts[k] && contacts[k - 1]).expect("the bump releases the paw");
     let again = (lift_off..120).find(|&k| contacts[k]).expect("planted again");
     assert_eq!(touchdowns(&contacts), 2, "{contacts:?}");
-    let off_s = (again - lift_off) as f32 / FPS;
-    assert!(off_s >= rules.rearm_timeout_s - 1.0 / FPS, "planted again after {off_s} s");
+    let off_s = (again - lift_off) as f32 / MANN_FPS;
+    assert!(off_s >= rules.rearm_timeout_s - 1.0 / MANN_FPS, "planted again after {off_s} s");
 }
 
 #[test]
@@ -111,14 +112,14 @@ fn a_sliding_paw_is_held_from_touchdown_to_lift_off() {
     // And measured from the displayed positions alone, it does not slide.
     let heights: Vec<f32> = goals.iter().map(|g| g.y).collect();
     let xz: Vec<Vec2> = goals.iter().map(|g| Vec2::new(g.x, g.z)).collect();
-    let m = measure_paw(&heights[60..], &xz[60..], FPS, &StanceRules::default());
+    let m = measure_paw(&heights[60..], &xz[60..], MANN_FPS, &StanceRules::default());
     assert!(m.stances >= 7, "{m:?}");
     assert!(m.slide_max_m < 0.005, "{m:?}");
     // The network's own paw slides by the same measure.
     let raw = measure_paw(
         &paw[60..].iter().map(|p| p.y).collect::<Vec<_>>(),
         &paw[60..].iter().map(|p| Vec2::new(p.x, p.z)).collect::<Vec<_>>(),
-        FPS,
+        MANN_FPS,
         &StanceRules::default(),
     );
     assert!(raw.slide_mean_m > 0.03, "{raw:?}");
@@ -149,7 +150,7 @@ fn lift_off_hands_the_paw_back_smoothly() {
     assert!(sharpest(&shown) <= sharpest(&net) + 0.005, "{} against {}", sharpest(&shown), sharpest(&net));
     // Released paws catch up with the network's: within 10 % of the gap after the
     // release time, within 2 mm before the next touchdown.
-    let release = (settings().release_s * FPS).round() as usize;
+    let release = (settings().release_s * MANN_FPS).round() as usize;
     for k in 1..goals.len() {
         if contacts[k - 1] && !contacts[k] {
             let gap = (goals[k] - paw[k]).length();
@@ -177,19 +178,22 @@ fn a_paw_skimming_the_ground_fast_does_not_touch_down() {
             y = GROUND + 0.05 * ((k - 30) as f32 / 30.0).min(1.0);
         }
         let p = Vec3::new(0.0, y, z);
-        d.update(&s.detector, &s.thresholds, s.ground_m, p, prev, 0.0, 1.0 / FPS);
+        d.update(&s.detector, &s.thresholds, s.ground_m, p, prev, 0.0, 1.0 / MANN_FPS);
         prev = p;
     }
     assert!(!d.contact());
     for _ in 0..30 {
-        z += 1.0 / FPS;
+        z += 1.0 / MANN_FPS;
         let p = Vec3::new(0.0, GROUND + 0.003, z);
-        assert!(!d.update(&s.detector, &s.thresholds, s.ground_m, p, prev, 0.0, 1.0 / FPS), "touched down at z = {z}");
+        assert!(
+            !d.update(&s.detector, &s.thresholds, s.ground_m, p, prev, 0.0, 1.0 / MANN_FPS),
+            "touched down at z = {z}"
+        );
         prev = p;
     }
     // Stopping there is a touchdown.
     let p = Vec3::new(0.0, GROUND + 0.003, z + 0.001);
-    assert!(d.update(&s.detector, &s.thresholds, s.ground_m, p, prev, 0.0, 1.0 / FPS));
+    assert!(d.update(&s.detector, &s.thresholds, s.ground_m, p, prev, 0.0, 1.0 / MANN_FPS));
 }
 
 #[test]
@@ -209,7 +213,7 @@ fn the_built_in_model_plants_its_paws_at_a_walk() {
     for (i, leg) in LEGS.iter().enumerate() {
         let heights: Vec<f32> = frames.iter().map(|f| f[i].y).collect();
         let xz: Vec<Vec2> = frames.iter().map(|f| Vec2::new(f[i].x, f[i].z)).collect();
-        let m = measure_paw(&heights, &xz, FPS, &StanceRules::default());
+        let m = measure_paw(&heights, &xz, MANN_FPS, &StanceRules::default());
         eprintln!("{}: {m:?}", leg.name);
         assert!(m.stances >= 4, "{}: {m:?}", leg.name);
         assert!(m.slide_mean_m <= 0.01, "{}: slides {} cm per stance", leg.name, m.slide_mean_m * 100.0);
