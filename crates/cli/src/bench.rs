@@ -41,7 +41,8 @@ pub struct BenchArgs {
     /// Timed steps (after a warm-up of a tenth as many, at least 20).
     #[arg(long, default_value_t = 2000)]
     pub steps: usize,
-    /// Matrix kernel: avx512, avx2 or portable (default: the best this CPU has).
+    /// Matrix kernel: avx512, avx2 or portable (default: the best this CPU has;
+    /// simd128 exists only in wasm32 builds).
     #[arg(long, conflicts_with = "compare")]
     pub kernel: Option<Kernel>,
     /// Alternate the given kernels (comma-separated; none: every kernel this
