@@ -199,7 +199,7 @@ impl Gfx {
             (_, q) => format!("--quality {q}"),
         };
         tracing::info!(?settings, note = %render_note, "render settings");
-        let mut renderer = Renderer::with_settings(&gpu.device, &gpu.queue, &gpu.adapter, format, w, h, settings);
+        let mut renderer = Renderer::with_settings(&gpu, format, w, h, settings);
         renderer.set_triangle_budget(triangle_budget.triangles(software));
         let egui_renderer = egui_wgpu::Renderer::new(&gpu.device, format, egui_wgpu::RendererOptions::default());
         let character = bind_character(&mut renderer, character, joint_names, standing)?;

@@ -17,6 +17,7 @@ use glam::{Mat4, Vec3};
 
 use crate::culling::{BlendOrder, CullView, InstanceBuffers};
 use crate::globals::{Globals, LightViews};
+use crate::gpu::Gpu;
 use crate::instances::{BoundingSphere, FrameStats, Frustum, palette_sphere};
 use crate::layouts::Layouts;
 use crate::lines::LineBuffer;
@@ -68,27 +69,19 @@ impl Renderer {
     /// Builds pipelines for targets of `color_format` and size `width`×`height`
     /// with the full-quality [`RenderSettings::HIGH`] (4× MSAA, or 1× if the
     /// format cannot be multisampled).
-    pub fn new(
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        adapter: &wgpu::Adapter,
-        color_format: wgpu::TextureFormat,
-        width: u32,
-        height: u32,
-    ) -> Renderer {
-        Renderer::with_settings(device, queue, adapter, color_format, width, height, RenderSettings::default())
+    pub fn new(gpu: &Gpu, color_format: wgpu::TextureFormat, width: u32, height: u32) -> Renderer {
+        Renderer::with_settings(gpu, color_format, width, height, RenderSettings::default())
     }
 
     /// As [`new`](Self::new), with `settings` (see [`RenderSettings::for_adapter`]).
     pub fn with_settings(
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        adapter: &wgpu::Adapter,
+        gpu: &Gpu,
         color_format: wgpu::TextureFormat,
         width: u32,
         height: u32,
         settings: RenderSettings,
     ) -> Renderer {
+        let Gpu { device, queue, adapter, .. } = gpu;
         let max_samples = max_sample_count(adapter, color_format);
         let settings = effective(settings, max_samples);
         let layouts = Layouts::new(device);

@@ -52,7 +52,7 @@ pub struct Snapshot {
 impl Snapshot {
     pub fn new(model: Model, width: u32, height: u32) -> Result<Snapshot, RenderError> {
         let gpu = Gpu::headless()?;
-        let mut renderer = Renderer::new(&gpu.device, &gpu.queue, &gpu.adapter, OFFSCREEN_FORMAT, width, height);
+        let mut renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT, width, height);
         let model_id = renderer.add_model(&model);
         let target = OffscreenTarget::new(&gpu.device, width, height);
         let bounds = model.rest_bounds();
