@@ -529,16 +529,13 @@ impl PanelCache {
             *slot = None;
         }
         slot.get_or_insert_with(|| {
-            let texture = device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("panel cache"),
-                size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
+            let texture = renderer::texture_2d(
+                device,
+                "panel cache",
+                wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
                 format,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            });
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            );
             let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
             PanelCache { texture, view, around: visible, drawn_at: None }
         })

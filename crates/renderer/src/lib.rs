@@ -63,7 +63,7 @@ pub use image;
 pub use animation::NodeAnimation;
 pub use camera::{CameraMatrices, OrbitCamera};
 pub use error::{GltfError, RenderError};
-pub use gpu::{Acquired, Gpu, OFFSCREEN_FORMAT, OffscreenTarget, WindowSurface};
+pub use gpu::{Acquired, Gpu, OFFSCREEN_FORMAT, OffscreenTarget, WindowSurface, texture_2d};
 pub use instances::{BoundingSphere, FrameStats, MAX_INSTANCES};
 pub use lines::DebugLines;
 pub use model::{AlphaMode, MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Material, Model, Vertex, skin_position};
