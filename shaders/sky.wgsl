@@ -1,21 +1,13 @@
 // Full-screen sky gradient from the horizon to the zenith (FLAT_SKY: the
 // horizon colour), drawn where nothing else was.
-struct VsOut {
-    @builtin(position) clip: vec4<f32>,
-    @location(0) ndc: vec2<f32>,
-};
-
 @vertex
-fn vs_main(@builtin(vertex_index) i: u32) -> VsOut {
-    let xy = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u)) * 2.0 - 1.0;
-    var out: VsOut;
-    out.clip = vec4<f32>(xy, 1.0, 1.0);
-    out.ndc = xy;
-    return out;
+fn vs_main(@builtin(vertex_index) i: u32) -> FullScreen {
+    // On the far plane, so the depth test keeps it behind the scene.
+    return full_screen(i, 1.0);
 }
 
 @fragment
-fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+fn fs_main(in: FullScreen) -> @location(0) vec4<f32> {
     if (FLAT_SKY) {
         return vec4<f32>(g.horizon_color.rgb, 1.0);
     }

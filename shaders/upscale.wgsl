@@ -11,11 +11,8 @@ struct VsOut {
 
 @vertex
 fn vs_main(@builtin(vertex_index) i: u32) -> VsOut {
-    let xy = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u)) * 2.0 - 1.0;
-    var out: VsOut;
-    out.clip = vec4<f32>(xy, 0.0, 1.0);
-    out.uv = vec2<f32>(xy.x * 0.5 + 0.5, 0.5 - xy.y * 0.5);
-    return out;
+    let v = full_screen(i, 0.0);
+    return VsOut(v.clip, vec2<f32>(v.ndc.x * 0.5 + 0.5, 0.5 - v.ndc.y * 0.5));
 }
 
 @fragment

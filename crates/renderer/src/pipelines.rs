@@ -40,6 +40,7 @@ const MESH_WGSL: &str = include_str!("../../../shaders/mesh.wgsl");
 const SHADOW_WGSL: &str = include_str!("../../../shaders/shadow.wgsl");
 const GROUND_WGSL: &str = include_str!("../../../shaders/ground.wgsl");
 const SKY_WGSL: &str = include_str!("../../../shaders/sky.wgsl");
+const FULL_SCREEN_WGSL: &str = include_str!("../../../shaders/fullscreen.wgsl");
 const LINES_WGSL: &str = include_str!("../../../shaders/lines.wgsl");
 const TERRAIN_WGSL: &str = include_str!("../../../shaders/terrain.wgsl");
 const UPSCALE_WGSL: &str = include_str!("../../../shaders/upscale.wgsl");
@@ -240,7 +241,7 @@ impl ScenePass {
     fn sky(&self, device: &wgpu::Device, layouts: &Layouts, flat: bool) -> wgpu::RenderPipeline {
         let layout = Layouts::pipeline_layout(device, "sky", &[&layouts.globals]);
         let flat = format!("const FLAT_SKY: bool = {flat};\n");
-        let module = shader(device, "sky.wgsl", &[&flat, COMMON_WGSL, SKY_WGSL]);
+        let module = shader(device, "sky.wgsl", &[&flat, COMMON_WGSL, FULL_SCREEN_WGSL, SKY_WGSL]);
         let depth = Self::depth(false, wgpu::CompareFunction::LessEqual);
         self.pipeline(device, "sky", &layout, &module, &[], Self::triangles(), depth, false)
     }
@@ -312,7 +313,7 @@ fn upscale_pipeline(
 ) -> wgpu::RenderPipeline {
     let layout = Layouts::pipeline_layout(device, "upscale", &[&layouts.upscale]);
     let decode = format!("const DECODE_SRGB: bool = {};\n", color_format.is_srgb());
-    let module = shader(device, "upscale.wgsl", &[&decode, UPSCALE_WGSL]);
+    let module = shader(device, "upscale.wgsl", &[&decode, FULL_SCREEN_WGSL, UPSCALE_WGSL]);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("upscale"),
         layout: Some(&layout),
