@@ -51,17 +51,41 @@ fn snapshot() -> Snapshot {
     common::snapshot(Model::load(common::project_dog_path()).expect("load assets/dog.glb"))
 }
 
-#[test]
-fn every_dog_of_a_crowd_is_drawn_where_its_palette_puts_it() {
-    let mut snap = snapshot();
+/// The grid seen from the overview with no ground, and the frame without
+/// dogs that masks are taken against.
+struct Scene {
+    camera: OrbitCamera,
+    all: Vec<Mat4>,
+    focus: (Vec3, f32),
+    empty: RgbaImage,
+}
+
+/// Leaves `snap` drawing the model and no ground.
+fn grid_without_ground(snap: &mut Snapshot) -> Scene {
     let camera = overview();
-    let placements = grid();
-    let all = palettes(&snap, &placements);
+    let all = palettes(snap, &grid());
     let focus = (Vec3::ZERO, 1.0);
     snap.ground = false;
     snap.show_model = false;
     let empty = snap.render_instances(&[], &camera, focus, 0.0).expect("render");
     snap.show_model = true;
+    Scene { camera, all, focus, empty }
+}
+
+/// (pixels where the silhouettes of `a` and `reference` differ, pixels
+/// `reference` covers), each against the dogless `empty`.
+fn silhouette_difference(a: &RgbaImage, reference: &RgbaImage, empty: &RgbaImage) -> (usize, usize) {
+    let (a, b) = (mask(a, empty), mask(reference, empty));
+    let covered = b.iter().filter(|m| **m).count();
+    let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+    (differ, covered)
+}
+
+#[test]
+fn every_dog_of_a_crowd_is_drawn_where_its_palette_puts_it() {
+    let mut snap = snapshot();
+    let placements = grid();
+    let Scene { camera, all, focus, empty } = grid_without_ground(&mut snap);
     let crowd = snap.render_instances(&all, &camera, focus, 0.0).expect("render");
     let stats = snap.renderer.stats();
     assert_eq!((stats.instances, stats.drawn, stats.clamped), (9, 9, 0), "{stats:?}");
@@ -223,13 +247,7 @@ fn distant_dogs_take_the_reduced_level_of_detail_and_look_the_same() {
     let mut snap = snapshot();
     let (full, reduced) = snap.renderer.triangle_counts(snap.model_id);
     assert!(reduced * 10 <= full * 6 && reduced * 10 >= full, "{full} triangles, {reduced} at reduced detail");
-    let camera = overview();
-    let all = palettes(&snap, &grid());
-    let focus = (Vec3::ZERO, 1.0);
-    snap.ground = false;
-    snap.show_model = false;
-    let empty = snap.render_instances(&[], &camera, focus, 0.0).expect("render");
-    snap.show_model = true;
+    let Scene { camera, all, focus, empty } = grid_without_ground(&mut snap);
     // Far enough (about 20 px in radius) to be small: reduced detail.
     snap.renderer.set_lod_radius_px(renderer::DEFAULT_LOD_RADIUS_PX);
     let lod = snap.render_instances(&all, &camera, focus, 0.0).expect("render");
@@ -239,9 +257,7 @@ fn distant_dogs_take_the_reduced_level_of_detail_and_look_the_same() {
     assert_eq!(snap.renderer.stats().lod, 0);
     common::dump("crowd", "lod", &lod);
     common::dump("crowd", "detailed", &detailed);
-    let (a, b) = (mask(&lod, &empty), mask(&detailed, &empty));
-    let covered = b.iter().filter(|m| **m).count();
-    let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+    let (differ, covered) = silhouette_difference(&lod, &detailed, &empty);
     assert!(differ * 100 < covered * 12, "the reduced dogs' silhouettes differ in {differ} of {covered} px");
     // Close up, the same dog is drawn in full.
     snap.renderer.set_lod_radius_px(renderer::DEFAULT_LOD_RADIUS_PX);
@@ -256,13 +272,7 @@ fn a_triangle_budget_gives_the_nearest_dogs_detail_and_the_rest_the_coarse_level
     let mut snap = snapshot();
     let [full, reduced, coarse] = snap.renderer.level_triangles(snap.model_id);
     assert!(coarse * 10 <= reduced * 6 && coarse > 0, "{full} / {reduced} / {coarse} triangles per level");
-    let camera = overview();
-    let all = palettes(&snap, &grid());
-    let focus = (Vec3::ZERO, 1.0);
-    snap.ground = false;
-    snap.show_model = false;
-    let empty = snap.render_instances(&[], &camera, focus, 0.0).expect("render");
-    snap.show_model = true;
+    let Scene { camera, all, focus, empty } = grid_without_ground(&mut snap);
     snap.renderer.set_lod_radius_px(0.0);
     let detailed = snap.render_instances(&all, &camera, focus, 0.0).expect("render");
     let unlimited = snap.renderer.stats();
@@ -280,9 +290,7 @@ fn a_triangle_budget_gives_the_nearest_dogs_detail_and_the_rest_the_coarse_level
     let stats = snap.renderer.stats();
     assert_eq!((stats.drawn, stats.coarse, stats.triangles), (9, 9, 9 * coarse), "{stats:?}");
     common::dump("crowd", "budget", &budgeted);
-    let (a, b) = (mask(&budgeted, &empty), mask(&detailed, &empty));
-    let covered = b.iter().filter(|m| **m).count();
-    let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+    let (differ, covered) = silhouette_difference(&budgeted, &detailed, &empty);
     assert!(differ * 100 < covered * 15, "the coarse dogs' silhouettes differ in {differ} of {covered} px");
     snap.renderer.set_triangle_budget(None);
 }
