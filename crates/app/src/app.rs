@@ -215,6 +215,7 @@ impl App {
         )?;
         gfx.set_ground(self.sim.terrain().map(|t| t.as_ref()))?;
         self.panels.network.adapter = gfx.gpu.adapter_summary();
+        self.sim.set_crowd_budget_ms(self.args.crowd_budget_ms.ms(gfx.is_software()))?;
         let view = &mut self.panels.view;
         (view.render, view.render_note, view.max_samples) =
             (gfx.render_settings(), gfx.render_note.clone(), gfx.max_samples());

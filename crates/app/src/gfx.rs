@@ -146,6 +146,30 @@ impl TriangleBudget {
     }
 }
 
+/// The crowd's animation budget on a software rasteriser (ms a 60 Hz
+/// frame): half the default, since the rasteriser's threads share the
+/// cores with the crowd (64 dogs on lavapipe: docs/performance.md).
+pub const SOFTWARE_CROWD_BUDGET_MS: f32 = 2.5;
+
+/// The crowd's animation budget (`--crowd-budget-ms`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CrowdBudget {
+    /// [`SOFTWARE_CROWD_BUDGET_MS`] on a software rasteriser, the
+    /// controller's default on a GPU.
+    Auto,
+    Ms(f32),
+}
+
+impl CrowdBudget {
+    pub fn ms(self, software: bool) -> f32 {
+        match self {
+            CrowdBudget::Auto if software => SOFTWARE_CROWD_BUDGET_MS,
+            CrowdBudget::Auto => controller::DEFAULT_BUDGET_MS,
+            CrowdBudget::Ms(ms) => ms,
+        }
+    }
+}
+
 /// How often the panels are redrawn on a software rasteriser by default:
 /// the plots still move smoothly, and most frames only copy them.
 pub const SOFTWARE_PANEL_HZ: f32 = 10.0;
@@ -271,6 +295,11 @@ impl Gfx {
     }
 
     /// The render settings in force (see [`Renderer::settings`]).
+    /// Whether the adapter is a software rasteriser (lavapipe, WARP).
+    pub fn is_software(&self) -> bool {
+        self.software
+    }
+
     /// What the renderer drew in the last frame.
     pub fn frame_stats(&self) -> renderer::FrameStats {
         self.renderer.stats()

@@ -55,6 +55,11 @@ pub struct Args {
     /// runs on one thread) and off on a GPU.
     #[arg(long, default_value = "auto", value_parser = parse_triangle_budget)]
     pub triangle_budget: gfx::TriangleBudget,
+    /// The crowd's animation budget, network and apply time a 60 Hz frame
+    /// (ms): auto or a number. Auto is 5 on a GPU and SOFTWARE_CROWD_BUDGET_MS
+    /// on a software rasteriser, whose threads share the cores with the crowd.
+    #[arg(long, default_value = "auto", value_parser = parse_crowd_budget)]
+    pub crowd_budget_ms: gfx::CrowdBudget,
     /// Storage precision of the network's expert weights: f32, or f16 (half
     /// the bytes to stream per step; the arithmetic stays f32).
     #[arg(long, default_value = "f32")]
@@ -107,6 +112,16 @@ fn parse_panel_hz(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(hz) if hz.is_finite() && (0.0..=240.0).contains(&hz) => Ok(hz),
         _ => Err(format!("panel rate '{s}' must be a number of redraws per second from 0 (every frame) to 240")),
+    }
+}
+
+fn parse_crowd_budget(s: &str) -> Result<gfx::CrowdBudget, String> {
+    match s {
+        "auto" => Ok(gfx::CrowdBudget::Auto),
+        n => match n.parse::<f32>() {
+            Ok(ms) if ms.is_finite() && ms > 0.0 && ms <= 1000.0 => Ok(gfx::CrowdBudget::Ms(ms)),
+            _ => Err(format!("crowd budget '{s}' must be auto or a number of milliseconds above 0, at most 1000")),
+        },
     }
 }
 

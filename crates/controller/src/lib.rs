@@ -58,7 +58,7 @@ pub use contact::{PawContact, PawLock};
 pub use crowd::{BODY_HALF_WIDTH_M, Crowd, CrowdReport, CrowdSettings, body_gap_m};
 pub use gamepad::{Gamepads, PadState, STICK_DEADZONE, TRIGGER_DEADZONE, apply_deadzone};
 pub use input::{ControlSignal, Gait, Key, Keyboard};
-pub use lod::{LodError, LodSettings};
+pub use lod::{DEFAULT_BUDGET_MS, LodError, LodSettings};
 pub use motion::{Action, ContactThresholds};
 pub use network::{MAX_PHASE_STEP, StepRejected};
 pub use script::{Command, MAX_SCRIPT_BYTES, MAX_SCRIPT_DURATION_S, Script, ScriptError};

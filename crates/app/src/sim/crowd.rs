@@ -7,6 +7,12 @@ use controller::{Behaviour, Character, Crowd, CrowdReport, CrowdSettings};
 use super::{MAX_CROWD, Selection, Sim};
 
 impl Sim {
+    /// The crowd's animation budget: network and apply time a frame (ms).
+    pub fn set_crowd_budget_ms(&mut self, ms: f32) -> anyhow::Result<()> {
+        let lod = controller::LodSettings { budget_ms: Some(ms), ..self.crowd.settings().lod.clone() };
+        self.crowd.set_lod(lod).context("the crowd's animation budget")
+    }
+
     /// The dog the views show.
     pub fn selection(&self) -> Selection {
         self.selection
