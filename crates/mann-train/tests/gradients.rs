@@ -24,6 +24,35 @@ fn total_loss(p: &MannParameters, x: &[f32], y: &[f32], rows: usize, masks: &Mas
     loss(p, y, rows, rows, &mut ws) as f64
 }
 
+/// Compares `analytic`, the gradient of trainable tensor `t`, with central
+/// differences of the loss on the batch (inputs, targets, rows, masks) at about
+/// a dozen of its elements; returns how many were checked and the largest
+/// analytic magnitude among them.
+fn check_tensor(
+    p: &MannParameters,
+    t: usize,
+    name: &str,
+    analytic: &[f32],
+    (x, y, rows, masks): (&[f32], &[f32], usize, &Masks),
+) -> (usize, f64) {
+    let eps = 1e-2f32;
+    let mut checked = 0;
+    let mut largest = 0.0f64;
+    for i in (0..analytic.len()).step_by((analytic.len() / 12).max(1)) {
+        let mut plus = p.clone();
+        plus.trainable_mut()[t][i] += eps;
+        let mut minus = p.clone();
+        minus.trainable_mut()[t][i] -= eps;
+        let fd = (total_loss(&plus, x, y, rows, masks) - total_loss(&minus, x, y, rows, masks)) / (2.0 * eps as f64);
+        let an = analytic[i] as f64;
+        let tol = 2e-2 * fd.abs().max(an.abs()) + 2e-5;
+        assert!((fd - an).abs() <= tol, "{name}[{i}]: finite difference {fd:.6e}, analytic {an:.6e}");
+        largest = largest.max(an.abs());
+        checked += 1;
+    }
+    (checked, largest)
+}
+
 #[test]
 fn analytic_gradients_match_finite_differences() {
     let c = config();
@@ -49,24 +78,8 @@ fn analytic_gradients_match_finite_differences() {
 
     let names = MannParameters::TRAINABLE_NAMES;
     let analytic: Vec<Vec<f32>> = grad.trainable().iter().map(|t| t.to_vec()).collect();
-    let eps = 1e-2f32;
     for (t, name) in names.iter().enumerate() {
-        let len = analytic[t].len();
-        let mut checked = 0;
-        let mut largest = 0.0f64;
-        for i in (0..len).step_by((len / 12).max(1)) {
-            let mut plus = p.clone();
-            plus.trainable_mut()[t][i] += eps;
-            let mut minus = p.clone();
-            minus.trainable_mut()[t][i] -= eps;
-            let fd = (total_loss(&plus, &x, &y, rows, &masks) - total_loss(&minus, &x, &y, rows, &masks))
-                / (2.0 * eps as f64);
-            let an = analytic[t][i] as f64;
-            let tol = 2e-2 * fd.abs().max(an.abs()) + 2e-5;
-            assert!((fd - an).abs() <= tol, "{name}[{i}]: finite difference {fd:.6e}, analytic {an:.6e}");
-            largest = largest.max(an.abs());
-            checked += 1;
-        }
+        let (checked, largest) = check_tensor(&p, t, name, &analytic[t], (&x, &y, rows, &masks));
         assert!(checked >= 1 && largest > 1e-6, "{name}: gradient is identically zero ({largest})");
     }
 }
@@ -93,26 +106,13 @@ fn pfnn_gradients_match_finite_differences() {
     loss(&p, &y, rows, rows, &mut ws);
     let mut grad = MannParameters::zeros(c.clone());
     backward(&p, rows, &view, &mut ws, &mut grad);
-    let eps = 1e-2f32;
     for (t, name) in MannParameters::TRAINABLE_NAMES.iter().enumerate() {
         let analytic = grad.trainable()[t].to_vec();
         if name.starts_with("gating") {
             assert!(analytic.is_empty(), "{name}: a PFNN has no gating network");
             continue;
         }
-        let mut largest = 0.0f64;
-        for i in (0..analytic.len()).step_by((analytic.len() / 12).max(1)) {
-            let mut plus = p.clone();
-            plus.trainable_mut()[t][i] += eps;
-            let mut minus = p.clone();
-            minus.trainable_mut()[t][i] -= eps;
-            let fd = (total_loss(&plus, &x, &y, rows, &masks) - total_loss(&minus, &x, &y, rows, &masks))
-                / (2.0 * eps as f64);
-            let an = analytic[i] as f64;
-            let tol = 2e-2 * fd.abs().max(an.abs()) + 2e-5;
-            assert!((fd - an).abs() <= tol, "{name}[{i}]: finite difference {fd:.6e}, analytic {an:.6e}");
-            largest = largest.max(an.abs());
-        }
+        let (_, largest) = check_tensor(&p, t, name, &analytic, (&x, &y, rows, &masks));
         assert!(largest > 1e-6, "{name}: gradient is identically zero ({largest})");
     }
 }
