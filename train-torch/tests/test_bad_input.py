@@ -99,10 +99,8 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_ranks_that_disagree_on_the_dataset_stop_before_training(tmp_path: Path) -> None:
-    """Two ranks (started as torchrun starts them) given different datasets."""
-    a = write_dataset(tmp_path / "a", seed=1)
-    b = write_dataset(tmp_path / "b", seed=2)
+def _two_ranks(a: Path, b: Path, out: Path) -> tuple[list[subprocess.Popen], list[str]]:
+    """Starts rank 0 on dataset `a` and rank 1 on `b` as torchrun would; returns them and their stderr."""
     port = _free_port()
     procs = []
     for rank, data in ((0, a), (1, b)):
@@ -116,31 +114,24 @@ def test_ranks_that_disagree_on_the_dataset_stop_before_training(tmp_path: Path)
             "MASTER_PORT": str(port),
             "TQDM_DISABLE": "1",
         }
-        cmd = [sys.executable, "-m", "mann_torch", str(data), "-o", str(tmp_path / "m.safetensors"), *SMALL]
+        cmd = [sys.executable, "-m", "mann_torch", str(data), "-o", str(out), *SMALL]
         procs.append(subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True))
     errs = [p.communicate(timeout=120)[1] for p in procs]
+    return procs, errs
+
+
+def test_ranks_that_disagree_on_the_dataset_stop_before_training(tmp_path: Path) -> None:
+    """Two ranks (started as torchrun starts them) given different datasets."""
+    a = write_dataset(tmp_path / "a", seed=1)
+    b = write_dataset(tmp_path / "b", seed=2)
+    procs, errs = _two_ranks(a, b, tmp_path / "m.safetensors")
     assert all(p.returncode == 2 for p in procs), errs
     for err in errs:
         assert "rank 1 disagrees with rank 0 on the dataset" in err, err
         assert "epoch 1" not in err
     # A rank whose dataset is broken is named on every rank.
     (b / "input.f32").unlink()
-    port = _free_port()
-    procs = []
-    for rank, data in ((0, a), (1, b)):
-        env = {
-            **os.environ,
-            "RANK": str(rank),
-            "LOCAL_RANK": str(rank),
-            "WORLD_SIZE": "2",
-            "LOCAL_WORLD_SIZE": "2",
-            "MASTER_ADDR": "127.0.0.1",
-            "MASTER_PORT": str(port),
-            "TQDM_DISABLE": "1",
-        }
-        cmd = [sys.executable, "-m", "mann_torch", str(data), "-o", str(tmp_path / "m.safetensors"), *SMALL]
-        procs.append(subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True))
-    errs = [p.communicate(timeout=120)[1] for p in procs]
+    _, errs = _two_ranks(a, b, tmp_path / "m.safetensors")
     for err in errs:
         assert f"rank 1: {b / 'input.f32'}: missing" in err, err
     assert not (tmp_path / "m.safetensors").exists()
