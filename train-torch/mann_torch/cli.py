@@ -24,7 +24,7 @@ import torch
 from . import checkpoint as ckpt
 from . import dataset as ds
 from . import dist
-from .config import MANN_JOINT_NAMES, PFNN_CONTROL_POINTS, SCHEMA, AdamWrConfig, ConfigError, TrainConfig, paw_weights
+from .config import PFNN_CONTROL_POINTS, SCHEMA, AdamWrConfig, ConfigError, TrainConfig, paw_weights
 from .model_io import ModelFileError, save_model, write_atomically
 from .optim import CompileError
 from .train import Progress, Trainer, TrainError
@@ -244,7 +244,7 @@ def _prepare(a: argparse.Namespace, world: dist.World) -> Trainer:
         dist.agree(world, error)
         trainer.config.epochs = a.epochs
         return trainer
-    joints = list(MANN_JOINT_NAMES) if data.schema == SCHEMA else []
+    joints = list(data.joint_names) if data.schema == SCHEMA else []
     try:
         trainer = Trainer.fresh(data, _settings(a), world, data.schema, joints, a.compile)
     except (TrainError, ds.DatasetError, ConfigError) as e:

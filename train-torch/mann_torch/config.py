@@ -40,37 +40,6 @@ SCHEMA = "mann-2018"
 INPUT_DIM = 480
 OUTPUT_DIM = 363
 
-# The MANN dog's joints in network order (`motion::Skeleton::mann().names`).
-MANN_JOINT_NAMES: tuple[str, ...] = (
-    "Hips",
-    "Spine",
-    "Spine1",
-    "Neck",
-    "Head",
-    "HeadSite",
-    "LeftShoulder",
-    "LeftArm",
-    "LeftForeArm",
-    "LeftHand",
-    "LeftHandSite",
-    "RightShoulder",
-    "RightArm",
-    "RightForeArm",
-    "RightHand",
-    "RightHandSite",
-    "LeftUpLeg",
-    "LeftLeg",
-    "LeftFoot",
-    "LeftFootSite",
-    "RightUpLeg",
-    "RightLeg",
-    "RightFoot",
-    "RightFootSite",
-    "Tail",
-    "Tail1",
-    "Tail1Site",
-)
-
 # Output layout of the schema: 6 future trajectory samples × 6 values, then
 # 27 joints × (position, forward, up, velocity) × xyz, then the root update.
 _TRAJECTORY_OUTPUTS = 6 * 6

@@ -13,7 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +63,9 @@ class Dataset:
     phase: np.ndarray | None  # memmap, rows × 2 (phase, increment), or None
     clips: list[Clip]
     manifest_bytes: bytes
+    # The skeleton's joints in feature order, as `mann dataset` writes them
+    # (empty in datasets older than that field).
+    joint_names: list[str] = field(default_factory=list)
 
     def split(self, fraction: float, seed: int) -> Split:
         """`Dataset::split`: whole clips (a clip and its mirror together)
@@ -247,6 +250,9 @@ def load(folder: str | os.PathLike[str], check_values: bool = True) -> Dataset:
     dtype = _field(manifest, "dtype", str, mpath)
     raw_clips = _field(manifest, "clips", list, mpath)
     phase_file = manifest.get("phase_file")
+    joint_names = manifest.get("joint_names", [])
+    if not (isinstance(joint_names, list) and all(isinstance(n, str) for n in joint_names)):
+        raise DatasetError(mpath, f"not a dataset manifest: `joint_names` is {joint_names!r}")
     if not (np.isfinite(fps) and 0.0 < fps <= 10_000.0):
         raise DatasetError(mpath, f"`fps` is {fps}; expected frames per second in (0, 10000]")
     if dtype != DTYPE:
@@ -288,7 +294,7 @@ def load(folder: str | os.PathLike[str], check_values: bool = True) -> Dataset:
     if check_values:
         _check_values(x, folder / input_file, "input")
         _check_values(y, folder / output_file, "output")
-    return Dataset(folder, schema, fps, inputs, outputs, rows, x, y, phase, clips, text)
+    return Dataset(folder, schema, fps, inputs, outputs, rows, x, y, phase, clips, text, joint_names)
 
 
 def check_schema(data: Dataset) -> None:

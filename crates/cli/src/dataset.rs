@@ -86,6 +86,10 @@ struct Manifest {
     labels: ActionTable,
     input_names: Vec<String>,
     output_names: Vec<String>,
+    /// The skeleton's joints in the order of the rows' joint features: the
+    /// PyTorch trainer writes them into its model from here, so it keeps no
+    /// copy of the skeleton.
+    joint_names: Vec<String>,
 }
 
 /// A file written under a temporary name and renamed into place by `finish`.
@@ -266,6 +270,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         labels,
         input_names: input_names().iter().map(|n| n.to_string()).collect(),
         output_names: output_names().iter().map(|n| n.to_string()).collect(),
+        joint_names: motion::MANN_JOINTS.iter().map(|n| n.to_string()).collect(),
     };
     let mut m = PendingFile::create(&args.output, "manifest.json")?;
     serde_json::to_writer_pretty(&mut m.writer, &manifest)?;
