@@ -131,10 +131,10 @@ pub enum TriangleBudget {
     Triangles(u32),
 }
 
-/// Measured with 64 and 256 dogs on lavapipe (docs/performance.md): about
-/// two dogs at full detail and a few more at the reduced level, the rest
-/// coarse.
-pub const SOFTWARE_TRIANGLE_BUDGET: u32 = 40_000;
+/// Two dogs at full detail (the user's and the nearest), the rest coarse:
+/// 64 dogs on lavapipe at 1280×720 draw 10.7–10.9 fps with it, 9.1–10.4 with
+/// 40 000 (docs/performance.md).
+pub const SOFTWARE_TRIANGLE_BUDGET: u32 = 30_000;
 
 impl TriangleBudget {
     pub fn triangles(self, software: bool) -> Option<u32> {
