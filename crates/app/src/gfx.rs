@@ -409,7 +409,13 @@ impl Gfx {
             self.palettes.extend_from_slice(&self.palette);
         }
         // Culling spheres come from each palette (the renderer's, around the posed mesh).
-        let draws = [ModelDraw { model: c.id, palettes: &self.palettes, bounds: &[] }];
+        // The user's dog is its own draw, first: a triangle budget is spent
+        // draw by draw, so it always gets full detail.
+        let (user, crowd) = self.palettes.split_at(self.palette.len());
+        let draws = [
+            ModelDraw { model: c.id, palettes: user, bounds: &[] },
+            ModelDraw { model: c.id, palettes: crowd, bounds: &[] },
+        ];
         let mut camera = scene.camera.matrices(aspect(scene.viewport_px));
         camera.proj = viewport_shift(scene.viewport_px, w as f32, h as f32) * camera.proj;
         let frame_data = FrameData {
