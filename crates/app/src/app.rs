@@ -113,6 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "dogs": app.sim.crowd_len(),
             // The crowd's animation budget in the last frame: levels of detail.
             "crowd_budget_ms": app.sim.crowd_report().budget_ms,
+            "crowd_threads": app.sim.crowd_settings().threads,
             "crowd_budget_used_ms": app.sim.crowd_report().budget_used_ms,
             "crowd_stepped": app.sim.crowd_report().stepped,
             "crowd_dogs_per_interval": app.sim.crowd_report().per_interval,
@@ -216,6 +217,9 @@ impl App {
         gfx.set_ground(self.sim.terrain().map(|t| t.as_ref()))?;
         self.panels.network.adapter = gfx.gpu.adapter_summary();
         self.sim.set_crowd_budget_ms(self.args.crowd_budget_ms.ms(gfx.is_software()))?;
+        if gfx.is_software() {
+            self.sim.set_crowd_threads(crate::gfx::SOFTWARE_CROWD_THREADS)?;
+        }
         let view = &mut self.panels.view;
         (view.render, view.render_note, view.max_samples) =
             (gfx.render_settings(), gfx.render_note.clone(), gfx.max_samples());

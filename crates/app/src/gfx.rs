@@ -131,10 +131,11 @@ pub enum TriangleBudget {
     Triangles(u32),
 }
 
-/// Two dogs at full detail (the user's and the nearest), the rest coarse:
-/// 64 dogs on lavapipe at 1280×720 draw 10.7–10.9 fps with it, 9.1–10.4 with
-/// 40 000 (docs/performance.md).
-pub const SOFTWARE_TRIANGLE_BUDGET: u32 = 30_000;
+/// The user's dog at full detail (always: it is drawn first), the nearest
+/// of the crowd at the reduced level, the rest coarse: 64 dogs on lavapipe
+/// at 1280×720 draw 11.5 fps with it against 9.2–10.7 with 30 000, which
+/// gave the nearest dog full detail too (docs/performance.md).
+pub const SOFTWARE_TRIANGLE_BUDGET: u32 = 20_000;
 
 impl TriangleBudget {
     pub fn triangles(self, software: bool) -> Option<u32> {
@@ -150,6 +151,12 @@ impl TriangleBudget {
 /// frame): half the default, since the rasteriser's threads share the
 /// cores with the crowd (64 dogs on lavapipe: docs/performance.md).
 pub const SOFTWARE_CROWD_BUDGET_MS: f32 = 2.5;
+
+/// Threads of the crowd's step on a software rasteriser. The rasteriser's
+/// threads keep both cores busy, so a step split in two waits for its
+/// preempted half: on one thread 256 dogs on lavapipe spent 66–87 ms of
+/// simulation a drawn frame against 94–108 ms on two (docs/performance.md).
+pub const SOFTWARE_CROWD_THREADS: usize = 1;
 
 /// The crowd's animation budget (`--crowd-budget-ms`).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -154,7 +154,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         controller::LodSettings::off()
     } else {
         let d = controller::LodSettings::default().distances_m;
-        // One distance per interval after the first: 12, 24, 48 m, doubling on.
+        // One distance per interval after the first: 12, 24, 48, 96 m, doubling on.
         let distances_m =
             (1..a.intervals.len()).map(|i| d.get(i - 1).copied().unwrap_or(12.0 * (1 << (i - 1)) as f32)).collect();
         controller::LodSettings {
@@ -386,7 +386,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 }
 
 /// Names of the quality rows, one per interval.
-const INTERVAL_NAMES: [&str; controller::lod::MAX_LEVELS] = ["level 0", "level 1", "level 2", "level 3"];
+const INTERVAL_NAMES: [&str; controller::lod::MAX_LEVELS] = ["level 0", "level 1", "level 2", "level 3", "level 4"];
 
 /// The motion measures of the dogs at each update interval: each dog under
 /// the interval it had most often, its joints after the first

@@ -110,11 +110,13 @@ fn the_animation_budget_is_checked_reported_and_measured() {
     assert_eq!(v["lod"].as_str(), Some("on"), "{v}");
     assert!((v["budget_ms"].as_f64().unwrap() - 0.2).abs() < 1e-6, "{v}");
     let per: Vec<f64> = v["dogs_per_interval"].as_array().unwrap().iter().filter_map(|x| x.as_f64()).collect();
-    assert_eq!(per.len(), 4);
+    assert_eq!(per.len(), 5);
     assert!((per.iter().sum::<f64>() - 12.0).abs() < 1e-3, "{per:?}");
     assert!(v["stepped_per_frame"].as_f64().unwrap() < 12.0, "a 0.2 ms budget steps fewer than all 12: {v}");
     let q = v["quality_by_interval"].as_object().unwrap();
-    assert_eq!(q.keys().collect::<Vec<_>>(), ["1", "2", "4", "8"]);
+    let mut intervals: Vec<u32> = q.keys().map(|k| k.parse().unwrap()).collect();
+    intervals.sort_unstable();
+    assert_eq!(intervals, [1, 2, 4, 8, 16]);
     let dogs: u64 = q.values().map(|x| x["dogs"].as_u64().unwrap()).sum();
     assert_eq!(dogs, 12, "every dog in one interval's row: {q:?}");
     assert_eq!(v["rejected_frames"], 0);

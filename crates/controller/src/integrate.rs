@@ -12,7 +12,7 @@ use motion::{Action, JointPose, MANN_FPS, RootFrame, features};
 use crate::bones::JOINTS;
 use crate::constants::{ROOT_DAMPING_IDLE_EXP, ROOT_DAMPING_STATIC_EXP};
 use crate::network::NetPose;
-use crate::trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, horizontal, lerp3, turn_right};
+use crate::trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, horizontal, lerp3, turn_right, turn_right_rotation};
 
 /// Moves the trajectory (past shifted by a frame, the root, the future) and
 /// the network's pose `net` by `prediction`; the future follows the
@@ -64,11 +64,13 @@ fn move_root(points: &mut [TrajectoryPoint; POINTS], current_root: &RootFrame, r
 /// Future points are carried along with the root.
 fn carry_future(points: &mut [TrajectoryPoint; POINTS], next_root: &RootFrame, root_step: RootStep) {
     let world_step = next_root.vector_from_local(root_step.translation);
+    // One rotation for all the points (as `turn_right`, built once).
+    let turn = turn_right_rotation(root_step.turn_deg);
     for p in points[ROOT_POINT + 1..].iter_mut() {
         p.position += world_step;
-        p.direction = turn_right(p.direction, root_step.turn_deg);
+        p.direction = turn * p.direction;
         // The original added the root velocity here; turning the velocity with the facing keeps it meaningful.
-        p.velocity = turn_right(p.velocity, root_step.turn_deg);
+        p.velocity = turn * p.velocity;
     }
 }
 
@@ -81,12 +83,15 @@ fn correct_future(
     next_root: &RootFrame,
     predicted: &[FutureSample; FUTURE_SAMPLES],
 ) {
+    // The predicted samples in world space, once (each point reads two).
+    let world: [(Vec3, Vec3, Vec3); TRAJECTORY_SAMPLES - CURRENT_SAMPLE] =
+        std::array::from_fn(|k| predicted_in_world(next_root, predicted, CURRENT_SAMPLE + k));
     for (i, p) in points.iter_mut().enumerate().skip(ROOT_POINT + 1) {
         let before = i / SAMPLE_STEP;
         let after = i.div_ceil(SAMPLE_STEP).min(TRAJECTORY_SAMPLES - 1);
         let between = (i % SAMPLE_STEP) as f32 / SAMPLE_STEP as f32;
-        let (position0, direction0, velocity0) = predicted_in_world(next_root, predicted, before);
-        let (position1, direction1, velocity1) = predicted_in_world(next_root, predicted, after);
+        let (position0, direction0, velocity0) = world[before - CURRENT_SAMPLE];
+        let (position1, direction1, velocity1) = world[after - CURRENT_SAMPLE];
         let predicted_position = position0.lerp(position1, between);
         let predicted_direction = direction0.lerp(direction1, between).normalize_or_zero();
         let predicted_velocity = velocity0.lerp(velocity1, between);

@@ -144,11 +144,9 @@ impl Targets {
         let dt = 1.0 / MANN_FPS;
         let mut previous_old = points[ROOT_POINT].position;
         let mut previous_new = previous_old;
+        let blends = &*FUTURE_BLENDS;
         for (i, p) in points.iter_mut().enumerate().skip(ROOT_POINT + 1) {
-            let ahead = future_weight(i);
-            let position_blend = future_blend(ahead, BLEND_BIAS_POSITION);
-            let direction_blend = future_blend(ahead, BLEND_BIAS_DIRECTION);
-            let velocity_blend = future_blend(ahead, BLEND_BIAS_VELOCITY);
+            let [position_blend, direction_blend, velocity_blend] = blends[i - ROOT_POINT - 1];
             let old = p.position;
             // One point per 60 Hz frame (the original used 1/50 here, which
             // stretched the future by 20 % against its 60 Hz training data).
@@ -265,3 +263,13 @@ fn future_weight(i: usize) -> f32 {
 fn future_blend(ahead: f32, bias: f32) -> f32 {
     1.0 - (1.0 - ahead).powf(bias)
 }
+
+/// Each future point's position, direction and velocity blends: the same
+/// every frame for every dog, so worked out once (150 `powf` a dog a frame
+/// otherwise).
+static FUTURE_BLENDS: std::sync::LazyLock<[[f32; 3]; FUTURE_POINTS]> = std::sync::LazyLock::new(|| {
+    std::array::from_fn(|k| {
+        let ahead = future_weight(ROOT_POINT + 1 + k);
+        [BLEND_BIAS_POSITION, BLEND_BIAS_DIRECTION, BLEND_BIAS_VELOCITY].map(|bias| future_blend(ahead, bias))
+    })
+});

@@ -2,7 +2,7 @@
 //!
 //! Engines keep a crowd's cost per frame inside a budget by updating far
 //! characters less often and carrying them on in between. Here each dog
-//! gets an update interval (1, 2, 4 or 8 frames at 60 Hz by default): from
+//! gets an update interval (1, 2, 4, 8 or 16 frames at 60 Hz by default): from
 //! its distance to the viewpoint first, then, farthest first (each dog to
 //! the longest interval before the next nearer one), longer ones until the
 //! measured network and apply time of a frame fits the budget.
@@ -12,10 +12,13 @@
 //! every frame.
 
 /// The update intervals a crowd may give its dogs, in frames; the first is 1.
-pub const DEFAULT_INTERVALS: [u32; 4] = [1, 2, 4, 8];
+/// The 16th frame is for the far end of a large crowd: 1 024 dogs at 8
+/// frames are 128 network rows a frame, more than a 60 Hz frame holds on
+/// two cores.
+pub const DEFAULT_INTERVALS: [u32; 5] = [1, 2, 4, 8, 16];
 
 /// The most update intervals (levels) a crowd distinguishes.
-pub const MAX_LEVELS: usize = 4;
+pub const MAX_LEVELS: usize = 5;
 
 /// The default budget of a crowd frame's network and apply time (ms): a
 /// third of a 60 Hz frame, leaving the rest to steering, rendering and the
@@ -43,7 +46,7 @@ impl Default for LodSettings {
         LodSettings {
             budget_ms: Some(DEFAULT_BUDGET_MS),
             intervals: DEFAULT_INTERVALS.to_vec(),
-            distances_m: vec![12.0, 24.0, 48.0],
+            distances_m: vec![12.0, 24.0, 48.0, 96.0],
             fixed_costs_ms: None,
         }
     }
@@ -55,7 +58,7 @@ pub enum LodError {
     #[error("budget {0} ms: expected a positive number of milliseconds")]
     Budget(f32),
     #[error(
-        "update intervals {0:?}: expected 1 first, then strictly increasing frame counts up to 64, at most 4 of them"
+        "update intervals {0:?}: expected 1 first, then strictly increasing frame counts up to 64, at most 5 of them"
     )]
     Intervals(Vec<u32>),
     #[error("LOD distances {0:?}: expected one positive, increasing distance (m) per interval after the first")]
@@ -223,21 +226,21 @@ mod tests {
         for i in 2..64 {
             assert!(st.levels[i] >= st.levels[i - 1], "{:?}", st.levels);
         }
-        // Over 8 frames every dog steps exactly 8 / interval times, and each
-        // frame's count stays near the mean.
-        let mut per_frame = [0usize; 8];
+        // Over 16 frames every dog steps exactly 16 / interval times, and
+        // each frame's count stays near the mean.
+        let mut per_frame = [0usize; 16];
         for (f, count) in per_frame.iter_mut().enumerate() {
             *count = (0..64).filter(|&i| st.steps(&s, i, f as u64)).count();
         }
         let total: usize = per_frame.iter().sum();
-        assert!((total as f32 - rows * 8.0).abs() < 1e-3, "{total} vs {rows}");
+        assert!((total as f32 - rows * 16.0).abs() < 1e-3, "{total} vs {rows}");
         assert!(per_frame.iter().all(|&c| (c as f32 - rows).abs() <= 4.0), "{per_frame:?}");
         // Off: everyone every frame.
         st.plan(&LodSettings::off(), 64, 0, |i| i as f32, |_| false);
         assert!(st.levels.iter().all(|&l| l == 0));
         // Distance alone (a generous budget).
         let far = LodSettings { budget_ms: Some(1e6), ..Default::default() };
-        st.plan(&far, 4, 0, |i| [1.0, 13.0, 30.0, 100.0][i], |_| false);
-        assert_eq!(st.levels, [0, 1, 2, 3]);
+        st.plan(&far, 5, 0, |i| [1.0, 13.0, 30.0, 50.0, 100.0][i], |_| false);
+        assert_eq!(st.levels, [0, 1, 2, 3, 4]);
     }
 }

@@ -28,6 +28,9 @@ pub enum Behaviour {
 
 /// Centre distance below which neighbours push each other away (m).
 pub const SEPARATION_RADIUS_M: f32 = 1.6;
+/// Neighbours farther than this are ignored by a dog's steering (m): three
+/// separation radii, room for both to close in over the look-ahead.
+pub const STEERING_REACH_M: f32 = 3.0 * SEPARATION_RADIUS_M;
 /// A dog wanting to move this slowly for this long is stuck (m/s, s).
 const STUCK_SPEED_MPS: f32 = 0.12;
 const STUCK_AFTER_S: f32 = 2.5;
@@ -189,13 +192,14 @@ impl Steering {
     }
 
     /// This frame's control signal. `neighbours` are the other dogs (the
-    /// dog itself may be among them: it is skipped by distance), `leader`
+    /// dog itself may be among them: it is skipped by distance; those
+    /// beyond [`STEERING_REACH_M`] may be left out), `leader`
     /// the user's dog. Allocates nothing.
-    pub fn control(
+    pub fn control<'a>(
         &mut self,
         me: &DogState,
-        neighbours: &[DogState],
-        leader: Option<&DogState>,
+        neighbours: impl IntoIterator<Item = &'a DogState>,
+        leader: Option<&'a DogState>,
         behaviour: Behaviour,
         world: &WorldBound,
         dt: f32,
@@ -249,7 +253,7 @@ impl Steering {
         let mut crowded = 0.0f32;
         let mut brake = 0.0f32;
         let my_velocity = me.heading * me.speed_mps;
-        for other in neighbours.iter().chain(leader) {
+        for other in neighbours.into_iter().chain(leader) {
             let now = me.position - other.position;
             if now.length_squared() < 1e-8 || now.length_squared() > 9.0 * SEPARATION_RADIUS_M * SEPARATION_RADIUS_M {
                 continue; // itself, or far away

@@ -117,5 +117,10 @@ pub(crate) fn horizontal(v: Vec3) -> Vec3 {
 /// Rotates a world vector about +Y so that a facing turns `deg` degrees to
 /// the right (the dog's right is forward × up; see `RootFrame`).
 pub(crate) fn turn_right(v: Vec3, deg: f32) -> Vec3 {
-    Quat::from_rotation_y(-deg.to_radians()) * v
+    turn_right_rotation(deg) * v
+}
+
+/// The rotation [`turn_right`] applies, for turning many vectors alike.
+pub(crate) fn turn_right_rotation(deg: f32) -> Quat {
+    Quat::from_rotation_y(-deg.to_radians())
 }

@@ -318,7 +318,7 @@ fn levels_of_detail_step_fewer_dogs_and_coasting_dogs_move_smoothly() {
     let lod = controller::LodSettings {
         budget_ms: Some(1.2),
         fixed_costs_ms: Some((0.1, 0.0)),
-        distances_m: vec![2.0, 4.0, 6.0],
+        distances_m: vec![2.0, 4.0, 6.0, 8.0],
         ..Default::default()
     };
     let settings =

@@ -13,6 +13,11 @@ impl Sim {
         self.crowd.set_lod(lod).context("the crowd's animation budget")
     }
 
+    /// Threads the crowd's step runs on.
+    pub fn set_crowd_threads(&mut self, threads: usize) -> anyhow::Result<()> {
+        self.crowd.set_threads(threads).context("the crowd's threads")
+    }
+
     /// The dog the views show.
     pub fn selection(&self) -> Selection {
         self.selection

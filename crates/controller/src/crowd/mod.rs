@@ -27,9 +27,11 @@ use crate::steering::{Behaviour, DogState, Steering, WorldBound};
 use motion::MANN_FPS;
 
 pub use crate::MAX_DOGS;
+use neighbours::NeighbourGrid;
 pub use separation::{BODY_HALF_WIDTH_M, MIN_SEPARATION_M, body_gap_m};
 use separation::{Separation, horizontal};
 
+mod neighbours;
 mod separation;
 
 /// How a crowd behaves and is set up.
@@ -121,6 +123,8 @@ pub struct Crowd {
     states: Vec<DogState>,
     /// The separation pass's working memory.
     separation: Separation,
+    /// The steering's neighbour search.
+    grid: NeighbourGrid,
     signals: Vec<ControlSignal>,
     inputs: Vec<f32>,
     outputs: Vec<f32>,
@@ -184,6 +188,7 @@ impl Crowd {
             steering: Vec::new(),
             states: Vec::new(),
             separation: Separation::default(),
+            grid: NeighbourGrid::default(),
             signals: Vec::new(),
             inputs: vec![0.0; i],
             outputs: vec![0.0; o],
@@ -254,6 +259,7 @@ impl Crowd {
         let (i, o, k) = (self.template.input_len(), self.template.output_len(), self.template.experts());
         self.states.resize(dogs, DogState::from_world(Vec3::ZERO, Vec3::Z, 0.0));
         self.separation.resize(dogs);
+        self.grid.resize(dogs);
         self.signals.resize(dogs, ControlSignal::IDLE);
         self.inputs.resize((dogs + 1) * i, 0.0);
         self.outputs.resize((dogs + 1) * o, 0.0);
@@ -320,13 +326,21 @@ impl Crowd {
         for (state, dog) in self.states.iter_mut().zip(&self.dogs) {
             *state = DogState::from_world(dog.root_position(), dog.root_direction(), dog.speed_mps());
         }
-        let mut max_stuck_s = 0.0f32;
-        for i in 0..n {
-            let s = &mut self.steering[i];
-            self.signals[i] =
-                s.control(&self.states[i], &self.states, leader_state.as_ref(), self.settings.behaviour, &world, dt);
-            max_stuck_s = max_stuck_s.max(s.stuck_s());
-        }
+        // Steering on the evaluator's threads too: each dog's is its own.
+        self.grid.build(&self.states, &world);
+        let (grid, states, behaviour) = (&self.grid, &self.states, self.settings.behaviour);
+        let _ = self.evaluator.for_each_chunk_with_rows(
+            &mut self.steering,
+            &mut self.signals[..n],
+            &|first, steering, signals| {
+                for (d, (s, signal)) in steering.iter_mut().zip(signals.iter_mut()).enumerate() {
+                    let me = &states[first + d];
+                    *signal =
+                        s.control(me, grid.around(me.position, states), leader_state.as_ref(), behaviour, &world, dt);
+                }
+            },
+        );
+        let max_stuck_s = self.steering.iter().map(Steering::stuck_s).fold(0.0f32, f32::max);
         let steered = Instant::now();
 
         let (il, ol, kl) = (self.template.input_len(), self.template.output_len(), self.template.experts());
@@ -457,6 +471,18 @@ impl Crowd {
     /// A dog that steps every frame whatever the budget (the selected one).
     pub fn set_selected(&mut self, dog: Option<usize>) {
         self.selected = dog.filter(|&d| d < self.dogs.len());
+    }
+
+    /// Threads of the network evaluation and the per-dog work from now on
+    /// (1: the calling thread only); if they cannot start, the old ones stay.
+    pub fn set_threads(&mut self, threads: usize) -> Result<(), ControllerError> {
+        let threads = threads.max(1);
+        if threads != self.settings.threads {
+            self.evaluator =
+                CrowdEvaluator::new(&self.model, self.capacity, threads).map_err(ControllerError::Threads)?;
+            self.settings.threads = threads;
+        }
+        Ok(())
     }
 
     /// The levels of detail from now on; refused (keeping the old) if invalid.

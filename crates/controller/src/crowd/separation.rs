@@ -136,6 +136,10 @@ impl Separation {
                     if self.positions[j].x - self.positions[i].x > SWEEP_REACH_M {
                         break;
                     }
+                    // Out of reach along z: `separation` would not push.
+                    if (self.positions[j].y - self.positions[i].y).abs() >= BODY_REACH_M {
+                        continue;
+                    }
                     // The lower index first, as the pair's fixed direction for coincident roots.
                     let (i, j) = (i.min(j), i.max(j));
                     let push = separation(self.positions[i], &self.bodies[i], self.positions[j], &self.bodies[j], i);
@@ -184,13 +188,18 @@ impl Separation {
             if let Some((lr, ls)) = &leader {
                 measure(&mut closest, &mut gap, (roots[i], &spines[i]), (*lr, ls));
             }
-            // Roots farther apart along x than the closest so far cannot be
+            // Roots farther apart along x (or z) than the closest so far cannot be
             // closer, nor bodies (which reach less than half of BODY_REACH_M
             // from their roots) have a smaller gap than the smallest so far.
             for &j in &self.by_x[a + 1..] {
                 let j = j as usize;
-                if roots[j].x - roots[i].x > closest.max(gap + BODY_REACH_M) {
+                let reach = closest.max(gap + BODY_REACH_M);
+                if roots[j].x - roots[i].x > reach {
                     break;
+                }
+                // The same bound along z.
+                if (roots[j].y - roots[i].y).abs() > reach {
+                    continue;
                 }
                 measure(&mut closest, &mut gap, (roots[i], &spines[i]), (roots[j], &spines[j]));
             }
