@@ -216,7 +216,7 @@ impl App {
         )?;
         gfx.set_ground(self.sim.terrain().map(|t| t.as_ref()))?;
         self.panels.network.adapter = gfx.gpu.adapter_summary();
-        self.sim.set_crowd_budget_ms(self.args.crowd_budget_ms.ms(gfx.is_software()))?;
+        self.sim.set_crowd_budget_ms(self.args.crowd_budget_ms.ms())?;
         if gfx.is_software() {
             self.sim.set_crowd_threads(crate::gfx::SOFTWARE_CROWD_THREADS)?;
         }

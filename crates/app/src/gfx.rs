@@ -147,11 +147,6 @@ impl TriangleBudget {
     }
 }
 
-/// The crowd's animation budget on a software rasteriser (ms a 60 Hz
-/// frame): half the default, since the rasteriser's threads share the
-/// cores with the crowd (64 dogs on lavapipe: docs/performance.md).
-pub const SOFTWARE_CROWD_BUDGET_MS: f32 = 2.5;
-
 /// Threads of the crowd's step on a software rasteriser. The rasteriser's
 /// threads keep both cores busy, so a step split in two waits for its
 /// preempted half: on one thread 256 dogs on lavapipe spent 66–87 ms of
@@ -161,16 +156,18 @@ pub const SOFTWARE_CROWD_THREADS: usize = 1;
 /// The crowd's animation budget (`--crowd-budget-ms`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum CrowdBudget {
-    /// [`SOFTWARE_CROWD_BUDGET_MS`] on a software rasteriser, the
-    /// controller's default on a GPU.
+    /// The controller's default, on a GPU and on a software rasteriser
+    /// alike: there the crowd runs on one thread
+    /// ([`SOFTWARE_CROWD_THREADS`]), and half the budget (2.5 ms) left every
+    /// dog of 64 at the 16-frame interval where 5 ms keeps the nearest 16
+    /// at full rate, for the same frame rate (docs/performance.md).
     Auto,
     Ms(f32),
 }
 
 impl CrowdBudget {
-    pub fn ms(self, software: bool) -> f32 {
+    pub fn ms(self) -> f32 {
         match self {
-            CrowdBudget::Auto if software => SOFTWARE_CROWD_BUDGET_MS,
             CrowdBudget::Auto => controller::DEFAULT_BUDGET_MS,
             CrowdBudget::Ms(ms) => ms,
         }

@@ -56,8 +56,7 @@ pub struct Args {
     #[arg(long, default_value = "auto", value_parser = parse_triangle_budget)]
     pub triangle_budget: gfx::TriangleBudget,
     /// The crowd's animation budget, network and apply time a 60 Hz frame
-    /// (ms): auto or a number. Auto is 5 on a GPU and SOFTWARE_CROWD_BUDGET_MS
-    /// on a software rasteriser, whose threads share the cores with the crowd.
+    /// (ms): auto (5) or a number.
     #[arg(long, default_value = "auto", value_parser = parse_crowd_budget)]
     pub crowd_budget_ms: gfx::CrowdBudget,
     /// Storage precision of the network's expert weights: f32, or f16 (half

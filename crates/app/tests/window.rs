@@ -165,15 +165,14 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
         summary["crowd_dogs_per_interval"].as_array().unwrap().iter().filter_map(|v| v.as_u64()).sum();
     assert_eq!(per_interval, 16, "every crowd dog has an update interval: {summary}");
     // On a software rasteriser (lavapipe here) the triangle budget gives
-    // the user's dog full detail and the others less, and the crowd half
-    // the budget and one thread.
+    // the user's dog full detail and the others less, and the crowd's
+    // step one thread.
     if summary["adapter"].as_str().is_some_and(|a| a.contains("llvmpipe")) {
         let last = &summary["last_frame"];
         let count = |k: &str| last[k].as_u64().unwrap_or(0);
         let (drawn, less) = (count("drawn"), count("reduced") + count("coarse"));
         assert!(drawn >= 2 && less >= 1 && less < drawn, "levels of detail in the last frame: {summary}");
         assert!(last["triangles"].as_u64().unwrap_or(u64::MAX) < drawn * 14_700, "{summary}");
-        assert_eq!(number("crowd_budget_ms"), 2.5, "the software rasteriser's crowd budget: {summary}");
         assert_eq!(number("crowd_threads"), 1.0, "the software rasteriser's crowd threads: {summary}");
     }
     assert!(views.contains(&"crowd"), "no Crowd panel: {summary}");
