@@ -67,8 +67,8 @@ pub use steering::Behaviour;
 pub use terrain::Terrain;
 pub use trajectory::{POINTS, ROOT_POINT, TrajectoryPoint, TrajectoryView};
 
-/// The most dogs a crowd holds: the per-frame neighbour search is
-/// quadratic, and a few thousand dogs would no longer run at 60 Hz anyway.
+/// The most dogs a crowd holds: 1 024 fit a 60 Hz frame on two cores with
+/// the animation budget (docs/performance.md); a few thousand would not.
 /// (Here rather than in `crowd`: the crowd and the steering's pack places
 /// both size by it.)
 pub const MAX_DOGS: usize = 1024;
