@@ -8,7 +8,7 @@ use glam::{Mat4, Vec3};
 
 use crate::frame::FrameData;
 use crate::instances::{BoundingSphere, FrameStats, Frustum, MAX_INSTANCES, palette_sphere};
-use crate::layouts::Layouts;
+use crate::layouts::{Layouts, PALETTE_ROW_MATRICES, PaletteStorage};
 use crate::mesh_kind::Alpha;
 use crate::upload::{GpuModel, LEVELS};
 
@@ -45,14 +45,14 @@ pub(crate) struct DrawLists {
 /// and instance lists (one vertex buffer), grown when a frame needs more
 /// and never shrunk, with the CPU scratch that fills them.
 pub(crate) struct InstanceBuffers {
-    palette: wgpu::Buffer,
+    palette: PaletteMemory,
     /// In matrices.
     palette_capacity: usize,
     pub palette_bind_group: wgpu::BindGroup,
     pub list: wgpu::Buffer,
     /// In entries.
     list_capacity: usize,
-    /// The most palette matrices a frame may hold (the storage binding limit).
+    /// The most palette matrices a frame may hold (the storage binding or texture size limit).
     max_matrices: usize,
     lists: Vec<u32>,
     pub draws: Vec<DrawLists>,
@@ -104,8 +104,7 @@ impl CullView {
 
 impl InstanceBuffers {
     pub fn new(device: &wgpu::Device, layouts: &Layouts) -> InstanceBuffers {
-        let max_matrices = (device.limits().max_storage_buffer_binding_size as usize / size_of::<Mat4>())
-            .min(device.limits().max_buffer_size as usize / size_of::<Mat4>());
+        let max_matrices = layouts.palette_storage.max_matrices(device);
         let palette_capacity = 64;
         let (palette, palette_bind_group) = palette_buffer(device, layouts, palette_capacity);
         let list_capacity = 256;
@@ -194,8 +193,7 @@ impl InstanceBuffers {
             let Some(m) = models.get(draw.model.0) else { continue };
             let n = lists.instances as usize * m.palette_len;
             if n > 0 {
-                let offset = (lists.base as usize * size_of::<Mat4>()) as u64;
-                queue.write_buffer(&self.palette, offset, bytemuck::cast_slice(&draw.palettes[..n]));
+                self.palette.write(queue, lists.base as usize, &draw.palettes[..n]);
             }
             lists.spheres = self.spheres.len() as u32;
             self.order.clear();
@@ -278,19 +276,106 @@ impl InstanceBuffers {
     }
 }
 
-fn palette_buffer(device: &wgpu::Device, layouts: &Layouts, matrices: usize) -> (wgpu::Buffer, wgpu::BindGroup) {
-    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("palettes"),
-        size: (matrices.max(1) * size_of::<Mat4>()) as u64,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("palettes"),
-        layout: &layouts.palette,
-        entries: &[wgpu::BindGroupEntry { binding: 0, resource: buffer.as_entire_binding() }],
-    });
-    (buffer, bind_group)
+/// The frame's palettes on the GPU, as [`PaletteStorage`] says.
+enum PaletteMemory {
+    Buffer(wgpu::Buffer),
+    Texture(wgpu::Texture),
+}
+
+impl PaletteMemory {
+    /// Writes `matrices` from palette slot `first` on.
+    fn write(&self, queue: &wgpu::Queue, first: usize, matrices: &[Mat4]) {
+        match self {
+            PaletteMemory::Buffer(buffer) => {
+                queue.write_buffer(buffer, (first * size_of::<Mat4>()) as u64, bytemuck::cast_slice(matrices));
+            }
+            PaletteMemory::Texture(texture) => {
+                // Rows of PALETTE_ROW_MATRICES: the part of the first row
+                // from `first`, whole rows, then the start of the last row.
+                let (mut slot, mut rest) = (first, matrices);
+                while !rest.is_empty() {
+                    let column = slot % PALETTE_ROW_MATRICES;
+                    let rows = if column == 0 { (rest.len() / PALETTE_ROW_MATRICES).max(1) } else { 1 };
+                    let width = if rows > 1 || rest.len() >= PALETTE_ROW_MATRICES - column {
+                        PALETTE_ROW_MATRICES - column
+                    } else {
+                        rest.len()
+                    };
+                    let n = width * rows;
+                    write_palette_rows(queue, texture, slot, width, rows, &rest[..n]);
+                    (slot, rest) = (slot + n, &rest[n..]);
+                }
+            }
+        }
+    }
+}
+
+/// `rows` rows of `width` matrices at slot `slot` (its column and row) of the palette texture.
+fn write_palette_rows(
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+    slot: usize,
+    width: usize,
+    rows: usize,
+    m: &[Mat4],
+) {
+    queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d {
+                x: (slot % PALETTE_ROW_MATRICES * 4) as u32,
+                y: (slot / PALETTE_ROW_MATRICES) as u32,
+                z: 0,
+            },
+            aspect: wgpu::TextureAspect::All,
+        },
+        bytemuck::cast_slice(m),
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some((width * size_of::<Mat4>()) as u32),
+            rows_per_image: Some(rows as u32),
+        },
+        wgpu::Extent3d { width: width as u32 * 4, height: rows as u32, depth_or_array_layers: 1 },
+    );
+}
+
+fn palette_buffer(device: &wgpu::Device, layouts: &Layouts, matrices: usize) -> (PaletteMemory, wgpu::BindGroup) {
+    let bind_group = |resource| {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("palettes"),
+            layout: &layouts.palette,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource }],
+        })
+    };
+    match layouts.palette_storage {
+        PaletteStorage::Buffer => {
+            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("palettes"),
+                size: (matrices.max(1) * size_of::<Mat4>()) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let group = bind_group(buffer.as_entire_binding());
+            (PaletteMemory::Buffer(buffer), group)
+        }
+        PaletteStorage::Texture => {
+            let rows = matrices.max(1).div_ceil(PALETTE_ROW_MATRICES) as u32;
+            let texture = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("palettes"),
+                size: wgpu::Extent3d { width: PALETTE_ROW_MATRICES as u32 * 4, height: rows, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba32Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            });
+            let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+            let group = bind_group(wgpu::BindingResource::TextureView(&view));
+            (PaletteMemory::Texture(texture), group)
+        }
+    }
 }
 
 fn list_buffer(device: &wgpu::Device, entries: usize) -> wgpu::Buffer {

@@ -71,10 +71,86 @@ fn sampler_entry(binding: u32, ty: wgpu::SamplerBindingType) -> wgpu::BindGroupL
     }
 }
 
+/// Where the frame's skinning palettes live for the vertex shader.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PaletteStorage {
+    /// A storage buffer (`shaders/palette_buffer.wgsl`): Vulkan, Metal,
+    /// DX12, WebGPU, desktop GL.
+    Buffer,
+    /// An RGBA32 float texture read with `textureLoad`
+    /// (`shaders/palette_texture.wgsl`): for adapters with no storage
+    /// buffers in the vertex stage, as WebGL2.
+    Texture,
+}
+
+/// Matrices a row of the palette texture holds (four texels each): a row
+/// is 1 024 texels wide, within WebGL2's smallest texture limit (2 048).
+pub(crate) const PALETTE_ROW_MATRICES: usize = 256;
+
+impl PaletteStorage {
+    /// What `device` supports: the buffer where the vertex stage has
+    /// storage buffers, else the texture. `MANN_PALETTE=texture` (or
+    /// `buffer`) overrides it, so the WebGL2 path can be seen natively.
+    pub fn for_device(device: &wgpu::Device) -> PaletteStorage {
+        match std::env::var("MANN_PALETTE").as_deref() {
+            Ok("texture") => return PaletteStorage::Texture,
+            Ok("buffer") => return PaletteStorage::Buffer,
+            Ok(other) if !other.is_empty() => {
+                tracing::warn!(value = other, "MANN_PALETTE is not texture or buffer; ignored")
+            }
+            _ => {}
+        }
+        if device.limits().max_storage_buffers_per_shader_stage == 0 {
+            PaletteStorage::Texture
+        } else {
+            PaletteStorage::Buffer
+        }
+    }
+
+    /// The most matrices the frame's palettes may hold on `device`.
+    pub(crate) fn max_matrices(self, device: &wgpu::Device) -> usize {
+        let limits = device.limits();
+        match self {
+            PaletteStorage::Buffer => (limits.max_storage_buffer_binding_size as usize / size_of::<glam::Mat4>())
+                .min(limits.max_buffer_size as usize / size_of::<glam::Mat4>()),
+            PaletteStorage::Texture => PALETTE_ROW_MATRICES * limits.max_texture_dimension_2d as usize,
+        }
+    }
+
+    /// The WGSL that binds the palettes and defines `palette_matrix`.
+    pub(crate) fn wgsl(self) -> String {
+        match self {
+            PaletteStorage::Buffer => include_str!("../../../shaders/palette_buffer.wgsl").to_owned(),
+            PaletteStorage::Texture => format!(
+                "const PALETTE_ROW_MATRICES: u32 = {PALETTE_ROW_MATRICES}u;\n{}",
+                include_str!("../../../shaders/palette_texture.wgsl")
+            ),
+        }
+    }
+
+    fn layout_entry(self) -> wgpu::BindGroupLayoutEntry {
+        let ty = match self {
+            PaletteStorage::Buffer => wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            PaletteStorage::Texture => wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+        };
+        wgpu::BindGroupLayoutEntry { binding: 0, visibility: wgpu::ShaderStages::VERTEX, ty, count: None }
+    }
+}
+
 /// The bind group layouts, by group: 0 is `globals` (or `lit_globals`,
 /// which adds the shadow map), 1 a model's matrix `palette`, 2 a `material`;
 /// `upscale` is the scaled scene for the upscale pass.
 pub(crate) struct Layouts {
+    /// Where the palettes live (the `palette` layout and the skinning shader follow it).
+    pub palette_storage: PaletteStorage,
     pub globals: wgpu::BindGroupLayout,
     pub lit_globals: wgpu::BindGroupLayout,
     pub palette: wgpu::BindGroupLayout,
@@ -83,12 +159,13 @@ pub(crate) struct Layouts {
 }
 
 impl Layouts {
-    pub fn new(device: &wgpu::Device) -> Layouts {
+    pub fn new(device: &wgpu::Device, palette: PaletteStorage) -> Layouts {
         let layout = |label: &str, entries: &[wgpu::BindGroupLayoutEntry]| {
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
         };
         let color = wgpu::TextureSampleType::Float { filterable: true };
         Layouts {
+            palette_storage: palette,
             globals: layout("globals", &[uniform_entry(0)]),
             lit_globals: layout(
                 "globals + shadow map",
@@ -105,19 +182,7 @@ impl Layouts {
                     sampler_entry(2, wgpu::SamplerBindingType::Comparison),
                 ],
             ),
-            palette: layout(
-                "palette",
-                &[wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                }],
-            ),
+            palette: layout("palette", &[palette.layout_entry()]),
             material: layout(
                 "material",
                 &[

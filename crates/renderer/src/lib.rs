@@ -65,6 +65,7 @@ pub use camera::{CameraMatrices, OrbitCamera};
 pub use error::{GltfError, RenderError};
 pub use gpu::{Acquired, Gpu, OFFSCREEN_FORMAT, OffscreenTarget, WindowSurface, texture_2d};
 pub use instances::{BoundingSphere, FrameStats, MAX_INSTANCES};
+pub use layouts::PaletteStorage;
 pub use lines::DebugLines;
 pub use model::{AlphaMode, MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Material, Model, Vertex, skin_position};
 pub use pose::{Pose, PoseBinding};

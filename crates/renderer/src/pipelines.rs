@@ -199,6 +199,7 @@ impl ScenePass {
                 &prelude(&self.settings, kind.alpha),
                 COMMON_WGSL,
                 LIGHTING_WGSL,
+                &layouts.palette_storage.wgsl(),
                 SKINNING_WGSL,
                 MATERIAL_WGSL,
                 MESH_WGSL,
@@ -274,7 +275,11 @@ fn shadow_pipeline(device: &wgpu::Device, layouts: &Layouts, masked: bool) -> wg
         ("shadow", &[&layouts.globals, &layouts.palette])
     };
     let layout = Layouts::pipeline_layout(device, label, groups);
-    let module = shader(device, "shadow.wgsl", &[COMMON_WGSL, SKINNING_WGSL, MATERIAL_WGSL, SHADOW_WGSL]);
+    let module = shader(
+        device,
+        "shadow.wgsl",
+        &[COMMON_WGSL, &layouts.palette_storage.wgsl(), SKINNING_WGSL, MATERIAL_WGSL, SHADOW_WGSL],
+    );
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(label),
         layout: Some(&layout),

@@ -19,7 +19,7 @@ use crate::culling::{BlendOrder, CullView, InstanceBuffers};
 use crate::globals::{Globals, LightViews};
 use crate::gpu::Gpu;
 use crate::instances::{BoundingSphere, FrameStats, Frustum, palette_sphere};
-use crate::layouts::Layouts;
+use crate::layouts::{Layouts, PaletteStorage};
 use crate::lines::LineBuffer;
 use crate::model::Model;
 use crate::passes::Passes;
@@ -81,15 +81,30 @@ impl Renderer {
         height: u32,
         settings: RenderSettings,
     ) -> Renderer {
+        let palette = PaletteStorage::for_device(&gpu.device);
+        Renderer::with_palette_storage(gpu, color_format, width, height, settings, palette)
+    }
+
+    /// As [`with_settings`](Self::with_settings), with the palettes in
+    /// `palette` whatever the device supports best (a texture works
+    /// everywhere; a buffer needs vertex-stage storage buffers).
+    pub fn with_palette_storage(
+        gpu: &Gpu,
+        color_format: wgpu::TextureFormat,
+        width: u32,
+        height: u32,
+        settings: RenderSettings,
+        palette: PaletteStorage,
+    ) -> Renderer {
         let Gpu { device, queue, adapter, .. } = gpu;
         let max_samples = max_sample_count(adapter, color_format);
         let settings = effective(settings, max_samples);
-        let layouts = Layouts::new(device);
+        let layouts = Layouts::new(device, palette);
         let globals = Globals::new(device, &layouts, settings.shadow_map_size);
         let pipelines = Pipelines::new(device, &layouts, color_format, settings, &Default::default());
         let upscale_sampler = upscale_sampler(device);
         let targets = Targets::new(device, &layouts, &upscale_sampler, color_format, &settings, width, height);
-        tracing::debug!(?color_format, ?settings, width, height, "renderer ready");
+        tracing::debug!(?color_format, ?settings, ?palette, width, height, "renderer ready");
         Renderer {
             device: device.clone(),
             queue: queue.clone(),
@@ -112,6 +127,11 @@ impl Renderer {
             lod_radius_px: DEFAULT_LOD_RADIUS_PX,
             triangle_budget: None,
         }
+    }
+
+    /// Where the skinning palettes live on this device.
+    pub fn palette_storage(&self) -> PaletteStorage {
+        self.layouts.palette_storage
     }
 
     pub fn color_format(&self) -> wgpu::TextureFormat {

@@ -294,3 +294,80 @@ fn a_triangle_budget_gives_the_nearest_dogs_detail_and_the_rest_the_coarse_level
     assert!(differ * 100 < covered * 15, "the coarse dogs' silhouettes differ in {differ} of {covered} px");
     snap.renderer.set_triangle_budget(None);
 }
+
+/// The crowd of the culling test drawn as two draws (the user's dog, then
+/// the rest, as the app draws them), with `palette` storage: the second
+/// draw's palettes start mid-row and, with 30 dogs behind the camera first,
+/// fill whole rows of the palette texture before the visible ones.
+fn two_draws(palette: renderer::PaletteStorage) -> (RgbaImage, renderer::FrameStats, renderer::PaletteStorage) {
+    let mut snap = snapshot();
+    let format = renderer::OFFSCREEN_FORMAT;
+    let settings = snap.renderer.settings();
+    snap.renderer =
+        renderer::Renderer::with_palette_storage(&snap.gpu, format, common::W, common::H, settings, palette);
+    snap.model_id = snap.renderer.add_model(&snap.model);
+    let camera = OrbitCamera {
+        target: Vec3::new(0.0, 0.3, -2.0),
+        yaw_rad: 0.0,
+        pitch_rad: 0.25,
+        distance_m: 4.5,
+        ..Default::default()
+    };
+    let front: Vec<Mat4> = grid().into_iter().take(6).collect();
+    let behind: Vec<Mat4> = (0..30)
+        .map(|k| Mat4::from_translation(Vec3::new((k % 6) as f32 * 2.0 - 5.0, 0.0, 6.0 + (k / 6) as f32)))
+        .collect();
+    let first = palettes(&snap, &front[..1]);
+    let rest: Vec<Mat4> = behind.iter().chain(&front[1..]).copied().collect();
+    let rest = palettes(&snap, &rest);
+    let draws = [
+        renderer::ModelDraw { model: snap.model_id, palettes: &first, bounds: &[] },
+        renderer::ModelDraw { model: snap.model_id, palettes: &rest, bounds: &[] },
+    ];
+    let lines = renderer::DebugLines::default();
+    let frame = renderer::FrameData {
+        camera: camera.matrices(common::W as f32 / common::H as f32),
+        lighting: snap.lighting,
+        models: &draws,
+        lines: &lines,
+        shadow_focus: (Vec3::new(0.0, 0.3, -2.0), 1.0),
+        shadow_reach_m: 0.0,
+        ground: true,
+    };
+    let image = renderer::render_to_image(&snap.gpu, &mut snap.renderer, &snap.target, &frame).expect("render");
+    (image, snap.renderer.stats(), snap.renderer.palette_storage())
+}
+
+#[test]
+fn the_palette_texture_of_webgl2_draws_the_crowd_as_the_storage_buffer_does() {
+    let (buffer, stats, storage) = two_draws(renderer::PaletteStorage::Buffer);
+    assert_eq!(storage, renderer::PaletteStorage::Buffer);
+    assert_eq!((stats.instances, stats.drawn), (36, 6), "{stats:?}");
+    let (texture, stats, storage) = two_draws(renderer::PaletteStorage::Texture);
+    assert_eq!(storage, renderer::PaletteStorage::Texture);
+    assert_eq!((stats.instances, stats.drawn), (36, 6), "{stats:?}");
+    common::dump("crowd", "palette-texture", &texture);
+    // The same matrices reach the shader: the same picture, bit for bit.
+    let differ = texture.pixels().zip(buffer.pixels()).filter(|(p, q)| p != q).count();
+    assert_eq!(differ, 0, "the palette texture changed {differ} px of the crowd");
+    // And it is a crowd: the six dogs cover the middle of the frame.
+    let empty = {
+        let mut snap = snapshot();
+        snap.show_model = false;
+        snap.render_instances(
+            &[],
+            &OrbitCamera {
+                target: Vec3::new(0.0, 0.3, -2.0),
+                yaw_rad: 0.0,
+                pitch_rad: 0.25,
+                distance_m: 4.5,
+                ..Default::default()
+            },
+            (Vec3::new(0.0, 0.3, -2.0), 1.0),
+            0.0,
+        )
+        .expect("render")
+    };
+    let covered = mask(&texture, &empty).iter().filter(|m| **m).count();
+    assert!(covered > 2_000, "the crowd covers only {covered} px");
+}
