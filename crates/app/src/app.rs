@@ -34,71 +34,93 @@ pub enum Shortcut {
 }
 
 /// Opens the window and runs until it is closed (or `--exit-after-s`).
+#[cfg(not(target_family = "wasm"))]
 pub fn run(args: Args) -> anyhow::Result<()> {
-    // Everything the command line names is loaded before a window opens,
-    // so a bad path is a plain error message.
-    let (model_source, character_source) = (args.model_source(), args.character_source());
-    let model = sim::load_model_as(&model_source, args.precision)?;
-    let character = mann_builtin::load_character(&character_source)
-        .with_context(|| format!("loading character {character_source}"))?;
-    let script = match &args.script {
-        Some(p) => Some((p.clone(), sim::read_script(p)?)),
-        None => None,
-    };
-    let mut sim = Sim::new(model, script)?;
-    let terrain = sim::TerrainChoice::from_args(&args.terrain, args.terrain_extent_m, args.terrain_height_m)?;
-    sim.set_terrain(sim::load_terrain(&terrain)?);
-    sim.set_crowd_behaviour(args.crowd_behaviour);
-    if let Some(r) = args.crowd_spawn_radius_m {
-        if !(r.is_finite() && r > 0.0) {
-            anyhow::bail!("--crowd-spawn-radius-m {r}: expected a positive distance in metres");
-        }
-        sim.set_crowd_spawn_radius_m(r);
-    }
-    sim.set_crowd_size(args.crowd).context("--crowd")?;
-    if let Some(n) = args.select {
-        if n == 0 || n > sim.crowd_len() {
-            anyhow::bail!("--select {n}: the crowd's dogs are 1 to {} (--crowd)", sim.crowd_len());
-        }
-        sim.select(sim::Selection::Crowd(n - 1));
-    }
-    // The Files panel shows where each came from (a path, or "built-in model (…)").
-    let mut panels = Panels::new(model_source.to_string(), character_source.to_string());
-    panels.set_terrain(terrain);
-    let mut app = App {
-        args,
-        sim,
-        pending_character: Some(character),
-        gfx: None,
-        pads: platform::Gamepads::new(),
-        egui_ctx: egui::Context::default(),
-        camera: CameraRig::new(OrbitCamera { distance_m: 2.6, pitch_rad: 0.3, yaw_rad: 0.8, ..OrbitCamera::default() }),
-        panels,
-        lines: DebugLines::default(),
-        last_frame: None,
-        stats: RunStats::default(),
-        paws: [None; 4],
-        ground_y: 0.0,
-        spheres: Vec::new(),
-    };
-    app.paws = motion::rig::find_paw_sites(app.sim.character().joint_names());
-    // Until paws are in contact, the ground under the root.
-    app.ground_y = ground_under_root(&app.sim);
-    app.panels.weights.open = app.args.weights;
-    if let Some(preset) = app.args.camera {
-        app.camera.select(preset);
-        let follow = app.panels.view.options.follow;
-        app.camera.snap(&camera_subject(&app.sim, app.ground_y), follow);
-    }
+    let mut app = App::new(args)?;
     platform::run(&mut app)?;
     if app.args.exit_after_s.is_some() {
         // One JSON line on stdout: what a sceptic needs to judge the run.
+        println!("{}", app.summary());
+    }
+    Ok(())
+}
+
+impl App {
+    /// Everything the command line names, loaded before a window opens
+    /// (so a bad path is a plain error message), and the simulation set
+    /// up; the platform then opens the window ([`App::open`]).
+    pub fn new(args: Args) -> anyhow::Result<App> {
+        let (model_source, character_source) = (args.model_source(), args.character_source());
+        let model = sim::load_model_as(&model_source, args.precision)?;
+        let character = mann_builtin::load_character(&character_source)
+            .with_context(|| format!("loading character {character_source}"))?;
+        let script = match &args.script {
+            Some(p) => Some((p.clone(), sim::read_script(p)?)),
+            None => None,
+        };
+        let mut sim = Sim::new(model, script)?;
+        let terrain = sim::TerrainChoice::from_args(&args.terrain, args.terrain_extent_m, args.terrain_height_m)?;
+        sim.set_terrain(sim::load_terrain(&terrain)?);
+        sim.set_crowd_behaviour(args.crowd_behaviour);
+        if let Some(r) = args.crowd_spawn_radius_m {
+            if !(r.is_finite() && r > 0.0) {
+                anyhow::bail!("--crowd-spawn-radius-m {r}: expected a positive distance in metres");
+            }
+            sim.set_crowd_spawn_radius_m(r);
+        }
+        sim.set_crowd_size(args.crowd).context("--crowd")?;
+        if let Some(n) = args.select {
+            if n == 0 || n > sim.crowd_len() {
+                anyhow::bail!("--select {n}: the crowd's dogs are 1 to {} (--crowd)", sim.crowd_len());
+            }
+            sim.select(sim::Selection::Crowd(n - 1));
+        }
+        // The Files panel shows where each came from (a path, or "built-in model (…)").
+        let mut panels = Panels::new(model_source.to_string(), character_source.to_string());
+        panels.set_terrain(terrain);
+        let mut app = App {
+            args,
+            sim,
+            pending_character: Some(character),
+            gfx: None,
+            pads: platform::Gamepads::new(),
+            egui_ctx: egui::Context::default(),
+            camera: CameraRig::new(OrbitCamera {
+                distance_m: 2.6,
+                pitch_rad: 0.3,
+                yaw_rad: 0.8,
+                ..OrbitCamera::default()
+            }),
+            panels,
+            lines: DebugLines::default(),
+            last_frame: None,
+            stats: RunStats::default(),
+            paws: [None; 4],
+            ground_y: 0.0,
+            spheres: Vec::new(),
+        };
+        app.paws = motion::rig::find_paw_sites(app.sim.character().joint_names());
+        // Until paws are in contact, the ground under the root.
+        app.ground_y = ground_under_root(&app.sim);
+        app.panels.weights.open = app.args.weights;
+        if let Some(preset) = app.args.camera {
+            app.camera.select(preset);
+            let follow = app.panels.view.options.follow;
+            app.camera.snap(&camera_subject(&app.sim, app.ground_y), follow);
+        }
+        Ok(app)
+    }
+
+    /// What a sceptic needs to judge a run (`--exit-after-s`): frames,
+    /// real-time factor, where the time went, the crowd's levels of detail.
+    pub fn summary(&self) -> serde_json::Value {
+        let app = self;
         let s = &app.stats;
         let frames = s.frames.max(1) as f64;
         let fps = frames / s.frame_s_sum.max(1e-9);
         // The phase sums leave out the first frame (start-up).
         let timed = s.frames.saturating_sub(1).max(1) as f64;
-        let summary = serde_json::json!({
+        serde_json::json!({
             "simulated_s": app.sim.time_s(),
             "wall_s": s.wall_s,
             "frames": s.frames,
@@ -136,14 +158,54 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "terrain": app.panels.terrain.current.label(),
             "render_settings": format!("{:?}", app.panels.view.render),
             // The last frame's dogs by level of detail and their triangles.
+            // What the web page's `window.mannStatus()` says (the browser test reads it).
+            "status": app.status(),
             "last_frame": app.gfx.as_ref().map(|g| {
                 let f = g.frame_stats();
                 serde_json::json!({"drawn": f.drawn, "reduced": f.lod - f.coarse, "coarse": f.coarse, "triangles": f.triangles, "shadow_casters": f.shadow_casters})
             }),
-        });
-        println!("{summary}");
+        })
     }
-    Ok(())
+
+    /// The page's status for scripts and the browser test (`window.mannStatus()`):
+    /// the user's dog, the clock and the frame, and where the action
+    /// buttons are (CSS pixels), so a test can click them.
+    pub fn status(&self) -> serde_json::Value {
+        let dog = self.sim.character();
+        let root = dog.root_position();
+        let s = &self.stats;
+        let buttons: serde_json::Map<String, serde_json::Value> = motion::Action::ALL
+            .iter()
+            .zip(&self.panels.actions.buttons)
+            .filter(|(_, r)| r.is_positive())
+            .map(|(a, r)| (a.name().to_string(), serde_json::json!([r.center().x, r.center().y])))
+            .collect();
+        serde_json::json!({
+            "ready": self.gfx.is_some(),
+            "frames": s.frames,
+            "fps": s.frames.saturating_sub(1) as f64 / s.frame_s_sum.max(1e-9),
+            "simulated_s": self.sim.time_s(),
+            "wall_s": s.wall_s,
+            "real_time_factor": self.sim.real_time_factor(),
+            "dropped_s": self.sim.dropped_s(),
+            "sim_steps": s.steps,
+            "network_us_per_step": s.network_ms_sum * 1e3 / s.steps.max(1) as f64,
+            "kernel": mann_core::Kernel::detect().name(),
+            "adapter": self.panels.network.adapter,
+            "root": [root.x, root.y, root.z],
+            "speed_mps": dog.speed_mps(),
+            "actions": motion::Action::ALL
+                .iter()
+                .zip(dog.action_weights().0)
+                .map(|(a, w)| (a.name().to_string(), serde_json::json!(w)))
+                .collect::<serde_json::Map<_, _>>(),
+            "experts": dog.gating_weights(),
+            "dogs": self.sim.crowd_len(),
+            "buttons": buttons,
+            "experts_plot": rect_json(self.panels.experts.plot_rect.unwrap_or(egui::Rect::NOTHING)),
+            "viewport": rect_json(self.panels.viewport.rect),
+        })
+    }
 }
 
 #[derive(Default)]
@@ -190,7 +252,9 @@ pub struct App {
 }
 
 impl App {
-    /// The window's size the command line asked for (logical pixels).
+    /// The window's size the command line asked for (logical pixels; the
+    /// page's canvas takes the page's size instead).
+    #[cfg(not(target_family = "wasm"))]
     pub fn window_size(&self) -> (u32, u32) {
         self.args.size
     }
@@ -202,12 +266,26 @@ impl App {
 
     /// The platform opened the window: opens the GPU on it and uploads the
     /// character. Returns the largest texture side the GPU allows (for egui).
+    #[cfg(not(target_family = "wasm"))]
     pub fn open(&mut self, window: platform::WindowHandle, display: platform::DisplayHandle) -> anyhow::Result<usize> {
+        let (gpu, surface) = gfx::open_gpu(&window, display)?;
+        self.open_on(window, gpu, surface)
+    }
+
+    /// [`open`](Self::open) with the GPU already opened on the window's
+    /// `surface` (the web opens it asynchronously).
+    pub fn open_on(
+        &mut self,
+        window: platform::WindowHandle,
+        gpu: renderer::Gpu,
+        surface: wgpu::Surface<'static>,
+    ) -> anyhow::Result<usize> {
         let character = self.pending_character.take().context("the character was already uploaded")?;
         let c = self.sim.character();
         let mut gfx = Gfx::new(
             window,
-            display,
+            gpu,
+            surface,
             character,
             c.joint_names(),
             c.standing_world_matrices(),
@@ -568,6 +646,11 @@ fn build_lines(lines: &mut DebugLines, sim: &Sim, view: &ViewOptions, paws: &[Op
 
 /// What the camera presets frame: the dog's body above its root, and its heading.
 /// What the camera looks at: 0.35 m above the ground under the dog's paws.
+/// [min x, min y, max x, max y] (CSS pixels on the page), or null before it is drawn.
+fn rect_json(r: egui::Rect) -> serde_json::Value {
+    if r.is_positive() { serde_json::json!([r.min.x, r.min.y, r.max.x, r.max.y]) } else { serde_json::Value::Null }
+}
+
 fn camera_subject(sim: &Sim, ground_y: f32) -> Subject {
     let c = sim.watched();
     let root = c.root_position();

@@ -178,25 +178,37 @@ impl CrowdBudget {
 /// the plots still move smoothly, and most frames only copy them.
 pub const SOFTWARE_PANEL_HZ: f32 = 10.0;
 
+/// Opens the GPU for `window`: its surface and a device that presents to it
+/// (blocking until both are ready; the web's platform opens them asynchronously).
+#[cfg(not(target_family = "wasm"))]
+pub fn open_gpu(
+    window: &platform::WindowHandle,
+    display: platform::DisplayHandle,
+) -> anyhow::Result<(Gpu, wgpu::Surface<'static>)> {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(display)));
+    let surface = instance.create_surface(window.clone()).context("creating the window surface")?;
+    let gpu = Gpu::with_instance(instance, Some(&surface)).context("opening the GPU")?;
+    Ok((gpu, surface))
+}
+
 impl Gfx {
-    /// Opens the GPU for `window` and binds `character` to the network's
+    /// Draws into `window` on `gpu` through `surface`, and binds `character` to the network's
     /// joints through their `standing` pose
     /// ([`Character::standing_world_matrices`](controller::Character::standing_world_matrices)).
     /// `quality` picks the render settings ([`Quality::Auto`]: cheap ones on
     /// a software rasteriser, full ones on a GPU).
+    // The window, its device and surface, the character and its binding, and two settings.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         window: platform::WindowHandle,
-        display: platform::DisplayHandle,
+        gpu: Gpu,
+        surface: wgpu::Surface<'static>,
         character: Model,
         joint_names: &[&str],
         standing: &[Mat4],
         quality: Quality,
         triangle_budget: TriangleBudget,
     ) -> anyhow::Result<Gfx> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(display)));
-        let surface = instance.create_surface(window.clone()).context("creating the window surface")?;
-        let gpu = Gpu::with_instance(instance, Some(&surface)).context("opening the GPU")?;
         let size = window.inner_size();
         let mut surface = WindowSurface::new(&gpu, surface, size.width, size.height);
         // Screenshots copy from the surface texture; ask for that where the surface allows it.
@@ -402,7 +414,7 @@ impl Gfx {
             drain(&mut textures, &mut self.egui_renderer, &self.gpu);
             return Ok(Drawn::Skipped);
         }
-        let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let view = self.surface.view(&frame);
 
         let c = &self.character;
         self.palettes.clear();

@@ -161,6 +161,7 @@ fn parse_behaviour(s: &str) -> Result<controller::Behaviour, String> {
     }
 }
 
+#[cfg(not(target_family = "wasm"))]
 fn main() -> anyhow::Result<()> {
     platform::default_software_rasteriser_threads();
     tracing_subscriber::fmt()
@@ -178,6 +179,12 @@ fn main() -> anyhow::Result<()> {
         anyhow::bail!("--exit-after-s {t}: expected a non-negative number of seconds");
     }
     app::run(args)
+}
+
+/// The web page: fetches the model and the dog, then runs the same app on the canvas.
+#[cfg(target_family = "wasm")]
+fn main() {
+    platform::main();
 }
 
 #[cfg(test)]

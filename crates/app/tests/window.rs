@@ -176,6 +176,15 @@ fn app_follows_a_script_and_screenshots_the_dog_and_the_panels() {
         assert_eq!(number("crowd_threads"), 1.0, "the software rasteriser's crowd threads: {summary}");
     }
     assert!(views.contains(&"crowd"), "no Crowd panel: {summary}");
+    // The status the web page exposes (the browser test clicks the Sit
+    // button where it says and crops the Experts plot it names).
+    let status = &summary["status"];
+    let sit: Vec<f64> = status["buttons"]["sit"].as_array().into_iter().flatten().filter_map(|v| v.as_f64()).collect();
+    assert!(sit.len() == 2 && sit[0] < 340.0 && sit[1] < 200.0, "the Sit button is not in the Actions panel: {status}");
+    let plot: Vec<f64> = status["experts_plot"].as_array().into_iter().flatten().filter_map(|v| v.as_f64()).collect();
+    assert!(plot.len() == 4 && plot[1] > 400.0 && plot[3] <= 720.0, "the Experts plot is not at the bottom: {status}");
+    let weights: f64 = status["actions"].as_object().into_iter().flatten().filter_map(|(_, w)| w.as_f64()).sum();
+    assert!((weights - 1.0).abs() < 0.2, "the action weights of the status sum to {weights}: {status}");
 
     let image = image::open(&shot).unwrap_or_else(|e| panic!("{}: {e}", shot.display())).to_rgb8();
     assert_eq!(image.dimensions(), (1280, 720), "the screenshot is not the 1280×720 window");

@@ -27,9 +27,25 @@ use mann_core::MannParameters;
 use mann_core::io::LoadOptions;
 
 /// The built-in model file's bytes (`assets/models/dog.safetensors`).
+#[cfg(not(target_family = "wasm"))]
 pub static MODEL: &[u8] = include_bytes!("../../../assets/models/dog.safetensors");
 /// The built-in character's bytes (`assets/dog.glb`).
+#[cfg(not(target_family = "wasm"))]
 pub static DOG: &[u8] = include_bytes!("../../../assets/dog.glb");
+
+/// On the web the built-in copies are not in the `.wasm` (22 MB for the
+/// model): the page fetches them and hands them over here, before
+/// anything loads a [`Source::BuiltIn`], which then reads them as a native
+/// binary reads its embedded copies.
+#[cfg(target_family = "wasm")]
+static FETCHED: [std::sync::OnceLock<Vec<u8>>; 2] = [std::sync::OnceLock::new(), std::sync::OnceLock::new()];
+
+/// Gives the web build its built-in copy of `asset` (the page fetched it).
+/// A second call for the same asset is refused and returns the bytes.
+#[cfg(target_family = "wasm")]
+pub fn provide(asset: Asset, bytes: Vec<u8>) -> Result<(), Vec<u8>> {
+    FETCHED[asset as usize].set(bytes)
+}
 
 /// The evaluation scripts `mann eval` runs by default, by file stem in
 /// name order: the `*.json` files of `assets/scripts/eval` (flat ground).
@@ -113,11 +129,19 @@ impl Asset {
         }
     }
 
+    #[cfg(not(target_family = "wasm"))]
     fn bytes(self) -> &'static [u8] {
         match self {
             Asset::Model => MODEL,
             Asset::Character => DOG,
         }
+    }
+
+    /// What the page fetched (empty before: the loader then says the
+    /// built-in copy is not a model or glTF file).
+    #[cfg(target_family = "wasm")]
+    fn bytes(self) -> &'static [u8] {
+        FETCHED[self as usize].get().map_or(&[], Vec::as_slice)
     }
 }
 
@@ -249,7 +273,7 @@ pub fn load_model_with(source: &Source, options: &LoadOptions) -> Result<MannPar
         Some(path) => Ok(mann_core::io::load_model_with(path, options)?),
         None => {
             let name = source.name();
-            let params = mann_core::io::load_safetensors_from_bytes(MODEL, &name)?;
+            let params = mann_core::io::load_safetensors_from_bytes(Asset::Model.bytes(), &name)?;
             match &options.gating_indices {
                 Some(given) if given != &params.config.gating_indices => Err(mann_core::ModelError::Metadata {
                     path: name,
@@ -268,7 +292,7 @@ pub fn load_character(source: &Source) -> Result<renderer::Model, LoadError> {
     source.check_exists()?;
     Ok(match source.path() {
         Some(path) => renderer::Model::load(path)?,
-        None => renderer::Model::from_slice(DOG, source.name())?,
+        None => renderer::Model::from_slice(Asset::Character.bytes(), source.name())?,
     })
 }
 

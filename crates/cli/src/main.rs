@@ -37,6 +37,8 @@ enum Command {
     /// Convert an original AI4Animation parameter folder to a project model file.
     #[command(name = "import-ai4animation")]
     ImportAi4animation(model::ImportArgs),
+    /// Write a model again with its expert weights in f32 or f16.
+    Convert(model::ConvertArgs),
     /// Evaluate a model on raw float32 input rows.
     Predict(model::PredictArgs),
     /// Write a MANN or PFNN model as one standard ONNX graph (for game engines and ONNX runtimes).
@@ -77,6 +79,7 @@ fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Info(a) => model::info(a),
         Command::ImportAi4animation(a) => model::import(a),
+        Command::Convert(a) => model::convert(a),
         Command::Predict(a) => model::predict(a),
         Command::ExportOnnx(a) => export_onnx::run(a),
         Command::Bench(a) => bench::run(a),

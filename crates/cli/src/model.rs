@@ -144,6 +144,36 @@ pub fn import(a: ImportArgs) -> anyhow::Result<()> {
 }
 
 #[derive(Args, Debug)]
+pub struct ConvertArgs {
+    /// Model file (.safetensors) or AI4Animation parameter folder
+    /// [default: $MANN_MODEL, else the built-in model].
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Output model file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Storage of the expert weights: f32, or f16 (half the file; the web
+    /// page fetches the built-in model so).
+    #[arg(long)]
+    pub precision: Precision,
+}
+
+/// Writes a model again with its expert weights stored in another precision.
+pub fn convert(a: ConvertArgs) -> anyhow::Result<()> {
+    let source = crate::assets::model_source(a.model.as_deref());
+    let p = mann_builtin::load_model(&source)?;
+    io::save_safetensors(&p, &a.output, a.precision)?;
+    let bytes = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
+    tracing::info!(
+        "wrote {} ({} experts in {}, {bytes} bytes) from the {source}",
+        a.output.display(),
+        p.config.experts,
+        a.precision
+    );
+    Ok(())
+}
+
+#[derive(Args, Debug)]
 pub struct PredictArgs {
     /// Model file (.safetensors) or AI4Animation parameter folder.
     pub model: PathBuf,

@@ -17,26 +17,49 @@ impl Gpu {
     /// A device without a window (tests, screenshots, benchmarks). Backends
     /// follow `WGPU_BACKEND` etc.; on a machine without a GPU this is Mesa
     /// lavapipe (Vulkan) or llvmpipe (GL).
+    #[cfg(not(target_family = "wasm"))]
     pub fn headless() -> Result<Gpu, RenderError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         Gpu::with_instance(instance, None)
     }
 
     /// A device that can present to `surface` (created from `instance`).
+    /// Blocks until the adapter and the device are ready: not on the web,
+    /// whose main thread may not block (there, [`request`](Self::request)).
+    #[cfg(not(target_family = "wasm"))]
     pub fn with_instance(instance: wgpu::Instance, surface: Option<&wgpu::Surface<'_>>) -> Result<Gpu, RenderError> {
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: surface,
-            ..Default::default()
-        }))?;
+        pollster::block_on(Gpu::request(instance, surface))
+    }
+
+    /// A device that can present to `surface` (created from `instance`),
+    /// when the browser (or the driver) has opened it. The limits asked for
+    /// are wgpu's defaults where the adapter meets them, else WebGL2's (a
+    /// WebGL2 adapter has no storage buffers: the renderer then keeps the
+    /// skinning palettes in a texture, see [`PaletteStorage`](crate::PaletteStorage)).
+    pub async fn request(instance: wgpu::Instance, surface: Option<&wgpu::Surface<'_>>) -> Result<Gpu, RenderError> {
+        let adapter = instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: surface,
+                ..Default::default()
+            })
+            .await?;
         let info = adapter.get_info();
         tracing::info!(adapter = %info.name, backend = ?info.backend, kind = ?info.device_type, "GPU adapter");
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("renderer"),
-            required_limits: wgpu::Limits::default().using_resolution(adapter.limits()),
-            ..Default::default()
-        }))?;
+        let base = if wgpu::Limits::default().check_limits(&adapter.limits()) {
+            wgpu::Limits::default()
+        } else {
+            tracing::info!("the adapter is below wgpu's default limits: asking for WebGL2's");
+            wgpu::Limits::downlevel_webgl2_defaults()
+        };
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("renderer"),
+                required_limits: base.using_resolution(adapter.limits()),
+                ..Default::default()
+            })
+            .await?;
         Ok(Gpu { instance, adapter, device, queue })
     }
 
@@ -139,10 +162,15 @@ pub struct WindowSurface<'w> {
 }
 
 impl<'w> WindowSurface<'w> {
-    /// Configures `surface` with an sRGB format if there is one.
+    /// Configures `surface` with an sRGB format if there is one; else (a
+    /// WebGPU canvas: `rgba8unorm` or `bgra8unorm` only) the first format,
+    /// drawn through views of its sRGB twin ([`WindowSurface::format`],
+    /// [`WindowSurface::view`]), so the colours are the same everywhere.
     pub fn new(gpu: &Gpu, surface: wgpu::Surface<'w>, width: u32, height: u32) -> WindowSurface<'w> {
         let caps = surface.get_capabilities(&gpu.adapter);
         let format = caps.formats.iter().copied().find(|f| f.is_srgb()).unwrap_or(caps.formats[0]);
+        let srgb = format.add_srgb_suffix();
+        let view_formats = if srgb != format { vec![srgb] } else { vec![] };
         let config = wgpu::SurfaceConfiguration {
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
             format,
@@ -151,15 +179,21 @@ impl<'w> WindowSurface<'w> {
             present_mode: wgpu::PresentMode::AutoVsync,
             desired_maximum_frame_latency: 2,
             alpha_mode: caps.alpha_modes[0],
-            view_formats: vec![],
+            view_formats,
             color_space: wgpu::SurfaceColorSpace::Auto,
         };
         surface.configure(&gpu.device, &config);
         WindowSurface { surface, config }
     }
 
+    /// The format pipelines draw into: the surface's, or its sRGB view's.
     pub fn format(&self) -> wgpu::TextureFormat {
-        self.config.format
+        self.config.view_formats.first().copied().unwrap_or(self.config.format)
+    }
+
+    /// A view of `frame` in [`format`](Self::format).
+    pub fn view(&self, frame: &wgpu::SurfaceTexture) -> wgpu::TextureView {
+        frame.texture.create_view(&wgpu::TextureViewDescriptor { format: Some(self.format()), ..Default::default() })
     }
 
     /// Reconfigures for a new window size; a zero size (minimised) is ignored.

@@ -51,6 +51,8 @@ mod pipelines;
 pub mod pose;
 pub mod renderer;
 pub mod settings;
+// Offscreen renders open a device by blocking, which the web cannot.
+#[cfg(not(target_family = "wasm"))]
 pub mod snapshot;
 mod targets;
 pub mod terrain_mesh;
@@ -71,6 +73,7 @@ pub use model::{AlphaMode, MAX_GLTF_BYTES, MAX_TEXTURE_SIZE, Material, Model, Ve
 pub use pose::{Pose, PoseBinding};
 pub use renderer::{DEFAULT_LOD_RADIUS_PX, FrameData, Lighting, ModelDraw, ModelId, Renderer};
 pub use settings::{GroundStyle, Quality, RenderSettings, ShadowFilter, SkyStyle, is_software_adapter};
+#[cfg(not(target_family = "wasm"))]
 pub use snapshot::{Snapshot, View};
 pub use terrain_mesh::{HeightField, MAX_TERRAIN_VERTICES, TerrainMesh};
 

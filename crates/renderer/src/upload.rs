@@ -268,12 +268,16 @@ impl MaterialDefaults {
 }
 
 /// Triangles below which a primitive gets no reduced level of detail.
+#[cfg(not(target_family = "wasm"))]
 const LOD_MIN_TRIANGLES: usize = 512;
 
 /// A simplified mesh (about 1/`divisor` of the triangles, within `error`
 /// of the mesh's extent: the reduced level 1/4 within 2 %, the coarse 1/16
 /// within 8 %) with only the vertices it uses, or `None` where that would
-/// not save at least 40 % of the triangles.
+/// not save at least 40 % of the triangles. meshoptimizer is C++, which the
+/// web build does not compile (no clang for wasm32 here): there the reduced
+/// and coarse levels are the full mesh.
+#[cfg(not(target_family = "wasm"))]
 fn lod_mesh(vertices: &[Vertex], indices: &[u32], divisor: usize, error: f32) -> Option<(Vec<Vertex>, Vec<u32>)> {
     if indices.len() < 3 * LOD_MIN_TRIANGLES {
         return None;
@@ -288,6 +292,11 @@ fn lod_mesh(vertices: &[Vertex], indices: &[u32], divisor: usize, error: f32) ->
     let n = meshopt::optimize_vertex_fetch_in_place(&mut lod, &mut used);
     used.truncate(n);
     Some((used, lod))
+}
+
+#[cfg(target_family = "wasm")]
+fn lod_mesh(_: &[Vertex], _: &[u32], _: usize, _: f32) -> Option<(Vec<Vertex>, Vec<u32>)> {
+    None
 }
 
 fn upload_texture(

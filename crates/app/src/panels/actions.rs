@@ -10,8 +10,18 @@ use controller::Gait;
 
 /// Actions: a button per action lit by its current weight, gaits, speed,
 /// help. The holds it sets are inputs of the simulation (`Sim::ui_requests`, read
-/// every step like the keyboard), so the panel itself keeps no state.
-pub struct ActionsPanel;
+/// every step like the keyboard); the panel keeps only where its action
+/// buttons were drawn (the page's status names them for the browser test).
+pub struct ActionsPanel {
+    /// Each action's button as last drawn (egui points; nothing before the first frame).
+    pub buttons: [egui::Rect; Action::ALL.len()],
+}
+
+impl Default for ActionsPanel {
+    fn default() -> ActionsPanel {
+        ActionsPanel { buttons: [egui::Rect::NOTHING; Action::ALL.len()] }
+    }
+}
 
 impl Panel for ActionsPanel {
     fn name(&self) -> &'static str {
@@ -34,7 +44,9 @@ impl Panel for ActionsPanel {
                 let text = RichText::new(format!("{} {:>3.0}%", a.name(), w * 100.0)).monospace();
                 let text = if w > 0.5 { text.color(Color32::WHITE) } else { text };
                 let b = egui::Button::new(text).fill(fill).selected(held).min_size(egui::vec2(82.0, 0.0));
-                if ui.add(b).on_hover_text("the network's current weight of this action").clicked() {
+                let button = ui.add(b);
+                self.buttons[i] = button.rect;
+                if button.on_hover_text("the network's current weight of this action").clicked() {
                     let mut holds = sim.ui_requests();
                     holds.action = if held { None } else { Some(*a) };
                     sim.set_ui_requests(holds);

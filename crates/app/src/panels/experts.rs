@@ -34,6 +34,9 @@ pub struct ExpertsPanel {
     pub(super) lines: Vec<Vec<PlotPoint>>,
     /// A PFNN's phase over the same samples (empty for a MANN).
     pub(super) phase: Vec<PlotPoint>,
+    /// Where the plot of the weights over time was last drawn (egui points;
+    /// the page's status names it for the browser test).
+    pub plot_rect: Option<egui::Rect>,
 }
 
 /// Colour of a PFNN's phase line and bar.
@@ -49,7 +52,7 @@ impl Panel for ExpertsPanel {
 
     fn ui(&mut self, ui: &mut Ui, ctx: &mut PanelContext<'_>) {
         let sim = &*ctx.sim;
-        let Self { lines, phase } = self;
+        let Self { lines, phase, plot_rect } = self;
         let history = sim.history();
         let pfnn = history.pfnn;
         let what = if pfnn {
@@ -108,7 +111,7 @@ impl Panel for ExpertsPanel {
                 .allow_boxed_zoom(paused);
             // Running: a fixed 10 s window; paused: the user's view stays.
             let plot = if paused { plot } else { plot.default_x_bounds(-HISTORY_S, 0.0).reset() };
-            plot.show(ui, |p| {
+            let shown = plot.show(ui, |p| {
                 for (e, pts) in lines.iter().enumerate() {
                     p.line(
                         Line::new(format!("{name} {e}"), PlotPoints::Borrowed(pts)).color(expert_color(e)).width(1.5),
@@ -118,6 +121,7 @@ impl Panel for ExpertsPanel {
                     p.line(Line::new("phase", PlotPoints::Borrowed(phase)).color(PHASE_COLOR).width(2.0));
                 }
             });
+            *plot_rect = Some(shown.response.rect);
             let gating = sim.watched().gating_weights();
             let mut bars: Vec<Bar> = gating
                 .iter()

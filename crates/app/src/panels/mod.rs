@@ -95,7 +95,7 @@ impl Panels {
     /// Panels whose path fields start with the files given on the command line.
     pub fn new(model_path: String, character_path: String) -> Panels {
         Panels {
-            actions: ActionsPanel,
+            actions: ActionsPanel::default(),
             view: ViewPanel::default(),
             camera: CameraPanel,
             network: NetworkPanel::default(),

@@ -5,7 +5,8 @@
 //! only what is re-exported here, so a web front-end can supply its own
 //! `web.rs` with the same items.
 //!
-//! The surface, all in [`native`]:
+//! The surface, in [`native`] (winit, gilrs, std) and in `web` (the page's
+//! canvas, the browser's clock, one thread), each with the same names:
 //! - [`run`]: opens the window, runs the event loop and hands the
 //!   [`App`](crate::app::App) its events (keys, resizes, redraws);
 //! - [`Window`]: the open window's egui input and output (clipboard, cursor);
@@ -14,6 +15,13 @@
 //! - [`Instant`] and [`unix_seconds`]: the clock;
 //! - [`network_threads`] and [`default_software_rasteriser_threads`]: threads.
 
+mod keys;
+#[cfg(not(target_family = "wasm"))]
 mod native;
+#[cfg(target_family = "wasm")]
+mod web;
 
+#[cfg(not(target_family = "wasm"))]
 pub use native::*;
+#[cfg(target_family = "wasm")]
+pub use web::*;

@@ -14,8 +14,10 @@ use crate::platform::Instant;
 /// the window draws (a software renderer at 4 fps owes 0.25 s a frame, and
 /// a network step costs well under 1 ms, so the dog still keeps real time).
 /// Only a longer stall (a dragged window, a debugger) is dropped, and
-/// counted in [`Sim::dropped_s`], so the Network panel can show it.
-pub const MAX_CATCH_UP_S: f64 = 0.25;
+/// counted in [`Sim::dropped_s`], so the Network panel can show it. In
+/// the web page 0.5 s: a browser drawing WebGL2 in software (SwiftShader)
+/// gives 4–5 frames a second whose gaps pass 0.25 s now and then.
+pub const MAX_CATCH_UP_S: f64 = if cfg!(target_family = "wasm") { 0.5 } else { 0.25 };
 pub(super) const MAX_STEPS_PER_FRAME: u32 = (MAX_CATCH_UP_S * motion::MANN_FPS as f64) as u32;
 /// Wall time a frame may spend stepping (s). When the steps cost more than
 /// the time they simulate (a large crowd on a slow machine) the simulation

@@ -9,7 +9,7 @@
 
 use std::path::Path;
 use std::sync::Arc;
-use std::time::Instant;
+use web_time::Instant;
 
 use glam::{Mat4, Quat, Vec3};
 use mann_core::{Mann, ModelKind, Precision, Scratch};

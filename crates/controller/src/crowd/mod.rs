@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
+use web_time::Instant;
 
 use glam::{Vec2, Vec3};
 use mann_core::{CrowdEvaluator, Mann, ShapeError};
