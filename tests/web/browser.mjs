@@ -17,6 +17,7 @@ import { createServer } from "node:http";
 import { readFile, mkdir, writeFile } from "node:fs/promises";
 import { extname, join, resolve, dirname } from "node:path";
 import { fileURLToPath } from "node:url";
+import { execFileSync } from "node:child_process";
 import { chromium } from "playwright-core";
 
 const here = dirname(fileURLToPath(import.meta.url));
@@ -118,7 +119,7 @@ function changedPixels(a, b, [x0, y0, x1, y1]) {
   return n;
 }
 
-async function run(browser, url, backend) {
+async function run(browser, url, backend, native) {
   const decoder = await browser.newPage();
   const page = await browser.newPage({ viewport: { width: 1280, height: 720 } });
   const errors = [];
@@ -172,12 +173,17 @@ async function run(browser, url, backend) {
 
   // The page's own figures over the run.
   const summary = JSON.parse(await page.evaluate(() => window.mannSummary()));
+  // The network alone, after the figures above (it holds the page's thread).
+  const benchUs = await page.evaluate(() => window.mannBench(500));
   await page.close();
   await decoder.close();
   const figures = {
     backend, adapter, first_frame_s: +firstFrameS.toFixed(2), fps: +summary.fps.toFixed(1),
     real_time_factor: +summary.real_time_factor.toFixed(3), dropped_s: summary.dropped_s,
     network_us_per_step: +(summary.network_ms_per_step * 1e3).toFixed(0), kernel: summary.kernel,
+    bench_us_per_step: +benchUs.toFixed(0), native_bench_us_per_step: native?.median_us_per_step ?? null,
+    native_kernel: native?.kernel ?? null,
+    bench_ratio_to_native: native ? +(benchUs / native.median_us_per_step).toFixed(2) : null,
     walked_m: +moved.toFixed(2), sit_weight: +sat.actions.sit.toFixed(2), coat_px: coat, plot_colours: colours,
     mean_sim_ms: summary.mean_sim_ms, mean_ui_ms: summary.mean_ui_ms, mean_draw_ms: summary.mean_draw_ms,
     mean_present_ms: summary.mean_present_ms, simulated_s: summary.simulated_s, wall_s: summary.wall_s,
@@ -185,6 +191,18 @@ async function run(browser, url, backend) {
   console.log(JSON.stringify(figures));
   if (summary.real_time_factor < 0.98) fail(backend, `real-time factor ${summary.real_time_factor.toFixed(3)}`);
   if (errors.length) fail(backend, `console errors:\n  ${errors.join("\n  ")}`);
+}
+
+// The same network natively, one thread, in the same run (if `mann` is built).
+function nativeBench() {
+  const mann = join(here, "../../target/release/mann");
+  const model = join(here, "../../assets/models/dog.safetensors");
+  try {
+    const out = execFileSync(mann, ["bench", model, "--threads", "1", "--steps", "500", "--json"], { encoding: "utf8", stdio: ["ignore", "pipe", "ignore"] });
+    return JSON.parse(out.trim().split("\n").pop());
+  } catch {
+    return null;
+  }
 }
 
 const server = await serve();
@@ -204,7 +222,7 @@ for (const backend of backends) {
   }
   const browser = await chromium.launch({ executablePath, headless: true, args });
   try {
-    await run(browser, url, backend);
+    await run(browser, url, backend, nativeBench());
   } catch (e) {
     console.error(String(e.message ?? e));
     failed = true;

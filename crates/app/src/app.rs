@@ -167,6 +167,25 @@ impl App {
         })
     }
 
+    /// Microseconds per step of the user's dog's network alone, timed over
+    /// `steps` steps on this thread (the page's `window.mannBench(steps)`,
+    /// beside `mann bench --threads 1` natively). Zero inputs: the work of a
+    /// step does not depend on its values.
+    pub fn bench_network(&self, steps: u32) -> f64 {
+        let model = self.sim.character().model();
+        let c = model.config();
+        let (input, mut output, mut gating) =
+            (vec![0.0; model.row_inputs()], vec![0.0; c.outputs], vec![0.0; c.experts]);
+        let mut scratch = model.scratch();
+        let mut step = || model.evaluate(&input, &mut output, &mut gating, &mut scratch).is_ok();
+        for _ in 0..(steps / 10).max(5) {
+            step();
+        }
+        let started = Instant::now();
+        let ok = (0..steps.max(1)).filter(|_| step()).count();
+        started.elapsed().as_secs_f64() * 1e6 / ok.max(1) as f64
+    }
+
     /// The page's status for scripts and the browser test (`window.mannStatus()`):
     /// the user's dog, the clock and the frame, and where the action
     /// buttons are (CSS pixels), so a test can click them.
@@ -687,6 +706,21 @@ pub(crate) fn camera_shortcut(rig: &mut CameraRig, shortcut: Shortcut) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn before_a_window_the_status_says_not_ready_and_the_network_can_be_timed() {
+        use clap::Parser as _;
+        let app = App::new(Args::try_parse_from(["mann-demo", "--crowd", "2"]).unwrap()).unwrap();
+        let status = app.status();
+        assert_eq!(status["ready"], false, "{status}");
+        assert_eq!(status["frames"], 0, "{status}");
+        assert_eq!(status["dogs"], 2, "{status}");
+        assert_eq!(status["actions"].as_object().map(|a| a.len()), Some(6), "{status}");
+        // No panel drawn yet: no buttons to click.
+        assert_eq!(status["buttons"].as_object().map(|b| b.len()), Some(0), "{status}");
+        let us = app.bench_network(20);
+        assert!(us.is_finite() && us > 1.0, "{us} µs a step");
+    }
 
     #[test]
     fn the_camera_and_the_lines_follow_the_selected_dog() {

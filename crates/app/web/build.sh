@@ -26,7 +26,8 @@ cargo build --release -p cli
 
 staging="$(mktemp -d "$root/target/web.XXXXXX")"
 trap 'rm -rf "$staging"' EXIT
-wasm-bindgen --target web --no-typescript --out-dir "$staging" --out-name mann-demo \
+wasm-bindgen --target web --no-typescript --remove-name-section --remove-producers-section \
+  --out-dir "$staging" --out-name mann-demo \
   target/wasm32-unknown-unknown/release/mann-demo.wasm
 mkdir -p "$staging/assets"
 target/release/mann convert --precision f16 -o "$staging/assets/dog.safetensors"

@@ -225,7 +225,8 @@ async fn start() -> anyhow::Result<()> {
 
 /// `window.mannStatus()`: the app's status as JSON text ([`App::status`]);
 /// `window.mannSummary()`: what the desktop prints after `--exit-after-s`
-/// ([`App::summary`]: frames, real-time factor, where the time went).
+/// ([`App::summary`]: frames, real-time factor, where the time went);
+/// `window.mannBench(steps)`: µs per network step ([`App::bench_network`]).
 fn expose_status(app: Rc<RefCell<App>>) {
     let Some(w) = web_sys::window() else { return };
     for (name, report) in [("mannStatus", App::status as fn(&App) -> serde_json::Value), ("mannSummary", App::summary)]
@@ -239,6 +240,12 @@ fn expose_status(app: Rc<RefCell<App>>) {
         // The page keeps them for its lifetime.
         f.forget();
     }
+    let bench = Closure::<dyn Fn(u32) -> f64>::new(move |steps| match app.try_borrow() {
+        Ok(app) => app.bench_network(steps),
+        Err(_) => f64::NAN,
+    });
+    let _ = js_sys::Reflect::set(&w, &"mannBench".into(), bench.as_ref());
+    bench.forget();
 }
 
 /// The GPU as the async opening left it, until the next event takes it.
