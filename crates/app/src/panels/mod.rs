@@ -124,10 +124,12 @@ impl Panels {
             self.view.name(),
             self.camera.name(),
             self.network.name(),
-            self.files.name(),
             self.experts.name(),
             self.footfall.name(),
         ];
+        if cfg!(not(target_family = "wasm")) {
+            views.insert(5, self.files.name());
+        }
         if self.weights.open {
             views.push(self.weights.name());
         }
@@ -171,10 +173,13 @@ impl Panels {
                         "the first expert layer's blended weights as an image, updated 10 times a second",
                     );
                 });
-                egui::CollapsingHeader::new("Files and record").default_open(false).show(ui, |ui| {
-                    heightmap.ui(ui, ctx);
-                    files.ui(ui, ctx);
-                });
+                // A page cannot open or save local paths (docs/web.md).
+                if cfg!(not(target_family = "wasm")) {
+                    egui::CollapsingHeader::new("Files and record").default_open(false).show(ui, |ui| {
+                        heightmap.ui(ui, ctx);
+                        files.ui(ui, ctx);
+                    });
+                }
             });
         });
         egui::Panel::bottom("experts").resizable(true).default_size(210.0).show(ui, |ui| {
