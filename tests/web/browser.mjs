@@ -171,6 +171,24 @@ async function run(browser, url, backend, native) {
   const sat = await waitFor(page, backend, "the dog sitting after the Sit button", 5, (s) => s.actions.sit > 0.5);
   await grab("sitting");
 
+  // Files dropped on the page: one that is no model is refused in words and
+  // the dog keeps running; the dog's own glTF is taken as the character.
+  const drop = (name, url) => page.evaluate(async ({ name, url }) => {
+    const dt = new DataTransfer();
+    const blob = url ? await (await fetch(url)).blob() : new Blob(["not a model"]);
+    dt.items.add(new File([blob], name));
+    const canvas = document.getElementById("mann-canvas");
+    canvas.dispatchEvent(new DragEvent("drop", { dataTransfer: dt, bubbles: true, cancelable: true }));
+  }, { name, url });
+  const framesBefore = (await status(page)).frames;
+  await drop("notes.txt", null);
+  const refused = await waitFor(page, backend, "a word on the dropped notes.txt", 10, (s) => s.files && /notes\.txt/.test(s.files[1]));
+  if (refused.files[0]) fail(backend, `notes.txt was taken as a model: ${refused.files[1]}`);
+  await waitFor(page, backend, "frames after the refused file", 10, (s) => s.frames > framesBefore + 5);
+  await drop("dog.glb", "assets/dog.glb");
+  const taken = await waitFor(page, backend, "the dropped dog.glb", 20, (s) => s.files && /dog\.glb/.test(s.files[1]));
+  if (!taken.files[0]) fail(backend, `the dropped dog.glb was refused: ${taken.files[1]}`);
+
   // The page's own figures over the run.
   const summary = JSON.parse(await page.evaluate(() => window.mannSummary()));
   // The network alone, after the figures above (it holds the page's thread).
@@ -184,7 +202,7 @@ async function run(browser, url, backend, native) {
     bench_us_per_step: +benchUs.toFixed(0), native_bench_us_per_step: native?.median_us_per_step ?? null,
     native_kernel: native?.kernel ?? null,
     bench_ratio_to_native: native ? +(benchUs / native.median_us_per_step).toFixed(2) : null,
-    walked_m: +moved.toFixed(2), sit_weight: +sat.actions.sit.toFixed(2), coat_px: coat, plot_colours: colours,
+    refused_drop: refused.files[1], walked_m: +moved.toFixed(2), sit_weight: +sat.actions.sit.toFixed(2), coat_px: coat, plot_colours: colours,
     mean_sim_ms: summary.mean_sim_ms, mean_ui_ms: summary.mean_ui_ms, mean_draw_ms: summary.mean_draw_ms,
     mean_present_ms: summary.mean_present_ms, simulated_s: summary.simulated_s, wall_s: summary.wall_s,
   };

@@ -167,10 +167,45 @@ impl App {
         })
     }
 
+    /// A file that came as bytes (dropped on the window or the page): a `.glb` or
+    /// `.gltf` is a character, anything else is tried as a model. What came
+    /// of it is the Files panel's status line; on error the dog keeps
+    /// running on what it had.
+    pub fn load_dropped(&mut self, name: &str, bytes: &[u8]) {
+        let lower = name.to_ascii_lowercase();
+        let status = if lower.ends_with(".glb") || lower.ends_with(".gltf") {
+            let loaded = renderer::Model::from_slice(bytes, name)
+                .with_context(|| format!("{name} is not a glTF character"))
+                .and_then(|model| self.gfx.as_mut().context("the GPU is not open yet")?.set_character(model));
+            match loaded {
+                Ok(()) => {
+                    self.panels.files.character_path = name.to_string();
+                    StatusLine::ok(format!("loaded character {name}"))
+                }
+                Err(e) => StatusLine::error(format!("{e:#} (the current character is kept)")),
+            }
+        } else {
+            match sim::load_model_bytes(name, bytes, self.args.precision).and_then(|m| self.sim.replace_model(m)) {
+                Ok(()) => {
+                    if let Some(gfx) = &mut self.gfx {
+                        gfx.align_to_standing(self.sim.character().standing_world_matrices());
+                    }
+                    self.panels.files.model_path = name.to_string();
+                    StatusLine::ok(format!("loaded model {name}"))
+                }
+                Err(e) => StatusLine::error(format!("{e:#} (the current model is kept)")),
+            }
+        };
+        tracing::info!("{}", status.text);
+        self.panels.files.status = Some(status);
+    }
+
     /// Microseconds per step of the user's dog's network alone, timed over
     /// `steps` steps on this thread (the page's `window.mannBench(steps)`,
     /// beside `mann bench --threads 1` natively). Zero inputs: the work of a
     /// step does not depend on its values.
+    // The page's hook (`window.mannBench`); natively `mann bench` times this, and the tests call it.
+    #[cfg_attr(not(target_family = "wasm"), allow(dead_code))]
     pub fn bench_network(&self, steps: u32) -> f64 {
         let model = self.sim.character().model();
         let c = model.config();
@@ -221,6 +256,8 @@ impl App {
             "experts": dog.gating_weights(),
             "dogs": self.sim.crowd_len(),
             "buttons": buttons,
+            // What came of the last file dropped (or opened): [ok, text].
+            "files": self.panels.files.status.as_ref().map(|s| serde_json::json!([s.kind == crate::panels::StatusKind::Ok, s.text])),
             "experts_plot": rect_json(self.panels.experts.plot_rect.unwrap_or(egui::Rect::NOTHING)),
             "viewport": rect_json(self.panels.viewport.rect),
         })
@@ -720,6 +757,25 @@ mod tests {
         assert_eq!(status["buttons"].as_object().map(|b| b.len()), Some(0), "{status}");
         let us = app.bench_network(20);
         assert!(us.is_finite() && us > 1.0, "{us} µs a step");
+    }
+
+    #[test]
+    fn a_dropped_file_that_is_no_model_is_named_in_an_error_and_a_real_one_replaces_the_model() {
+        use clap::Parser as _;
+        let mut app = App::new(Args::try_parse_from(["mann-demo"]).unwrap()).unwrap();
+        let serial = app.sim.model_serial();
+        app.load_dropped("notes.txt", b"not a model");
+        let status = app.status();
+        assert_eq!(status["files"][0], false, "{status}");
+        let text = status["files"][1].as_str().unwrap();
+        assert!(text.contains("notes.txt") && text.contains("the current model is kept"), "{text}");
+        assert_eq!(app.sim.model_serial(), serial, "a bad file replaced the model");
+        app.load_dropped("dog.glb", b"glTF but not really");
+        let text = app.status()["files"][1].as_str().unwrap().to_string();
+        assert!(text.contains("dog.glb") && text.contains("character is kept"), "{text}");
+        app.load_dropped("mine.safetensors", mann_builtin::MODEL);
+        assert_eq!(app.status()["files"], serde_json::json!([true, "loaded model mine.safetensors"]));
+        assert_ne!(app.sim.model_serial(), serial, "the dropped model was not taken");
     }
 
     #[test]

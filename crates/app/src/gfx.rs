@@ -337,7 +337,12 @@ impl Gfx {
 
     /// Loads another glTF character; on error the current one stays.
     pub fn load_character(&mut self, source: &mann_builtin::Source) -> anyhow::Result<()> {
-        let model = mann_builtin::load_character(source)?;
+        self.set_character(mann_builtin::load_character(source)?)
+    }
+
+    /// Draws `model` from now on, bound to the network's joints; on error
+    /// the current character stays.
+    pub fn set_character(&mut self, model: Model) -> anyhow::Result<()> {
         self.character = bind_character(&mut self.renderer, model, &self.joint_names, &self.standing)?;
         Ok(())
     }

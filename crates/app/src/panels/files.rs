@@ -54,6 +54,18 @@ impl FilesPanel {
     }
 }
 
+impl FilesPanel {
+    /// The page's Files view: drop a file, read how it went.
+    pub fn web_ui(&mut self, ui: &mut Ui) {
+        ui.label(RichText::new("drop a .safetensors model or a .glb character on the page").weak());
+        ui.label(format!("model: {}", self.model_path));
+        ui.label(format!("character: {}", self.character_path));
+        if let Some(status) = &self.status {
+            ui.add(egui::Label::new(RichText::new(&status.text).color(status.color())).wrap());
+        }
+    }
+}
+
 impl Panel for FilesPanel {
     fn name(&self) -> &'static str {
         "files"

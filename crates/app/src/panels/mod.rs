@@ -27,7 +27,7 @@ pub use actions::ActionsPanel;
 pub use camera::CameraPanel;
 pub use crowd::CrowdPanel;
 pub use experts::ExpertsPanel;
-pub use files::{FilesPanel, StatusLine};
+pub use files::{FilesPanel, StatusKind, StatusLine};
 pub use footfall::FootfallPanel;
 pub use network::NetworkPanel;
 pub use terrain::{HeightmapPanel, TerrainPanel};
@@ -173,12 +173,15 @@ impl Panels {
                         "the first expert layer's blended weights as an image, updated 10 times a second",
                     );
                 });
-                // A page cannot open or save local paths (docs/web.md).
+                // A page cannot open or save local paths (docs/web.md): files
+                // come by drag and drop, and what became of them shows here.
                 if cfg!(not(target_family = "wasm")) {
                     egui::CollapsingHeader::new("Files and record").default_open(false).show(ui, |ui| {
                         heightmap.ui(ui, ctx);
                         files.ui(ui, ctx);
                     });
+                } else {
+                    egui::CollapsingHeader::new("Files").default_open(true).show(ui, |ui| files.web_ui(ui));
                 }
             });
         });

@@ -142,6 +142,13 @@ impl ApplicationHandler for Shell<'_> {
                 return;
             }
             WindowEvent::Focused(false) => self.app.release_keys(),
+            WindowEvent::DroppedFile(path) => {
+                let name = path.display().to_string();
+                match std::fs::read(path) {
+                    Ok(bytes) => self.app.load_dropped(&name, &bytes),
+                    Err(e) => tracing::warn!("reading the dropped {name}: {e}"),
+                }
+            }
             _ => {}
         }
         let response = w.egui.on_window_event(&w.handle, &event);

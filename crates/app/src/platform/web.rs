@@ -218,7 +218,8 @@ async fn start() -> anyhow::Result<()> {
     };
     let app = Rc::new(RefCell::new(app));
     let shell = Shell { app: app.clone(), window: None, pending: None, opening: Rc::new(RefCell::new(None)), backends };
-    expose_status(app);
+    expose_status(app.clone());
+    listen_for_drops(app)?;
     event_loop.spawn_app(shell);
     Ok(())
 }
@@ -246,6 +247,35 @@ fn expose_status(app: Rc<RefCell<App>>) {
     });
     let _ = js_sys::Reflect::set(&w, &"mannBench".into(), bench.as_ref());
     bench.forget();
+}
+
+/// Files dropped on the page: each read whole, then handed to
+/// [`App::load_dropped`] (a `.glb` is a character, else a model).
+fn listen_for_drops(app: Rc<RefCell<App>>) -> anyhow::Result<()> {
+    let page = document().and_then(|d| d.body()).context("the page has no body")?;
+    let over = Closure::<dyn Fn(web_sys::DragEvent)>::new(|e: web_sys::DragEvent| e.prevent_default());
+    let drop = Closure::<dyn Fn(web_sys::DragEvent)>::new(move |e: web_sys::DragEvent| {
+        // Else the browser opens the file in place of the page.
+        e.prevent_default();
+        let Some(files) = e.data_transfer().and_then(|d| d.files()) else { return };
+        for file in (0..files.length()).filter_map(|i| files.get(i)) {
+            let app = app.clone();
+            wasm_bindgen_futures::spawn_local(async move {
+                let name = file.name();
+                match wasm_bindgen_futures::JsFuture::from(file.array_buffer()).await {
+                    Ok(buffer) => app.borrow_mut().load_dropped(&name, &js_sys::Uint8Array::new(&buffer).to_vec()),
+                    Err(e) => tracing::warn!("reading the dropped {name}: {e:?}"),
+                }
+            });
+        }
+    });
+    let js = |e: JsValue| anyhow!("listening for dropped files: {e:?}");
+    page.add_event_listener_with_callback("dragover", over.as_ref().unchecked_ref()).map_err(js)?;
+    page.add_event_listener_with_callback("drop", drop.as_ref().unchecked_ref()).map_err(js)?;
+    // The page keeps them for its lifetime.
+    over.forget();
+    drop.forget();
+    Ok(())
 }
 
 /// The GPU as the async opening left it, until the next event takes it.

@@ -31,7 +31,7 @@ use crate::record::Recorder;
 
 pub use ground::{TerrainChoice, ground_under_paws, load_terrain};
 pub use history::{FOOTFALL_S, FootfallHistory, GatingHistory, HISTORY_S};
-pub use model::{LoadedModel, ModelSummary, load_model_as};
+pub use model::{LoadedModel, ModelSummary, load_model_as, load_model_bytes};
 #[cfg(test)]
 pub use model::{load_model, load_model_from};
 pub use step::{MAX_CATCH_UP_S, STEP_BUDGET_S};

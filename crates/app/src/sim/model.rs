@@ -47,18 +47,32 @@ pub fn load_model_as(source: &mann_builtin::Source, precision: mann_core::Precis
         }
         None => (mann_builtin::load_model(source)?, format!("the {source}")),
     };
+    build(params, &what, source.name(), source.short_name(), source.bytes_len(), precision)
+}
+
+/// A model file's bytes that did not come from a path (a file dropped on
+/// the web page), named `name` in errors and panels.
+pub fn load_model_bytes(name: &str, bytes: &[u8], precision: mann_core::Precision) -> anyhow::Result<LoadedModel> {
+    let path = PathBuf::from(name);
+    let params =
+        mann_core::io::load_safetensors_from_bytes(bytes, &path).with_context(|| format!("loading model {name}"))?;
+    build(params, name, path, name.to_string(), bytes.len() as u64, precision)
+}
+
+fn build(
+    params: mann_core::MannParameters,
+    what: &str,
+    path: PathBuf,
+    name: String,
+    file_bytes: u64,
+    precision: mann_core::Precision,
+) -> anyhow::Result<LoadedModel> {
     let mut mann =
         mann_core::Mann::new(&params, precision).with_context(|| format!("building the network of {what}"))?;
     // The user's dog steps on every core when it is not in a crowd's batch.
     mann.set_threads(platform::network_threads()).context("starting the network's threads")?;
     let [first_layer, _, _] = params.experts;
-    Ok(LoadedModel {
-        mann,
-        first_layer,
-        path: source.name(),
-        name: source.short_name(),
-        file_bytes: source.bytes_len(),
-    })
+    Ok(LoadedModel { mann, first_layer, path, name, file_bytes })
 }
 
 /// What the Network panel shows about the model.
