@@ -6,8 +6,10 @@
 //   - the canvas shows the dog (pixels of a screenshot of the canvas) and
 //     the Experts plot draws and moves;
 //   - holding W for 3 s moves the dog forward; the Sit button makes it sit;
+//   - a file that is no model is refused in words, the dog's glTF is taken;
 //   - the page's frame rate, real-time factor and network time are printed
-//     as one JSON line per backend (docs/performance.md, "The web page").
+//     as one JSON line per backend (docs/web.md), never asserted: they are
+//     measurements, and a loaded machine would fail them.
 // Exits non-zero on the first failure, saying what failed.
 //
 //   node tests/web/browser.mjs [webgl|webgpu ...]   (default: both)
@@ -207,7 +209,6 @@ async function run(browser, url, backend, native) {
     mean_present_ms: summary.mean_present_ms, simulated_s: summary.simulated_s, wall_s: summary.wall_s,
   };
   console.log(JSON.stringify(figures));
-  if (summary.real_time_factor < 0.98) fail(backend, `real-time factor ${summary.real_time_factor.toFixed(3)}`);
   if (errors.length) fail(backend, `console errors:\n  ${errors.join("\n  ")}`);
 }
 
