@@ -147,7 +147,6 @@ pub fn import(a: ImportArgs) -> anyhow::Result<()> {
 pub struct ConvertArgs {
     /// Model file (.safetensors) or AI4Animation parameter folder
     /// [default: $MANN_MODEL, else the built-in model].
-    #[arg(long)]
     pub model: Option<PathBuf>,
     /// Output model file.
     #[arg(short, long)]

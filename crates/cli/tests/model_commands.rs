@@ -1,4 +1,4 @@
-//! `mann info`, `import-ai4animation`, `predict` and `bench` end to end.
+//! `mann info`, `import-ai4animation`, `convert`, `predict` and `bench` end to end.
 
 use std::process::Command;
 
@@ -138,4 +138,31 @@ fn bench_reports_json() {
     assert_eq!(v["batch"], 3);
     assert_eq!(v["threads"], 2);
     assert!(v["median_us_per_step"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn convert_writes_the_built_in_model_in_half_the_bytes_and_names_a_bad_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let half = tmp.path().join("half.safetensors");
+    let out = mann().args(["convert", "--precision", "f16", "-o"]).arg(&half).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let full =
+        std::fs::metadata(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/models/dog.safetensors")).unwrap().len();
+    let written = std::fs::metadata(&half).unwrap().len();
+    let ratio = written as f64 / full as f64;
+    // The expert weights are nearly all of the file; the rest stays f32.
+    assert!((0.49..0.52).contains(&ratio), "{written} of {full} bytes ({ratio:.3})");
+    // It is a model the other commands read: the same network, 8 × 512.
+    let info = mann().arg("info").arg(&half).arg("--json").output().unwrap();
+    assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!((info["experts"].as_u64(), info["hidden"].as_u64()), (Some(8), Some(512)), "{info}");
+
+    let nowhere = tmp.path().join("no/such/folder/m.safetensors");
+    let out = mann().args(["convert", "--precision", "f16", "-o"]).arg(&nowhere).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("m.safetensors"), "the error names the file: {err}");
+    let out = mann().args(["convert", "--precision", "f8", "-o"]).arg(&half).output().unwrap();
+    assert!(!out.status.success(), "f8 is not a precision");
 }
