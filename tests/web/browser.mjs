@@ -191,6 +191,26 @@ async function run(browser, url, backend, native) {
   const taken = await waitFor(page, backend, "the dropped dog.glb", 20, (s) => s.files && /dog\.glb/.test(s.files[1]));
   if (!taken.files[0]) fail(backend, `the dropped dog.glb was refused: ${taken.files[1]}`);
 
+  // The recording, downloaded by the browser (a page has no folder to save in).
+  // The Files panel is at the bottom of the scrolling left panel: scroll to it first.
+  await page.mouse.move(150, 400);
+  for (let i = 0; i < 10 && !((await status(page)).buttons.download_bvh?.[1] < 700); i++) {
+    await page.mouse.wheel(0, 400);
+    await sleep(500);
+  }
+  const [bx, by] = (await status(page)).buttons.download_bvh ?? fail(backend, "the page's status names no Download BVH button");
+  const downloads = [];
+  page.on("download", (d) => downloads.push(d));
+  await page.mouse.click(bx, by);
+  const until = Date.now() + 10e3;
+  while (downloads.length < 2 && Date.now() < until) await sleep(100);
+  const names = downloads.map((d) => d.suggestedFilename());
+  if (!names.some((n) => n.endsWith(".bvh")) || !names.some((n) => n.endsWith(".script.json"))) {
+    fail(backend, `Download BVH gave ${JSON.stringify(names)}; status ${JSON.stringify((await status(page)).files)}`);
+  }
+  const bvh = await readFile(await downloads.find((d) => d.suggestedFilename().endsWith(".bvh")).path(), "utf8");
+  if (!bvh.startsWith("HIERARCHY") || !/Frames:\s*[1-9]/.test(bvh)) fail(backend, `the downloaded BVH is not one: ${bvh.slice(0, 80)}`);
+
   // The page's own figures over the run.
   const summary = JSON.parse(await page.evaluate(() => window.mannSummary()));
   // The network alone, after the figures above (it holds the page's thread).
@@ -204,7 +224,7 @@ async function run(browser, url, backend, native) {
     bench_us_per_step: +benchUs.toFixed(0), native_bench_us_per_step: native?.median_us_per_step ?? null,
     native_kernel: native?.kernel ?? null,
     bench_ratio_to_native: native ? +(benchUs / native.median_us_per_step).toFixed(2) : null,
-    refused_drop: refused.files[1], walked_m: +moved.toFixed(2), sit_weight: +sat.actions.sit.toFixed(2), coat_px: coat, plot_colours: colours,
+    refused_drop: refused.files[1], downloads: names, walked_m: +moved.toFixed(2), sit_weight: +sat.actions.sit.toFixed(2), coat_px: coat, plot_colours: colours,
     mean_sim_ms: summary.mean_sim_ms, mean_ui_ms: summary.mean_ui_ms, mean_draw_ms: summary.mean_draw_ms,
     mean_present_ms: summary.mean_present_ms, simulated_s: summary.simulated_s, wall_s: summary.wall_s,
   };

@@ -233,6 +233,11 @@ impl App {
             .zip(&self.panels.actions.buttons)
             .filter(|(_, r)| r.is_positive())
             .map(|(a, r)| (a.name().to_string(), serde_json::json!([r.center().x, r.center().y])))
+            .chain(
+                ["download_bvh", "download_gltf"].into_iter().zip(self.panels.files.download_buttons).filter_map(
+                    |(name, r)| r.map(|r| (name.to_string(), serde_json::json!([r.center().x, r.center().y]))),
+                ),
+            )
             .collect();
         serde_json::json!({
             "ready": self.gfx.is_some(),
@@ -580,8 +585,9 @@ impl App {
         if requests.save_recording {
             let stem = format!("mann-demo-{}", platform::unix_seconds());
             let dir = PathBuf::from(self.panels.files.record_dir.trim());
-            self.panels.files.status = Some(match self.sim.recorder().save(&dir, &stem) {
-                Ok((bvh, script)) => StatusLine::ok(format!("saved {} and {}", bvh.display(), script.display())),
+            let saved = self.sim.recorder().bvh_files(&stem).and_then(|files| platform::save_files(&dir, &files));
+            self.panels.files.status = Some(match saved {
+                Ok(names) => StatusLine::ok(format!("saved {}", names.join(" and "))),
                 Err(e) => StatusLine::error(format!("{e:#}")),
             });
         }
@@ -591,11 +597,15 @@ impl App {
             let stem = format!("mann-demo-{}", platform::unix_seconds());
             let dir = PathBuf::from(self.panels.files.record_dir.trim());
             let (names, standing) = gfx.skeleton();
-            self.panels.files.status =
-                Some(match self.sim.recorder().save_gltf(&dir, &stem, &gfx.character.model, names, standing) {
-                    Ok(glb) => StatusLine::ok(format!("saved {}", glb.display())),
-                    Err(e) => StatusLine::error(format!("{e:#}")),
-                });
+            let saved = self
+                .sim
+                .recorder()
+                .gltf_file(&stem, &gfx.character.model, names, standing)
+                .and_then(|file| platform::save_files(&dir, &[file]));
+            self.panels.files.status = Some(match saved {
+                Ok(names) => StatusLine::ok(format!("saved {}", names.join(" and "))),
+                Err(e) => StatusLine::error(format!("{e:#}")),
+            });
         }
     }
 }

@@ -4,8 +4,6 @@
 //! binary glTF of the shown character with one animation (as `mann rollout
 //! -o run.glb` writes it).
 
-use std::path::{Path, PathBuf};
-
 use anyhow::Context as _;
 use glam::{Mat4, Quat};
 use motion::{BvhExport, BvhImport, Clip, Skeleton};
@@ -95,12 +93,12 @@ impl Recorder {
         clip
     }
 
-    /// Writes `<stem>.bvh` and `<stem>.script.json` into `dir`; returns both paths.
-    pub fn save(&self, dir: &Path, stem: &str) -> anyhow::Result<(PathBuf, PathBuf)> {
+    /// `<stem>.bvh` and `<stem>.script.json`, as (file name, bytes), for
+    /// [`platform::save_files`](crate::platform::save_files).
+    pub fn bvh_files(&self, stem: &str) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
         if self.len == 0 {
             anyhow::bail!("nothing recorded yet (the dog has not moved since the start or the last reset)");
         }
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let skeleton = Skeleton::mann();
         if skeleton.len() != self.joints {
             anyhow::bail!("the character has {} joints, the MANN skeleton {}", self.joints, skeleton.len());
@@ -109,27 +107,21 @@ impl Recorder {
         // The MANN captures' convention (centimetres, left-handed), so the
         // file reads back with `BvhImport::mann_dog()` like the originals.
         let bvh = motion::write_bvh(&clip, &BvhExport::inverse_of(&BvhImport::mann_dog()));
-        let bvh_path = dir.join(format!("{stem}.bvh"));
-        std::fs::write(&bvh_path, bvh).with_context(|| format!("writing {}", bvh_path.display()))?;
-        let script_path = dir.join(format!("{stem}.script.json"));
-        let script = self.script_json();
-        std::fs::write(&script_path, serde_json::to_string_pretty(&script)?)
-            .with_context(|| format!("writing {}", script_path.display()))?;
-        Ok((bvh_path, script_path))
+        let script = serde_json::to_string_pretty(&self.script_json())?;
+        Ok(vec![(format!("{stem}.bvh"), bvh.into_bytes()), (format!("{stem}.script.json"), script.into_bytes())])
     }
 
-    /// Writes `<stem>.glb` into `dir`: `character` (the shown glTF model)
-    /// with one animation of the recorded frames, keyed at 60 Hz. The
-    /// skeleton's joints are `joint_names`, standing as `standing` in the
-    /// posture of the model's bind pose. Written whole or not at all.
-    pub fn save_gltf(
+    /// `<stem>.glb`: `character` (the shown glTF model) with one animation
+    /// of the recorded frames, keyed at 60 Hz. The skeleton's joints are
+    /// `joint_names`, standing as `standing` in the posture of the model's
+    /// bind pose.
+    pub fn gltf_file(
         &self,
-        dir: &Path,
         stem: &str,
         character: &renderer::Model,
         joint_names: &[impl AsRef<str>],
         standing: &[Mat4],
-    ) -> anyhow::Result<PathBuf> {
+    ) -> anyhow::Result<(String, Vec<u8>)> {
         if self.len == 0 {
             anyhow::bail!("nothing recorded yet (the dog has not moved since the start or the last reset)");
         }
@@ -138,11 +130,7 @@ impl Recorder {
         for f in 0..self.len {
             take.push(self.frame(f).0)?;
         }
-        let glb = take.encode(motion::MANN_FPS)?;
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let path = dir.join(format!("{stem}.glb"));
-        mann_core::io::write_atomically(&path, &glb)?;
-        Ok(path)
+        Ok((format!("{stem}.glb"), take.encode(motion::MANN_FPS)?))
     }
 
     /// The control signals in the `controller::Script` format (`--script`
@@ -180,6 +168,8 @@ fn normalized(q: Quat) -> Quat {
 
 #[cfg(test)]
 mod tests {
+    use std::path::PathBuf;
+
     use super::*;
     use glam::Vec3;
 
@@ -214,7 +204,8 @@ mod tests {
         // The ring keeps the last 30 frames.
         assert_eq!(rec.frames(), 30);
         let dir = std::env::temp_dir().join(format!("mann-demo-record-{}", std::process::id()));
-        let (bvh, script) = rec.save(&dir, "take").expect("save");
+        let saved = crate::platform::save_files(&dir, &rec.bvh_files("take").expect("record")).expect("save");
+        let [bvh, script] = [PathBuf::from(&saved[0]), PathBuf::from(&saved[1])];
         let clip = motion::read_bvh(&bvh, &BvhImport::mann_dog()).expect("read back");
         assert_eq!(clip.frames(), 30);
         for f in [0, 29] {
@@ -236,11 +227,11 @@ mod tests {
     #[test]
     fn saving_nothing_is_an_error() {
         let rec = Recorder::new(27, 10);
-        let err = rec.save(Path::new("unused"), "x").unwrap_err();
+        let err = rec.bvh_files("x").unwrap_err();
         assert!(err.to_string().contains("nothing recorded"), "{err}");
         let dog = mann_builtin::load_character(&mann_builtin::Source::BuiltIn(mann_builtin::Asset::Character)).unwrap();
         let skeleton = Skeleton::mann();
-        let err = rec.save_gltf(Path::new("unused"), "x", &dog, &skeleton.names, &frames(1)[0]).unwrap_err();
+        let err = rec.gltf_file("x", &dog, &skeleton.names, &frames(1)[0]).unwrap_err();
         assert!(err.to_string().contains("nothing recorded"), "{err}");
     }
 
@@ -254,7 +245,8 @@ mod tests {
         }
         let dog = mann_builtin::load_character(&mann_builtin::Source::BuiltIn(mann_builtin::Asset::Character)).unwrap();
         let dir = std::env::temp_dir().join(format!("mann-demo-record-gltf-{}", std::process::id()));
-        let path = rec.save_gltf(&dir, "take", &dog, &skeleton.names, &recorded[0]).expect("save");
+        let glb = rec.gltf_file("take", &dog, &skeleton.names, &recorded[0]).expect("record");
+        let path = PathBuf::from(&crate::platform::save_files(&dir, &[glb]).expect("save")[0]);
         let back = renderer::Model::load(&path).expect("a glTF character");
         assert_eq!(back.nodes.len(), dog.nodes.len());
         assert_eq!(back.skins[0].joints.len(), skeleton.len());

@@ -46,20 +46,37 @@ pub struct FilesPanel {
     pub character_path: String,
     pub record_dir: String,
     pub status: Option<StatusLine>,
+    /// The page's download buttons (BVH, glTF) as last drawn, for the
+    /// page's status (egui points; the browser test clicks them).
+    pub download_buttons: [Option<egui::Rect>; 2],
 }
 
 impl FilesPanel {
     pub fn new(model_path: String, character_path: String) -> FilesPanel {
-        FilesPanel { model_path, character_path, record_dir: "recordings".into(), status: None }
+        FilesPanel {
+            model_path,
+            character_path,
+            record_dir: "recordings".into(),
+            status: None,
+            download_buttons: [None; 2],
+        }
     }
 }
 
 impl FilesPanel {
-    /// The page's Files view: drop a file, read how it went.
-    pub fn web_ui(&mut self, ui: &mut Ui) {
+    /// The page's Files view: drop a file, download the recording, read how it went.
+    pub fn web_ui(&mut self, ui: &mut Ui, ctx: &mut PanelContext<'_>) {
         ui.label(RichText::new("drop a .safetensors model or a .glb character on the page").weak());
         ui.label(format!("model: {}", self.model_path));
         ui.label(format!("character: {}", self.character_path));
+        ui.horizontal(|ui| {
+            ui.label(format!("the last {:.1} s:", ctx.sim.recorder().frames() as f32 / motion::MANN_FPS));
+            let bvh = ui.button("Download BVH");
+            let gltf = ui.button("Download glTF");
+            self.download_buttons = [Some(bvh.rect), Some(gltf.rect)];
+            ctx.requests.save_recording |= bvh.clicked();
+            ctx.requests.save_gltf |= gltf.clicked();
+        });
         if let Some(status) = &self.status {
             ui.add(egui::Label::new(RichText::new(&status.text).color(status.color())).wrap());
         }
@@ -72,7 +89,7 @@ impl Panel for FilesPanel {
     }
 
     fn ui(&mut self, ui: &mut Ui, ctx: &mut PanelContext<'_>) {
-        let Self { model_path, character_path, record_dir, status } = self;
+        let Self { model_path, character_path, record_dir, status, .. } = self;
         let PanelContext { sim, requests, .. } = ctx;
         ui.label("Model (.safetensors or AI4Animation folder)");
         if path_field(ui, model_path) {

@@ -181,7 +181,7 @@ impl Panels {
                         files.ui(ui, ctx);
                     });
                 } else {
-                    egui::CollapsingHeader::new("Files").default_open(true).show(ui, |ui| files.web_ui(ui));
+                    egui::CollapsingHeader::new("Files").default_open(true).show(ui, |ui| files.web_ui(ui, ctx));
                 }
             });
         });

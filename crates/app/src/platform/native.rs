@@ -30,6 +30,20 @@ pub fn unix_seconds() -> u64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs())
 }
 
+/// Writes each (file name, bytes) into `dir` (made if missing), each whole
+/// or not at all; returns the paths written.
+pub fn save_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<Vec<String>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    files
+        .iter()
+        .map(|(name, bytes)| {
+            let path = dir.join(name);
+            mann_core::io::write_atomically(&path, bytes)?;
+            Ok(path.display().to_string())
+        })
+        .collect()
+}
+
 /// Threads the user's dog's network steps on when it is not in a crowd's batch.
 pub fn network_threads() -> usize {
     mann_core::Mann::default_threads()

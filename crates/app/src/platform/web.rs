@@ -36,6 +36,24 @@ pub fn unix_seconds() -> u64 {
     (js_sys::Date::now() / 1e3) as u64
 }
 
+/// The browser downloads each (file name, bytes) (`dir` means nothing to a
+/// page); returns the names.
+pub fn save_files(_dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<Vec<String>> {
+    let js = |e: JsValue| anyhow!("downloading: {e:?}");
+    let document = document().context("no document")?;
+    for (name, bytes) in files {
+        let parts = js_sys::Array::of1(&js_sys::Uint8Array::from(bytes.as_slice()));
+        let blob = web_sys::Blob::new_with_u8_array_sequence(&parts).map_err(js)?;
+        let url = web_sys::Url::create_object_url_with_blob(&blob).map_err(js)?;
+        let link: web_sys::HtmlAnchorElement = document.create_element("a").map_err(js)?.unchecked_into();
+        link.set_href(&url);
+        link.set_download(name);
+        link.click();
+        web_sys::Url::revoke_object_url(&url).map_err(js)?;
+    }
+    Ok(files.iter().map(|(name, _)| format!("downloaded {name}")).collect())
+}
+
 /// One thread: a page that is not cross-origin isolated has no shared
 /// memory for wasm threads.
 pub fn network_threads() -> usize {
