@@ -43,8 +43,10 @@ pub const STEP_S: f64 = 1.0 / motion::MANN_FPS as f64;
 pub use motion::contacts::PLANTED_HEIGHT_M;
 /// Seconds of motion Record saves.
 pub const RECORD_S: f64 = 20.0;
-/// Most dogs the Crowd panel offers (the user's dog not counted).
-pub const MAX_CROWD: usize = 256;
+/// Most dogs the Crowd panel offers (the user's dog not counted). In the
+/// web page 16: on one thread beside a software WebGL2, 16 dogs kept real
+/// time (0.997) where 32 fell to 0.94 and 64 to 0.69 (docs/web.md).
+pub const MAX_CROWD: usize = if cfg!(target_family = "wasm") { 16 } else { 256 };
 
 /// Which dog the views (Experts, Actions readout, Footfalls, weights,
 /// camera) show: the user's, or one of the crowd's. The user's dog is
