@@ -7,12 +7,14 @@
 //     the Experts plot draws and moves;
 //   - holding W for 3 s moves the dog forward; the Sit button makes it sit;
 //   - a file that is no model is refused in words, the dog's glTF is taken;
+//   - first, a model that does not download (404) or does not parse: the
+//     page says which and why, and nothing panics;
 //   - the page's frame rate, real-time factor and network time are printed
 //     as one JSON line per backend (docs/web.md), never asserted: they are
 //     measurements, and a loaded machine would fail them.
 // Exits non-zero on the first failure, saying what failed.
 //
-//   node tests/web/browser.mjs [webgl|webgpu ...]   (default: both)
+//   node tests/web/browser.mjs [webgl|webgpu ...]   (default: both; `none`: the bad-input checks only)
 //   MANN_WEB_SITE=dir  MANN_WEB_SCREENSHOTS=dir  CHROMIUM=/usr/bin/chromium
 
 import { createServer } from "node:http";
@@ -26,19 +28,26 @@ const here = dirname(fileURLToPath(import.meta.url));
 const site = resolve(process.env.MANN_WEB_SITE ?? join(here, "../../target/web"));
 const shots = process.env.MANN_WEB_SCREENSHOTS;
 const executablePath = process.env.CHROMIUM ?? "/usr/bin/chromium";
-const backends = process.argv.slice(2).length ? process.argv.slice(2) : ["webgl", "webgpu"];
+const backends = process.argv.slice(2).length ? process.argv.slice(2).filter((b) => b !== "none") : ["webgl", "webgpu"];
 
 const TYPES = {
   ".html": "text/html", ".js": "text/javascript", ".wasm": "application/wasm",
   ".glb": "model/gltf-binary", ".safetensors": "application/octet-stream",
 };
 
+// How the server spoils the model for the bad-input run: null (serves it),
+// "missing" (404) or "corrupt" (its first kilobyte only).
+let spoilModel = null;
+
 function serve() {
   const server = createServer(async (req, res) => {
     const path = join(site, decodeURIComponent(new URL(req.url, "http://x").pathname).replace(/\/$/, "/index.html"));
     if (!path.startsWith(site)) { res.writeHead(403).end(); return; }
+    const isModel = path.endsWith("dog.safetensors");
+    if (isModel && spoilModel === "missing") { res.writeHead(404).end("not found"); return; }
     try {
-      const body = await readFile(path);
+      let body = await readFile(path);
+      if (isModel && spoilModel === "corrupt") body = body.subarray(0, 1024);
       res.writeHead(200, { "content-type": TYPES[extname(path)] ?? "application/octet-stream", "content-length": body.length });
       res.end(body);
     } catch {
@@ -244,9 +253,46 @@ function nativeBench() {
   }
 }
 
+// A model that does not download, or does not parse: the page says which
+// file and why, in words, and nothing panics.
+async function badModel(browser, url, how, expected) {
+  spoilModel = how;
+  const page = await browser.newPage();
+  const panics = [];
+  page.on("pageerror", (e) => panics.push(String(e)));
+  page.on("console", (m) => { if (/panicked/.test(m.text())) panics.push(m.text()); });
+  try {
+    await page.goto(`${url}/?backend=webgl`);
+    const until = Date.now() + 20e3;
+    let said = "";
+    while (Date.now() < until && !expected.test(said)) {
+      await sleep(200);
+      said = await page.evaluate(() => document.getElementById("mann-status").textContent);
+    }
+    if (!expected.test(said)) fail(`model ${how}`, `the page says "${said}", not ${expected}`);
+    if (panics.length) fail(`model ${how}`, `a panic: ${panics.join("; ")}`);
+    console.log(JSON.stringify({ bad_input: `model ${how}`, page_says: said }));
+  } finally {
+    spoilModel = null;
+    await page.close();
+  }
+}
+
 const server = await serve();
 const url = `http://127.0.0.1:${server.address().port}`;
 let failed = false;
+{
+  const browser = await chromium.launch({ executablePath, headless: true, args: ["--no-sandbox", "--disable-background-networking"] });
+  try {
+    await badModel(browser, url, "missing", /assets\/dog\.safetensors.*404/);
+    await badModel(browser, url, "corrupt", /built-in model/);
+  } catch (e) {
+    console.error(String(e.message ?? e));
+    failed = true;
+  } finally {
+    await browser.close();
+  }
+}
 for (const backend of backends) {
   const args = [
     "--no-sandbox", "--no-first-run", "--disable-background-networking", "--disable-component-update",

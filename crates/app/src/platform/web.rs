@@ -194,7 +194,8 @@ async fn fetch_bytes(url: &str, label: &str) -> anyhow::Result<Vec<u8>> {
     let progress = document()
         .and_then(|d| d.get_element_by_id(PROGRESS_ID))
         .and_then(|e| e.dyn_into::<web_sys::HtmlProgressElement>().ok());
-    let mut bytes = Vec::with_capacity(total as usize);
+    // A server's length is a hint, not a promise: never reserve beyond a model's limit for it.
+    let mut bytes = Vec::with_capacity((total as u64).min(mann_core::io::MAX_MODEL_BYTES) as usize);
     loop {
         let chunk = wasm_bindgen_futures::JsFuture::from(reader.read()).await.map_err(js)?;
         let done = js_sys::Reflect::get(&chunk, &"done".into()).map_err(js)?.as_bool().unwrap_or(true);
