@@ -223,7 +223,7 @@ async function run(browser, url, backend, native) {
   // The page's own figures over the run.
   const summary = JSON.parse(await page.evaluate(() => window.mannSummary()));
   // The network alone, after the figures above (it holds the page's thread).
-  const benchUs = await page.evaluate(() => window.mannBench(500));
+  const benchUs = await page.evaluate(() => window.mannBench(2000));
   await page.close();
   await decoder.close();
   const figures = {
@@ -246,7 +246,7 @@ function nativeBench() {
   const mann = join(here, "../../target/release/mann");
   const model = join(here, "../../assets/models/dog.safetensors");
   try {
-    const out = execFileSync(mann, ["bench", model, "--threads", "1", "--steps", "500", "--json"], { encoding: "utf8", stdio: ["ignore", "pipe", "ignore"] });
+    const out = execFileSync(mann, ["bench", model, "--threads", "1", "--steps", "2000", "--json"], { encoding: "utf8", stdio: ["ignore", "pipe", "ignore"] });
     return JSON.parse(out.trim().split("\n").pop());
   } catch {
     return null;

@@ -200,8 +200,8 @@ impl App {
         self.panels.files.status = Some(status);
     }
 
-    /// Microseconds per step of the user's dog's network alone, timed over
-    /// `steps` steps on this thread (the page's `window.mannBench(steps)`,
+    /// Microseconds per step of the user's dog's network alone, the median
+    /// of ten rounds of `steps / 10` steps on this thread (the page's `window.mannBench(steps)`,
     /// beside `mann bench --threads 1` natively). Zero inputs: the work of a
     /// step does not depend on its values.
     // The page's hook (`window.mannBench`); natively `mann bench` times this, and the tests call it.
@@ -216,9 +216,18 @@ impl App {
         for _ in 0..(steps / 10).max(5) {
             step();
         }
-        let started = Instant::now();
-        let ok = (0..steps.max(1)).filter(|_| step()).count();
-        started.elapsed().as_secs_f64() * 1e6 / ok.max(1) as f64
+        // The median of ten rounds: a page shares its cores with the
+        // browser's GPU process, whose bursts would skew a single mean.
+        let round = (steps / 10).max(1);
+        let mut rounds: Vec<f64> = (0..10)
+            .map(|_| {
+                let started = Instant::now();
+                let ok = (0..round).filter(|_| step()).count();
+                started.elapsed().as_secs_f64() * 1e6 / ok.max(1) as f64
+            })
+            .collect();
+        rounds.sort_by(f64::total_cmp);
+        (rounds[4] + rounds[5]) / 2.0
     }
 
     /// The page's status for scripts and the browser test (`window.mannStatus()`):
