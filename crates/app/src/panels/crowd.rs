@@ -66,7 +66,7 @@ impl Panel for CrowdPanel {
                 .iter()
                 .zip(r.per_interval)
                 .filter(|(_, n)| *n > 0)
-                .map(|(i, n)| if *i == 1 { format!("{n} every frame") } else { format!("{n} every {i}th") })
+                .map(|(i, n)| if *i == 1 { format!("{n} every frame") } else { format!("{n} every {i} frames") })
                 .collect();
             let text = if r.budget_ms > 0.0 {
                 format!(
