@@ -122,18 +122,22 @@ fn every_dog_of_a_crowd_is_drawn_where_its_palette_puts_it() {
     assert!(disagree * 100 < total * 2, "crowd vs union of single dogs: {disagree} of {total} px differ");
 }
 
-#[test]
-fn dogs_behind_the_camera_are_culled_and_change_nothing() {
-    let mut snap = snapshot();
-    // The camera at z ≈ 2.4 looks along −z at the rows z = −2 and 0; the
-    // dogs placed at z = 6 to 8 are behind it.
-    let camera = OrbitCamera {
+/// At z ≈ 2.4, looking along −z at the grid's rows z = −2 and 0.
+fn towards_the_back_rows() -> OrbitCamera {
+    OrbitCamera {
         target: Vec3::new(0.0, 0.3, -2.0),
         yaw_rad: 0.0,
         pitch_rad: 0.25,
         distance_m: 4.5,
         ..Default::default()
-    };
+    }
+}
+
+#[test]
+fn dogs_behind_the_camera_are_culled_and_change_nothing() {
+    let mut snap = snapshot();
+    // The dogs placed at z = 6 to 8 are behind the camera.
+    let camera = towards_the_back_rows();
     let front: Vec<Mat4> = grid().into_iter().take(6).collect();
     let behind: Vec<Mat4> =
         (0..3).map(|k| Mat4::from_translation(Vec3::new(k as f32 * 2.0 - 2.0, 0.0, 6.0 + k as f32))).collect();
@@ -306,13 +310,7 @@ fn two_draws(palette: renderer::PaletteStorage) -> (RgbaImage, renderer::FrameSt
     snap.renderer =
         renderer::Renderer::with_palette_storage(&snap.gpu, format, common::W, common::H, settings, palette);
     snap.model_id = snap.renderer.add_model(&snap.model);
-    let camera = OrbitCamera {
-        target: Vec3::new(0.0, 0.3, -2.0),
-        yaw_rad: 0.0,
-        pitch_rad: 0.25,
-        distance_m: 4.5,
-        ..Default::default()
-    };
+    let camera = towards_the_back_rows();
     let front: Vec<Mat4> = grid().into_iter().take(6).collect();
     let behind: Vec<Mat4> = (0..30)
         .map(|k| Mat4::from_translation(Vec3::new((k % 6) as f32 * 2.0 - 5.0, 0.0, 6.0 + (k / 6) as f32)))
@@ -354,19 +352,7 @@ fn the_palette_texture_of_webgl2_draws_the_crowd_as_the_storage_buffer_does() {
     let empty = {
         let mut snap = snapshot();
         snap.show_model = false;
-        snap.render_instances(
-            &[],
-            &OrbitCamera {
-                target: Vec3::new(0.0, 0.3, -2.0),
-                yaw_rad: 0.0,
-                pitch_rad: 0.25,
-                distance_m: 4.5,
-                ..Default::default()
-            },
-            (Vec3::new(0.0, 0.3, -2.0), 1.0),
-            0.0,
-        )
-        .expect("render")
+        snap.render_instances(&[], &towards_the_back_rows(), (Vec3::new(0.0, 0.3, -2.0), 1.0), 0.0).expect("render")
     };
     let covered = mask(&texture, &empty).iter().filter(|m| **m).count();
     assert!(covered > 2_000, "the crowd covers only {covered} px");

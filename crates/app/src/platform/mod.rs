@@ -6,7 +6,8 @@
 //! `web.rs` with the same items.
 //!
 //! The surface, in [`native`] (winit, gilrs, std) and in `web` (the page's
-//! canvas, the browser's clock, one thread), each with the same names:
+//! canvas, the browser's clock, one thread), each with the same names, and
+//! in `window` what both windows share (egui on them, the keys):
 //! - [`run`]: opens the window, runs the event loop and hands the
 //!   [`App`](crate::app::App) its events (keys, resizes, redraws);
 //! - [`Window`]: the open window's egui input and output (clipboard, cursor);
@@ -15,13 +16,14 @@
 //! - [`Instant`] and [`unix_seconds`]: the clock;
 //! - [`network_threads`] and [`default_software_rasteriser_threads`]: threads.
 
-mod keys;
 #[cfg(not(target_family = "wasm"))]
 mod native;
 #[cfg(target_family = "wasm")]
 mod web;
+mod window;
 
 #[cfg(not(target_family = "wasm"))]
 pub use native::*;
 #[cfg(target_family = "wasm")]
 pub use web::*;
+pub use window::{Window, WindowHandle};

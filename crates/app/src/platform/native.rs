@@ -6,12 +6,11 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use winit::application::ApplicationHandler;
-use winit::event::{ElementState, WindowEvent};
+use winit::event::WindowEvent;
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
-use winit::keyboard::PhysicalKey;
 use winit::window::WindowId;
 
-use super::keys::{map_key, shortcut};
+use super::Window;
 use crate::app::App;
 
 /// The clock the frame timings and the step budget read.
@@ -20,8 +19,6 @@ pub use std::time::Instant;
 /// The connected gamepads (gilrs; inert without the `gamepad` feature or udev).
 pub use controller::Gamepads;
 
-/// The window, shared with the GPU surface.
-pub type WindowHandle = Arc<winit::window::Window>;
 /// The display connection the GPU instance is opened on.
 pub type DisplayHandle = winit::event_loop::OwnedDisplayHandle;
 
@@ -62,28 +59,6 @@ pub fn default_software_rasteriser_threads() {
     }
 }
 
-/// The open window: what egui reads from it and writes back to it.
-pub struct Window {
-    handle: WindowHandle,
-    egui: egui_winit::State,
-}
-
-impl Window {
-    /// This frame's egui input (events, size, time, clipboard pastes).
-    pub fn take_input(&mut self) -> egui::RawInput {
-        self.egui.take_egui_input(&self.handle)
-    }
-
-    /// egui's requests of the platform: clipboard copies, the cursor, IME.
-    pub fn handle_output(&mut self, output: egui::PlatformOutput) {
-        self.egui.handle_platform_output(&self.handle, output);
-    }
-
-    pub fn is_minimized(&self) -> bool {
-        self.handle.is_minimized() == Some(true)
-    }
-}
-
 /// Opens the display, runs the event loop until the window closes or the
 /// app asks to exit, and returns the first error of a frame.
 pub fn run(app: &mut App) -> anyhow::Result<()> {
@@ -112,15 +87,7 @@ impl Shell<'_> {
             .with_inner_size(winit::dpi::LogicalSize::new(width, height));
         let handle = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
         let max_texture = self.app.open(handle.clone(), event_loop.owned_display_handle())?;
-        let egui = egui_winit::State::new(
-            self.app.egui_ctx().clone(),
-            egui::ViewportId::ROOT,
-            &handle,
-            Some(handle.scale_factor() as f32),
-            None,
-            Some(max_texture),
-        );
-        self.window = Some(Window { handle, egui });
+        self.window = Some(Window::new(handle, self.app.egui_ctx(), max_texture));
         Ok(())
     }
 }
@@ -165,25 +132,7 @@ impl ApplicationHandler for Shell<'_> {
             }
             _ => {}
         }
-        let response = w.egui.on_window_event(&w.handle, &event);
-        if let WindowEvent::KeyboardInput { event: key, .. } = &event {
-            // Typing into a path field must not steer the dog; releases always pass.
-            let released = key.state == ElementState::Released;
-            if (released || !(response.consumed || self.app.egui_ctx().egui_wants_keyboard_input()))
-                && let PhysicalKey::Code(code) = key.physical_key
-                && let Some(k) = map_key(code)
-            {
-                self.app.set_key(k, key.state == ElementState::Pressed);
-            }
-            if key.state == ElementState::Pressed
-                && !key.repeat
-                && !(response.consumed || self.app.egui_ctx().egui_wants_keyboard_input())
-                && let PhysicalKey::Code(code) = key.physical_key
-                && let Some(s) = shortcut(code)
-            {
-                self.app.shortcut(s);
-            }
-        }
+        w.on_event(self.app, &event);
     }
 
     fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {

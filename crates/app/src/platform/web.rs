@@ -13,13 +13,12 @@ use anyhow::{Context as _, anyhow};
 use wasm_bindgen::JsCast as _;
 use wasm_bindgen::prelude::*;
 use winit::application::ApplicationHandler;
-use winit::event::{ElementState, WindowEvent};
+use winit::event::WindowEvent;
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
-use winit::keyboard::PhysicalKey;
 use winit::platform::web::{EventLoopExtWebSys as _, WindowAttributesExtWebSys as _};
 use winit::window::WindowId;
 
-use super::keys::{map_key, shortcut};
+use super::{Window, WindowHandle};
 use crate::app::App;
 
 /// The clock the frame timings and the step budget read (`performance.now()`).
@@ -27,9 +26,6 @@ pub use web_time::Instant;
 
 /// The connected gamepads (gilrs' web backend, the browser's Gamepad API).
 pub use controller::Gamepads;
-
-/// The canvas's window, shared with the GPU surface.
-pub type WindowHandle = Arc<winit::window::Window>;
 
 /// Seconds since 1970 (names saved recordings).
 pub fn unix_seconds() -> u64 {
@@ -58,28 +54,6 @@ pub fn save_files(_dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow
 /// memory for wasm threads.
 pub fn network_threads() -> usize {
     1
-}
-
-/// The open canvas: what egui reads from it and writes back to it.
-pub struct Window {
-    handle: WindowHandle,
-    egui: egui_winit::State,
-}
-
-impl Window {
-    /// This frame's egui input (events, size, time).
-    pub fn take_input(&mut self) -> egui::RawInput {
-        self.egui.take_egui_input(&self.handle)
-    }
-
-    /// egui's requests of the platform: the cursor, IME.
-    pub fn handle_output(&mut self, output: egui::PlatformOutput) {
-        self.egui.handle_platform_output(&self.handle, output);
-    }
-
-    pub fn is_minimized(&self) -> bool {
-        false
-    }
 }
 
 /// The page's elements the app writes to besides the canvas.
@@ -339,15 +313,7 @@ impl Shell {
         let (gpu, surface) = result?;
         let mut app = self.app.borrow_mut();
         let max_texture = app.open_on(handle.clone(), gpu, surface)?;
-        let egui = egui_winit::State::new(
-            app.egui_ctx().clone(),
-            egui::ViewportId::ROOT,
-            &handle,
-            Some(handle.scale_factor() as f32),
-            None,
-            Some(max_texture),
-        );
-        self.window = Some(Window { handle, egui });
+        self.window = Some(Window::new(handle, app.egui_ctx(), max_texture));
         if let Some(el) = document().and_then(|d| d.get_element_by_id("mann-loading")) {
             let _ = el.set_attribute("hidden", "");
         }
@@ -414,24 +380,6 @@ impl ApplicationHandler for Shell {
             WindowEvent::Focused(false) => app.release_keys(),
             _ => {}
         }
-        let response = w.egui.on_window_event(&w.handle, &event);
-        if let WindowEvent::KeyboardInput { event: key, .. } = &event {
-            let released = key.state == ElementState::Released;
-            let typing = response.consumed || app.egui_ctx().egui_wants_keyboard_input();
-            if (released || !typing)
-                && let PhysicalKey::Code(code) = key.physical_key
-                && let Some(k) = map_key(code)
-            {
-                app.set_key(k, key.state == ElementState::Pressed);
-            }
-            if key.state == ElementState::Pressed
-                && !key.repeat
-                && !typing
-                && let PhysicalKey::Code(code) = key.physical_key
-                && let Some(s) = shortcut(code)
-            {
-                app.shortcut(s);
-            }
-        }
+        w.on_event(&mut app, &event);
     }
 }
