@@ -234,6 +234,10 @@ impl Gfx {
         let (w, h) = (surface.config.width, surface.config.height);
         let settings = RenderSettings::preset(quality, &info);
         let render_note = match (software, quality) {
+            // A browser's WebGPU may name no adapter: then the backend says what it is.
+            (true, Quality::Auto) if info.name.is_empty() => {
+                format!("software renderer ({:?}): cheap settings", info.backend)
+            }
             (true, Quality::Auto) => format!("software renderer ({}): cheap settings", short_name(&info.name)),
             (false, Quality::Auto) => "GPU: full settings".to_string(),
             (_, q) => format!("--quality {q}"),
