@@ -130,7 +130,7 @@ function changedPixels(a, b, [x0, y0, x1, y1]) {
   return n;
 }
 
-async function run(browser, url, backend, native) {
+async function run(browser, url, backend) {
   const decoder = await browser.newPage();
   const page = await browser.newPage({ viewport: { width: 1280, height: 720 } });
   const errors = [];
@@ -223,16 +223,14 @@ async function run(browser, url, backend, native) {
   // The page's own figures over the run.
   const summary = JSON.parse(await page.evaluate(() => window.mannSummary()));
   // The network alone, after the figures above (it holds the page's thread).
-  const benchUs = await page.evaluate(() => window.mannBench(2000));
+  const bench = await pairedBench(page);
   await page.close();
   await decoder.close();
   const figures = {
     backend, adapter, first_frame_s: +firstFrameS.toFixed(2), fps: +summary.fps.toFixed(1),
     real_time_factor: +summary.real_time_factor.toFixed(3), dropped_s: summary.dropped_s,
     network_us_per_step: +(summary.network_ms_per_step * 1e3).toFixed(0), kernel: summary.kernel,
-    bench_us_per_step: +benchUs.toFixed(0), native_bench_us_per_step: native?.median_us_per_step ?? null,
-    native_kernel: native?.kernel ?? null,
-    bench_ratio_to_native: native ? +(benchUs / native.median_us_per_step).toFixed(2) : null,
+    ...bench,
     refused_drop: refused.files[1], downloads: names, walked_m: +moved.toFixed(2), sit_weight: +sat.actions.sit.toFixed(2), coat_px: coat, plot_colours: colours,
     mean_sim_ms: summary.mean_sim_ms, mean_ui_ms: summary.mean_ui_ms, mean_draw_ms: summary.mean_draw_ms,
     mean_present_ms: summary.mean_present_ms, simulated_s: summary.simulated_s, wall_s: summary.wall_s,
@@ -241,16 +239,42 @@ async function run(browser, url, backend, native) {
   if (errors.length) fail(backend, `console errors:\n  ${errors.join("\n  ")}`);
 }
 
-// The same network natively, one thread, in the same run (if `mann` is built).
-function nativeBench() {
+// The same network natively, one thread, AVX2 where the CPU has it (if
+// `mann` is built): the median step of `steps`.
+function nativeBench(steps) {
   const mann = join(here, "../../target/release/mann");
   const model = join(here, "../../assets/models/dog.safetensors");
   try {
-    const out = execFileSync(mann, ["bench", model, "--threads", "1", "--steps", "2000", "--json"], { encoding: "utf8", stdio: ["ignore", "pipe", "ignore"] });
+    const out = execFileSync(mann, ["bench", model, "--threads", "1", "--steps", String(steps), "--json"], { encoding: "utf8", stdio: ["ignore", "pipe", "ignore"] });
     return JSON.parse(out.trim().split("\n").pop());
   } catch {
     return null;
   }
+}
+
+// The page's network step beside the native one, in pairs: a round in the
+// page (`mannBench`, median of ten rounds of 50 steps) then a native round
+// straight after, seven times. This machine's memory bandwidth, which bounds
+// one dog's step, moves with its neighbours' load by ±30 % within a minute;
+// each pair sees the same, so the ratio's median is the page's own cost.
+async function pairedBench(page) {
+  const pairs = [];
+  for (let i = 0; i < 7; i++) {
+    const pageUs = await page.evaluate(() => window.mannBench(500));
+    const native = nativeBench(500);
+    pairs.push({ page: pageUs, native: native?.median_us_per_step ?? null, kernel: native?.kernel ?? null });
+  }
+  const median = (v) => { const s = [...v].sort((a, b) => a - b); return s[s.length >> 1]; };
+  const pageUs = median(pairs.map((p) => p.page));
+  if (pairs.some((p) => p.native === null)) return { bench_us_per_step: +pageUs.toFixed(0), native_bench_us_per_step: null };
+  const ratios = pairs.map((p) => p.page / p.native).sort((a, b) => a - b);
+  return {
+    bench_us_per_step: +pageUs.toFixed(0),
+    native_bench_us_per_step: +median(pairs.map((p) => p.native)).toFixed(0),
+    native_kernel: pairs[0].kernel,
+    bench_ratio_to_native: +median(ratios).toFixed(2),
+    bench_ratio_range: [+ratios[0].toFixed(2), +ratios[ratios.length - 1].toFixed(2)],
+  };
 }
 
 // A model that does not download, or does not parse: the page says which
@@ -307,7 +331,7 @@ for (const backend of backends) {
   }
   const browser = await chromium.launch({ executablePath, headless: true, args });
   try {
-    await run(browser, url, backend, nativeBench());
+    await run(browser, url, backend);
   } catch (e) {
     console.error(String(e.message ?? e));
     failed = true;
