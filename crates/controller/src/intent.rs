@@ -10,7 +10,7 @@ use motion::features::SAMPLE_STEP;
 use motion::{Action, ActionWeights, MANN_FPS, RootFrame};
 
 use crate::constants::*;
-use crate::input::{ControlSignal, Gait};
+use crate::input::ControlSignal;
 use crate::trajectory::{FUTURE_POINTS, POINTS, ROOT_POINT, TrajectoryPoint, horizontal, lerp, lerp3, turn_right};
 
 /// What the trajectory is steered toward, eased frame by frame, and the
@@ -24,12 +24,24 @@ pub(crate) struct Targets {
     /// How far the future follows the network's predicted trajectory (0..1).
     pub correction: f32,
     pid: Pid,
+    /// Whether the last frame steered (moved, turned or ran up to a jump).
+    steering: bool,
+    /// Whether a jump was granted and is still requested.
+    jumping: bool,
 }
 
 impl Default for Targets {
     /// Standing, facing +z.
     fn default() -> Self {
-        Targets { direction: Vec3::Z, velocity: Vec3::ZERO, held_heading: None, correction: 1.0, pid: Pid::default() }
+        Targets {
+            direction: Vec3::Z,
+            velocity: Vec3::ZERO,
+            held_heading: None,
+            correction: 1.0,
+            pid: Pid::default(),
+            steering: false,
+            jumping: false,
+        }
     }
 }
 
@@ -64,9 +76,24 @@ impl Targets {
         // A jump request steers too (it needs a run-up); sit/stand/lie only decay.
         let steering = moving || requested == Some(Action::Jump);
         let gain = if steering { TARGET_GAIN } else { TARGET_DECAY };
+        // A jump asked of a standing dog starts the speed PID afresh: the
+        // integral wound up while it slowed to a stop held the run-up back
+        // (after a canter stop, stalled at 0.4 m/s for 2 s). Only then: other
+        // starts keep the original's PID, and their measured speeds.
+        if steering && !self.steering && requested == Some(Action::Jump) {
+            self.pid.reset();
+        }
+        self.steering = steering;
 
         let curvature = curvature(points);
-        let speed_bias = self.speed_bias(control.gait, deflection, turn, &current.actions, speed, curvature);
+        let jump_speed = control.gait.speed_mps().max(JUMP_RUN_SPEED_MPS);
+        // A jump's run-up aims for the jump's speed from its first frame.
+        let move_speed = if requested == Some(Action::Jump) {
+            jump_speed
+        } else {
+            control.gait.speed_mps() * if deflection > 0.0 { deflection } else { 1.0 }
+        };
+        let speed_bias = self.speed_bias(move_speed, jump_speed, turn, &current.actions, speed, curvature);
         let mut local_velocity = desired_local_velocity(control.move_dir, speed_bias, turn, speed);
         if styles[Action::Jump] == 0.0 {
             styles[Action::Move] = styles[Action::Move].max(speed.clamp(0.0, 1.0).powi(2));
@@ -77,9 +104,16 @@ impl Targets {
             // A jump runs straight ahead; until it is granted, the dog runs up to it.
             local_velocity = Vec3::new(0.0, 0.0, speed_bias);
             turn = 0.0;
-            let jump_now = curvature <= JUMP_MAX_CURVATURE && speed >= JUMP_MIN_SPEED_MPS;
+            // Granted, it holds while requested: the jump's own predicted
+            // path bends past the curvature limit, which withdrew and
+            // regranted it every few frames.
+            let jump_now = self.jumping || (curvature <= JUMP_MAX_CURVATURE && speed >= JUMP_MIN_SPEED_MPS);
+            self.jumping = jump_now;
             styles = ActionWeights::default();
             styles[if jump_now { Action::Jump } else { Action::Move }] = 1.0;
+        }
+        if requested != Some(Action::Jump) {
+            self.jumping = false;
         }
         if (styles[Action::Sit] > 0.0 || styles[Action::Stand] > 0.0 || styles[Action::Lie] > 0.0)
             && speed > STATIC_ACTION_MAX_SPEED_MPS
@@ -92,20 +126,19 @@ impl Targets {
     }
 
     /// The speed the desired velocity aims for: the current action mix
-    /// weighted by each action's speed (the original's `PoolBias`), plus the
+    /// weighted by each action's speed (`move_speed`: the gait's, or a
+    /// requested jump's during its run-up; the original's `PoolBias`), plus the
     /// PID on the speed error while not turning.
     fn speed_bias(
         &mut self,
-        gait: Gait,
-        deflection: f32,
+        move_speed: f32,
+        jump_speed: f32,
         turn: f32,
         actions: &ActionWeights,
         speed: f32,
         curvature: f32,
     ) -> f32 {
-        let gait_speed = gait.speed_mps() * if deflection > 0.0 { deflection } else { 1.0 };
-        let jump_speed = gait.speed_mps().max(JUMP_RUN_SPEED_MPS);
-        let mix_speed = actions[Action::Move] * gait_speed + actions[Action::Jump] * jump_speed;
+        let mix_speed = actions[Action::Move] * move_speed + actions[Action::Jump] * jump_speed;
         let mut speed_bias = mix_speed;
         if turn == 0.0 {
             speed_bias += self.pid.update(lerp(mix_speed, speed, curvature), speed, 1.0 / MANN_FPS);

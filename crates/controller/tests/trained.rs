@@ -182,17 +182,44 @@ fn turn_plus_one_turns_right() {
     let yaw = c.root_yaw_rad().to_degrees();
     assert!(yaw > 60.0, "yaw after 1.5 s of full right turn: {yaw}°");
     assert!(c.root_position().x < -0.3, "turned toward {}", c.root_position());
-    // A jump request from standing first runs, then jumps.
-    c.reset();
-    let jump = ControlSignal { action: Some(Action::Jump), ..ControlSignal::IDLE };
-    let mut jumped_at = None;
+}
+
+/// Frames until the jump weight passes 0.5 for a jump requested now (within
+/// 4 s), the speed then, and the highest the hips rose within 1.5 s of the
+/// request.
+fn jump_from_here(c: &mut Character) -> (usize, f32, f32) {
+    let jump = request(Action::Jump);
+    let hips = |c: &Character| c.joint_positions()[0].y;
+    let (mut granted, mut peak) = (None, hips(c));
     for f in 0..240 {
         let _ = c.step(&jump);
-        if c.action_weights()[Action::Jump.index()] > 0.5 {
-            jumped_at = Some((f, c.speed_mps()));
-            break;
+        if f < 90 {
+            peak = peak.max(hips(c));
+        }
+        if granted.is_none() && c.action_weights()[Action::Jump.index()] > 0.5 {
+            granted = Some((f, c.speed_mps()));
         }
     }
-    let (f, speed) = jumped_at.expect("a requested jump happens within 4 s");
-    assert!(f > 20 && speed > 0.5, "jumped at frame {f} at {speed} m/s: it needs a run-up");
+    let (f, speed) = granted.expect("a requested jump happens within 4 s");
+    (f, speed, peak)
+}
+
+#[test]
+fn a_jump_from_standing_comes_within_0_6_s_after_a_step_or_two() {
+    let Some(mut c) = character(true) else { return };
+    run(&mut c, &ControlSignal::IDLE, 120);
+    let standing_hips = c.joint_positions()[0].y;
+    let fresh = jump_from_here(&mut c);
+    // After a canter and a stop (the speed controller's state from the stop
+    // once held the run-up back for 2 s).
+    c.reset();
+    run(&mut c, &ControlSignal { gait: Gait::Canter, ..TROT }, 180);
+    run(&mut c, &ControlSignal::IDLE, 120);
+    let after_stop = jump_from_here(&mut c);
+    for (what, (f, speed, peak)) in [("fresh", fresh), ("after a canter stop", after_stop)] {
+        assert!(f <= 36, "{what}: jump weight 0.5 after {f} frames (> 0.6 s)");
+        // Still a short run-up, not a jump on the spot the corpus lacks.
+        assert!(speed > 0.5, "{what}: granted at {speed} m/s");
+        assert!(peak > standing_hips + 0.1, "{what}: hips rose to {peak} m from {standing_hips} m standing");
+    }
 }
