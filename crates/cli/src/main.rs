@@ -17,6 +17,7 @@ mod model;
 mod output;
 mod render;
 mod rollout;
+mod silhouette;
 mod stances;
 mod synth;
 mod terrain;
@@ -56,6 +57,8 @@ enum Command {
     Dataset(dataset::Args),
     /// Render a character offscreen to a PNG (bind pose or a rollout's pose) or an animated GIF of a rollout.
     Render(render::Args),
+    /// Compare a character's silhouette with a reference character's in the same poses (IoU per view).
+    Silhouette(silhouette::Args),
     /// Generate the project's skinned dog model (glTF 2.0).
     #[command(name = "make-dog")]
     MakeDog(make_dog::Args),
@@ -88,6 +91,7 @@ fn main() -> anyhow::Result<()> {
         Command::Labels(a) => labels::run(a),
         Command::Dataset(a) => dataset::run(a),
         Command::Render(a) => render::run(a),
+        Command::Silhouette(a) => silhouette::run(a),
         Command::MakeDog(a) => make_dog::run(a),
         Command::Rollout(a) => rollout::run(a),
         Command::Eval(a) => eval::run(a),

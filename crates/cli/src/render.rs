@@ -64,6 +64,11 @@ pub struct Args {
     /// Also render this many frames and report the mean frame time (PNG).
     #[arg(long)]
     pub bench: Option<usize>,
+    /// Write the character's coverage instead (PNG): white where it covers a
+    /// pixel, black elsewhere, from a camera framed on the skeleton, so two
+    /// characters in the same pose share one camera (`mann silhouette`).
+    #[arg(long, conflicts_with_all = ["skeleton", "debug", "bench", "from_s", "to_s"])]
+    pub mask: bool,
     /// With `--script`, the dog walks on this ground (drawn as well).
     #[command(flatten)]
     pub terrain: TerrainArgs,
@@ -75,7 +80,7 @@ pub struct Args {
 /// Size of a PNG when `--size` is not given.
 const DEFAULT_PNG_SIZE: (u32, u32) = (1280, 720);
 
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s.split_once('x').ok_or_else(|| format!("size '{s}' is not WIDTHxHEIGHT"))?;
     let w: u32 = w.parse().map_err(|_| format!("width '{w}' is not a number"))?;
     let h: u32 = h.parse().map_err(|_| format!("height '{h}' is not a number"))?;
@@ -206,15 +211,18 @@ fn run_png(args: &Args) -> anyhow::Result<()> {
             world
         }
     };
+    if args.mask {
+        let joints = skeleton_positions(&snap.model, &world);
+        let camera = Snapshot::camera_on_skeleton(args.view, &joints, SKELETON_MARGIN_M);
+        let mask = snap.render_masks(&[(&world, camera)])?.remove(0);
+        write_png(&output, &args.output, &renderer::image::DynamicImage::ImageLuma8(mask))?;
+        output.commit()?;
+        tracing::info!(path = %args.output.display(), width, height, "mask written");
+        return Ok(());
+    }
     let camera = snap.camera(args.view);
     let image = snap.render(&world, &camera, &lines)?;
-    {
-        let mut w = std::io::BufWriter::new(output.file());
-        image
-            .write_to(&mut w, renderer::image::ImageFormat::Png)
-            .with_context(|| format!("writing {}", args.output.display()))?;
-        std::io::Write::flush(&mut w).with_context(|| format!("writing {}", args.output.display()))?;
-    }
+    write_png(&output, &args.output, &renderer::image::DynamicImage::ImageRgba8(image))?;
     output.commit()?;
     tracing::info!(path = %args.output.display(), width, height, adapter = %snap.gpu.adapter_summary(), "rendered");
     if let Some(frames) = args.bench {
@@ -229,6 +237,28 @@ fn run_png(args: &Args) -> anyhow::Result<()> {
         let ms = start.elapsed().as_secs_f64() * 1e3 / frames as f64;
         println!("{ms:.2} ms per frame ({width}x{height}, {frames} frames, {})", snap.gpu.adapter_summary());
     }
+    Ok(())
+}
+
+/// How far beyond its joints a character's mesh reaches at most (ear tips,
+/// paw pads, the coat around the spine), m: the margin of a mask's camera.
+pub const SKELETON_MARGIN_M: f32 = 0.15;
+
+/// World positions of the model's skinned joints in the pose `world`
+/// (node world transforms): what a mask's camera frames.
+pub fn skeleton_positions(model: &Model, world: &[Mat4]) -> Vec<Vec3> {
+    model.skins.iter().flat_map(|s| &s.joints).filter_map(|&j| world.get(j)).map(|m| m.w_axis.truncate()).collect()
+}
+
+/// Writes `image` as a PNG into `output` (named `path` in errors).
+pub fn write_png(
+    output: &OutputFile,
+    path: &std::path::Path,
+    image: &renderer::image::DynamicImage,
+) -> anyhow::Result<()> {
+    let mut w = std::io::BufWriter::new(output.file());
+    image.write_to(&mut w, renderer::image::ImageFormat::Png).with_context(|| format!("writing {}", path.display()))?;
+    std::io::Write::flush(&mut w).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
@@ -361,6 +391,7 @@ mod tests {
             skeleton: false,
             debug: false,
             bench: None,
+            mask: false,
             terrain: TerrainArgs::default(),
             output: std::env::temp_dir().join("mann-render-test.png"),
         }

@@ -181,3 +181,51 @@ fn an_environment_override_that_is_missing_names_the_variable_and_the_path() {
     let out = mann().arg("info").arg(&model).env("MANN_MODEL", tmp.path().join("gone")).output().unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
 }
+
+/// `mann silhouette`: a character against itself matches in every view (one
+/// camera per pose and view, whatever the character), against the artist's
+/// dog it does not; a reference that is no glTF is named in the error.
+#[test]
+fn silhouettes_compare_characters_in_the_same_poses_and_cameras() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("self.json");
+    let out = mann()
+        .args(["silhouette", "--size", "160x120", "--reference"])
+        .arg(workspace("assets/dog.glb"))
+        .arg("--json")
+        .arg(&json)
+        .arg("--masks")
+        .arg(dir.path().join("masks"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let views = doc["views"].as_array().unwrap();
+    assert_eq!(views.len(), 8, "4 poses × 2 views");
+    for v in views {
+        assert_eq!(v["iou"].as_f64(), Some(1.0), "{v}");
+        assert!(v["character_px"].as_u64().unwrap() > 160 * 120 / 50, "{v}: the dog covers too little");
+    }
+    assert!(dir.path().join("masks/sit-front-reference.png").exists());
+
+    let bad = dir.path().join("notes.glb");
+    std::fs::write(&bad, "not a model").unwrap();
+    let out = mann().args(["silhouette", "--reference"]).arg(&bad).output().unwrap();
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("notes.glb"), "{}", stderr(&out));
+
+    let Some(shared) = test_support::shared_data("silhouettes against Dog.glb") else { return };
+    let json = dir.path().join("artist.json");
+    let out = mann()
+        .args(["silhouette", "--size", "160x120", "--reference"])
+        .arg(shared.join("characters/Dog.glb"))
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let (min, mean) = (doc["min_iou"].as_f64().unwrap(), doc["mean_iou"].as_f64().unwrap());
+    // Two different dogs: alike (the same pose and camera), not the same.
+    assert!(min > 0.3 && mean < 0.99, "IoU lowest {min}, mean {mean}");
+}

@@ -33,6 +33,16 @@ impl std::str::FromStr for View {
     }
 }
 
+/// Yaw and pitch of a camera preset.
+fn view_angles(view: View) -> (f32, f32) {
+    match view {
+        View::Front => (0.0, 0.12),
+        View::Side => (std::f32::consts::FRAC_PI_2, 0.08),
+        View::Top => (0.0, 1.45),
+        View::ThreeQuarter => (0.75, 0.3),
+    }
+}
+
 pub struct Snapshot {
     pub gpu: Gpu,
     pub renderer: Renderer,
@@ -73,12 +83,7 @@ impl Snapshot {
     /// A camera that frames the rest-pose bounds from `view`.
     pub fn camera(&self, view: View) -> OrbitCamera {
         let mut c = OrbitCamera::default();
-        (c.yaw_rad, c.pitch_rad) = match view {
-            View::Front => (0.0, 0.12),
-            View::Side => (std::f32::consts::FRAC_PI_2, 0.08),
-            View::Top => (0.0, 1.45),
-            View::ThreeQuarter => (0.75, 0.3),
-        };
+        (c.yaw_rad, c.pitch_rad) = view_angles(view);
         c.frame_box(self.bounds.0, self.bounds.1);
         // frame_box fits a sphere; the dog is long and low, so come closer.
         c.distance_m *= if view == View::Top { 0.95 } else { 0.8 };
@@ -138,6 +143,71 @@ impl Snapshot {
     /// shadow map covers it where it stands.
     pub fn set_ground(&mut self, field: Option<crate::HeightField>) -> Result<(), RenderError> {
         self.renderer.set_ground(field)
+    }
+
+    /// A camera that frames the joints `positions` from `view`: a box around
+    /// the skeleton grown by `margin_m`, so that two characters in the same
+    /// pose get the same camera whatever their meshes (a silhouette
+    /// comparison; [`Snapshot::camera`] frames each mesh's own bounds).
+    pub fn camera_on_skeleton(view: View, positions: &[Vec3], margin_m: f32) -> OrbitCamera {
+        let (lo, hi) =
+            positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let (lo, hi) = if lo.is_finite() && hi.is_finite() { (lo, hi) } else { (Vec3::ZERO, Vec3::ZERO) };
+        let mut c = OrbitCamera::default();
+        (c.yaw_rad, c.pitch_rad) = view_angles(view);
+        c.frame_box(lo - Vec3::splat(margin_m), hi + Vec3::splat(margin_m));
+        // As in `camera`: the sphere frame_box fits leaves a long, low dog small.
+        c.distance_m *= if view == View::Top { 0.95 } else { 0.7 };
+        c
+    }
+
+    /// The model's coverage in each of `poses` (node world transforms and a
+    /// camera): 255 where it covers a pixel, 0 elsewhere. Each pose is drawn
+    /// without ground or lines over a flat sky twice, the sky black and then
+    /// white: the model's pixels are the same both times (the horizon colour
+    /// lights nothing nearer than the fog's 20 m), the sky's differ by 765.
+    /// A pixel is covered where they differ by less than half that, so an
+    /// antialiased edge counts where the model covers half of it or more and
+    /// alpha-tested cards where they draw.
+    pub fn render_masks(&mut self, poses: &[(&[Mat4], OrbitCamera)]) -> Result<Vec<image::GrayImage>, RenderError> {
+        let (settings, lighting, ground) = (self.renderer.settings(), self.lighting, self.ground);
+        self.renderer.set_settings(crate::RenderSettings { sky: crate::SkyStyle::Flat, ..settings });
+        self.ground = false;
+        let lines = DebugLines::default();
+        let render = |snap: &mut Snapshot, world: &[Mat4], camera: &OrbitCamera, horizon: f32| {
+            snap.lighting = Lighting { horizon_color: Vec3::splat(horizon), ..lighting };
+            snap.render(world, camera, &lines)
+        };
+        let masks = poses
+            .iter()
+            .map(|(world, camera)| {
+                let black = render(self, world, camera, 0.0)?;
+                let white = render(self, world, camera, 1.0)?;
+                Ok(image::GrayImage::from_fn(black.width(), black.height(), |x, y| {
+                    let (a, b) = (black.get_pixel(x, y).0, white.get_pixel(x, y).0);
+                    let diff: u32 = (0..3).map(|i| u32::from(a[i].abs_diff(b[i]))).sum();
+                    image::Luma([if diff < 765 / 2 { 255 } else { 0 }])
+                }))
+            })
+            .collect();
+        self.renderer.set_settings(settings);
+        (self.lighting, self.ground) = (lighting, ground);
+        masks
+    }
+
+    /// Intersection over union of two masks of the same size (covered: a
+    /// value above 127), or `None` if the sizes differ or neither covers a pixel.
+    pub fn mask_iou(a: &image::GrayImage, b: &image::GrayImage) -> Option<f32> {
+        if a.dimensions() != b.dimensions() {
+            return None;
+        }
+        let (mut both, mut either) = (0u64, 0u64);
+        for (p, q) in a.pixels().zip(b.pixels()) {
+            let (p, q) = (p.0[0] > 127, q.0[0] > 127);
+            both += u64::from(p && q);
+            either += u64::from(p || q);
+        }
+        (either > 0).then(|| both as f32 / either as f32)
     }
 
     /// Renders the rest pose.
