@@ -173,6 +173,29 @@ fn bounds(body: &Body) -> (Vec3, Vec3) {
     (lo - margin, hi + margin)
 }
 
+/// Smooth value noise in [0, 1] on the unit lattice (trilinear, smoothstep
+/// weights), from an integer hash: deterministic on every platform.
+fn value_noise(p: Vec3) -> f32 {
+    let cell = p.floor();
+    let f = p - cell;
+    let f = f * f * (Vec3::splat(3.0) - 2.0 * f);
+    let hash = |x: i32, y: i32, z: i32| {
+        let mut h = (x as u32).wrapping_mul(0x8da6_b343)
+            ^ (y as u32).wrapping_mul(0xd816_3841)
+            ^ (z as u32).wrapping_mul(0xcb1a_b31f);
+        h ^= h >> 13;
+        h = h.wrapping_mul(0x5bd1_e995);
+        h ^= h >> 15;
+        (h & 0xffff) as f32 / 65535.0
+    };
+    let (x, y, z) = (cell.x as i32, cell.y as i32, cell.z as i32);
+    let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+    let plane = |z: i32| {
+        lerp(lerp(hash(x, y, z), hash(x + 1, y, z), f.x), lerp(hash(x, y + 1, z), hash(x + 1, y + 1, z), f.x), f.y)
+    };
+    lerp(plane(z), plane(z + 1), f.z)
+}
+
 /// Colour and skin weights of one surface point.
 fn shade_and_weight(body: &Body, p: Vec3, n: Vec3) -> (Vec4, [u16; 4], [f32; 4]) {
     let dists: Vec<f32> = body.shapes.iter().map(|s| s.sdf.eval(p)).collect();
@@ -181,7 +204,7 @@ fn shade_and_weight(body: &Body, p: Vec3, n: Vec3) -> (Vec4, [u16; 4], [f32; 4])
     // Colour: regions blended by how close each shape is, then belly/chest
     // lightening and a darker back.
     let coat = Vec3::new(0.30, 0.14, 0.05);
-    let saddle = Vec3::new(0.055, 0.03, 0.014);
+    let saddle = Vec3::new(0.014, 0.010, 0.007);
     let light = Vec3::new(0.78, 0.60, 0.40);
     let dark = Vec3::new(0.018, 0.015, 0.014);
     let mut color = Vec3::ZERO;
@@ -217,11 +240,17 @@ fn shade_and_weight(body: &Body, p: Vec3, n: Vec3) -> (Vec4, [u16; 4], [f32; 4])
         let under = ((-n.y - 0.2) / 0.5).clamp(0.0, 1.0);
         let front = ((n.z - 0.4) / 0.4).clamp(0.0, 1.0) * ((0.45 - p.y) / 0.1).clamp(0.0, 1.0);
         color = color.lerp(light, under.max(front) * 0.85);
-        let back = ((n.y - 0.35) / 0.35).clamp(0.0, 1.0)
-            * (p.z / 0.08).clamp(0.0, 1.0)
-            * ((0.42 - p.z) / 0.08).clamp(0.0, 1.0);
-        color = color.lerp(saddle, back * 0.85);
+        // The saddle is a blanket over the back and upper flanks, from the
+        // croup to the withers, as on a German Shepherd.
+        let back = ((n.y + 0.4) / 0.3).clamp(0.0, 1.0)
+            * ((p.z + 0.12) / 0.06).clamp(0.0, 1.0)
+            * ((0.36 - p.z) / 0.08).clamp(0.0, 1.0)
+            * ((p.y - 0.36) / 0.04).clamp(0.0, 1.0);
+        color = color.lerp(saddle, back * 0.9);
     }
+    // Fur is never one flat colour: a soft brightness mottle of ±8 % at a
+    // few centimetres.
+    color *= 1.0 + 0.16 * (value_noise(p * 40.0) - 0.5);
 
     // Weights: bones of the shapes near this point, by inverse distance to
     // the bone segment.

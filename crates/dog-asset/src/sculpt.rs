@@ -142,22 +142,23 @@ pub(crate) fn sculpt(skel: &SkeletonDesc) -> Result<Body, DogError> {
 
     // Torso: deep chest, tucked belly, rounded rump; the back line sits
     // about 5 cm above the spine joints.
-    let chest_c = spine1.lerp(neck, 0.45) + Vec3::new(0.0, -0.05, 0.0);
-    add(Sdf::Ellipsoid { c: chest_c, r: Vec3::new(0.085, 0.13, 0.15) }, 0.0, Region::Coat, vec![is1, is]);
+    let chest_c = spine1.lerp(neck, 0.45) + Vec3::new(0.0, -0.075, 0.0);
+    add(Sdf::Ellipsoid { c: chest_c, r: Vec3::new(0.068, 0.16, 0.15) }, 0.0, Region::Coat, vec![is1, is]);
     add(
         Sdf::Cone {
-            a: spine1 + Vec3::new(0.0, -0.005, 0.0),
-            b: hips + Vec3::new(0.0, -0.02, 0.0),
-            ra: 0.092,
-            rb: 0.074,
-            flatten: None,
+            a: spine1 + Vec3::new(0.0, -0.015, 0.0),
+            b: hips + Vec3::new(0.0, -0.04, 0.0),
+            ra: 0.1,
+            rb: 0.076,
+            // Deeper than wide, as a dog's barrel is.
+            flatten: Some((Vec3::X, 1.3)),
         },
         0.08,
         Region::Coat,
         vec![is, is1, ih],
     );
     add(
-        Sdf::Ellipsoid { c: hips + Vec3::new(0.0, -0.035, -0.035), r: Vec3::new(0.078, 0.082, 0.095) },
+        Sdf::Ellipsoid { c: hips + Vec3::new(0.0, -0.055, -0.03), r: Vec3::new(0.058, 0.075, 0.09) },
         0.06,
         Region::Coat,
         vec![ih, is],
@@ -181,8 +182,8 @@ pub(crate) fn sculpt(skel: &SkeletonDesc) -> Result<Body, DogError> {
         Sdf::Cone {
             a: neck + Vec3::new(0.0, 0.0, -0.03),
             b: head + Vec3::new(0.0, -0.015, 0.01),
-            ra: 0.072,
-            rb: 0.05,
+            ra: 0.08,
+            rb: 0.056,
             flatten: None,
         },
         0.05,
@@ -197,9 +198,9 @@ pub(crate) fn sculpt(skel: &SkeletonDesc) -> Result<Body, DogError> {
     // Lower jaw, so the muzzle is deeper than wide near the skull.
     add(
         Sdf::Cone {
-            a: muzzle_a + Vec3::new(0.0, -0.018, -0.01),
-            b: muzzle_b + Vec3::new(0.0, -0.016, -0.012),
-            ra: 0.026,
+            a: muzzle_a + Vec3::new(0.0, -0.024, -0.01),
+            b: muzzle_b + Vec3::new(0.0, -0.018, -0.012),
+            ra: 0.032,
             rb: 0.014,
             flatten: None,
         },
@@ -220,11 +221,11 @@ pub(crate) fn sculpt(skel: &SkeletonDesc) -> Result<Body, DogError> {
     }
     // Ears: flattened cones standing up and slightly out, facing forward.
     for side in [1.0f32, -1.0] {
-        let base = skull_c + Vec3::new(side * 0.032, 0.035, -0.01);
-        let tip = base + Vec3::new(side * 0.028, 0.072, -0.014);
+        let base = skull_c + Vec3::new(side * 0.04, 0.035, 0.015);
+        let tip = base + Vec3::new(side * 0.045, 0.105, 0.0);
         let facing = Vec3::new(0.0, 0.15, 1.0).normalize();
         add(
-            Sdf::Cone { a: base, b: tip, ra: 0.029, rb: 0.008, flatten: Some((facing, 2.4)) },
+            Sdf::Cone { a: base, b: tip, ra: 0.038, rb: 0.008, flatten: Some((facing, 2.4)) },
             0.012,
             Region::Saddle,
             vec![ihd],
@@ -240,13 +241,19 @@ pub(crate) fn sculpt(skel: &SkeletonDesc) -> Result<Body, DogError> {
         // The capture's elbows stand out; the flesh sits a little inside them.
         let inward = Vec3::new(0.85, 1.0, 1.0);
         add(
-            Sdf::Cone { a: sh + Vec3::new(0.0, 0.04, -0.02), b: arm * inward, ra: 0.046, rb: 0.04, flatten: None },
+            Sdf::Cone {
+                a: sh + Vec3::new(0.0, 0.04, -0.02),
+                b: arm * inward,
+                ra: 0.05,
+                rb: 0.044,
+                flatten: Some((Vec3::X, 1.5)),
+            },
             0.05,
             Region::Coat,
             vec![jsh, is1],
         );
         add(
-            Sdf::Cone { a: arm * inward, b: fore * inward, ra: 0.04, rb: 0.027, flatten: None },
+            Sdf::Cone { a: arm * inward, b: fore * inward, ra: 0.048, rb: 0.032, flatten: None },
             0.035,
             Region::Coat,
             vec![jarm, jsh],
@@ -275,14 +282,20 @@ pub(crate) fn sculpt(skel: &SkeletonDesc) -> Result<Body, DogError> {
         let (jup, jleg, jfoot) = (j("UpLeg")?, j("Leg")?, j("Foot")?);
         // Thigh: a broad muscle from the hip towards the stifle.
         add(
-            Sdf::Cone { a: up + Vec3::new(0.0, 0.01, -0.01), b: leg, ra: 0.064, rb: 0.036, flatten: None },
+            Sdf::Cone {
+                a: up + Vec3::new(0.0, 0.01, -0.01),
+                b: leg,
+                ra: 0.064,
+                rb: 0.04,
+                flatten: Some((Vec3::X, 1.6)),
+            },
             0.05,
             Region::Coat,
             vec![jup, ih],
         );
-        add(Sdf::Cone { a: leg, b: foot, ra: 0.034, rb: 0.019, flatten: None }, 0.02, Region::Coat, vec![jleg, jup]);
+        add(Sdf::Cone { a: leg, b: foot, ra: 0.042, rb: 0.028, flatten: None }, 0.02, Region::Coat, vec![jleg, jup]);
         add(
-            Sdf::Cone { a: foot, b: foot_site, ra: 0.019, rb: 0.02, flatten: None },
+            Sdf::Cone { a: foot, b: foot_site, ra: 0.024, rb: 0.02, flatten: None },
             0.012,
             Region::Light,
             vec![jfoot, jleg],
@@ -299,12 +312,23 @@ pub(crate) fn sculpt(skel: &SkeletonDesc) -> Result<Body, DogError> {
     let (tail, tail1, tail_site) = (pos("Tail")?, pos("Tail1")?, pos("Tail1Site")?);
     let (it, it1) = (idx("Tail")?, idx("Tail1")?);
     add(
-        Sdf::Cone { a: tail + Vec3::new(0.0, 0.0, 0.02), b: tail1, ra: 0.033, rb: 0.024, flatten: None },
+        Sdf::Cone { a: tail + Vec3::new(0.0, 0.0, 0.02), b: tail1, ra: 0.05, rb: 0.058, flatten: Some((Vec3::X, 1.4)) },
         0.035,
         Region::Saddle,
         vec![it, ih],
     );
-    add(Sdf::Cone { a: tail1, b: tail_site, ra: 0.022, rb: 0.01, flatten: None }, 0.012, Region::Saddle, vec![it1, it]);
+    add(
+        Sdf::Cone {
+            a: tail1,
+            b: tail_site + (tail_site - tail1) * 0.35,
+            ra: 0.058,
+            rb: 0.03,
+            flatten: Some((Vec3::X, 1.4)),
+        },
+        0.012,
+        Region::Saddle,
+        vec![it1, it],
+    );
 
     // Bone segments for skin weights: each joint to its first child; the
     // hips bone reaches back over the rump.
