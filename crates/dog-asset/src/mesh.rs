@@ -238,7 +238,9 @@ fn shade_and_weight(body: &Body, p: Vec3, n: Vec3) -> (Vec4, [u16; 4], [f32; 4])
     if torso {
         // Underside and chest front lighter; a dark saddle along the back.
         let under = ((-n.y - 0.2) / 0.5).clamp(0.0, 1.0);
-        let front = ((n.z - 0.4) / 0.4).clamp(0.0, 1.0) * ((0.45 - p.y) / 0.1).clamp(0.0, 1.0);
+        let front = ((n.z - 0.4) / 0.4).clamp(0.0, 1.0)
+            * ((0.45 - p.y) / 0.1).clamp(0.0, 1.0)
+            * ((0.06 - p.x.abs()) / 0.03).clamp(0.0, 1.0);
         color = color.lerp(light, under.max(front) * 0.85);
         // The saddle is a blanket over the back and upper flanks, from the
         // croup to the withers, as on a German Shepherd.

@@ -222,10 +222,10 @@ pub(crate) fn sculpt(skel: &SkeletonDesc) -> Result<Body, DogError> {
     // Ears: flattened cones standing up and slightly out, facing forward.
     for side in [1.0f32, -1.0] {
         let base = skull_c + Vec3::new(side * 0.04, 0.035, 0.015);
-        let tip = base + Vec3::new(side * 0.045, 0.105, 0.0);
+        let tip = base + Vec3::new(side * 0.042, 0.098, 0.0);
         let facing = Vec3::new(0.0, 0.15, 1.0).normalize();
         add(
-            Sdf::Cone { a: base, b: tip, ra: 0.038, rb: 0.008, flatten: Some((facing, 2.4)) },
+            Sdf::Cone { a: base, b: tip, ra: 0.036, rb: 0.007, flatten: Some((facing, 2.4)) },
             0.012,
             Region::Saddle,
             vec![ihd],
