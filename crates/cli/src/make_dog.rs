@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args as ClapArgs;
 
+use crate::output::OutputFile;
+
 #[derive(ClapArgs)]
 pub struct Args {
     /// Where to write the `.glb`.
@@ -13,10 +15,16 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    // Opened first, so a path that cannot be written fails before the
+    // build; written whole or not at all, so the previous dog survives an
+    // error or an interruption.
+    let output = OutputFile::create(&args.output)?;
     let skeleton = dog_asset::mann_standing_skeleton();
     let glb = dog_asset::make_dog_glb(&skeleton).context("building the dog")?;
-    std::fs::write(&args.output, &glb).with_context(|| format!("writing {}", args.output.display()))?;
     let model = renderer::Model::from_slice(&glb, &args.output).context("re-reading the generated dog")?;
+    std::io::Write::write_all(&mut output.file(), &glb)
+        .with_context(|| format!("writing {}", args.output.display()))?;
+    output.commit()?;
     tracing::info!(
         path = %args.output.display(),
         bytes = glb.len(),

@@ -229,3 +229,27 @@ fn silhouettes_compare_characters_in_the_same_poses_and_cameras() {
     // Two different dogs: alike (the same pose and camera), not the same.
     assert!(min > 0.3 && mean < 0.99, "IoU lowest {min}, mean {mean}");
 }
+
+/// `mann make-dog` writes a whole dog over an older file; into a folder that does not exist it fails before building,
+/// naming the folder, and leaves nothing behind.
+#[test]
+fn make_dog_replaces_a_file_whole_and_refuses_a_missing_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_path = dir.path().join("dog.glb");
+    std::fs::write(&out_path, "an older dog").unwrap();
+    let out = mann().args(["make-dog", "-o"]).arg(&out_path).output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    // A whole binary glTF (the bytes themselves may differ across CPUs' maths
+    // libraries; crates/dog-asset tests the committed file's topology).
+    let glb = std::fs::read(&out_path).unwrap();
+    assert!(glb.starts_with(b"glTF") && glb.len() > 100_000, "{} bytes", glb.len());
+    let declared = u32::from_le_bytes(glb[8..12].try_into().unwrap()) as usize;
+    assert_eq!(declared, glb.len(), "the GLB header's length is the file's");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "only the dog in the folder");
+
+    let missing = dir.path().join("no-such-folder/dog.glb");
+    let out = mann().args(["make-dog", "-o"]).arg(&missing).output().unwrap();
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("no-such-folder") && stderr(&out).contains("does not exist"), "{}", stderr(&out));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
