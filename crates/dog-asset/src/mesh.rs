@@ -174,19 +174,15 @@ fn bounds(body: &Body) -> (Vec3, Vec3) {
 }
 
 /// Smooth value noise in [0, 1] on the unit lattice (trilinear, smoothstep
-/// weights), from an integer hash: deterministic on every platform.
+/// weights), lattice values from SplitMix64: deterministic on every platform.
 fn value_noise(p: Vec3) -> f32 {
     let cell = p.floor();
     let f = p - cell;
     let f = f * f * (Vec3::splat(3.0) - 2.0 * f);
+    // A lattice point's value: the project's generator seeded by the point.
     let hash = |x: i32, y: i32, z: i32| {
-        let mut h = (x as u32).wrapping_mul(0x8da6_b343)
-            ^ (y as u32).wrapping_mul(0xd816_3841)
-            ^ (z as u32).wrapping_mul(0xcb1a_b31f);
-        h ^= h >> 13;
-        h = h.wrapping_mul(0x5bd1_e995);
-        h ^= h >> 15;
-        (h & 0xffff) as f32 / 65535.0
+        let mut seed = (u64::from(x as u32) << 42) ^ (u64::from(y as u32) << 21) ^ u64::from(z as u32);
+        splitmix::unit(splitmix::next(&mut seed))
     };
     let (x, y, z) = (cell.x as i32, cell.y as i32, cell.z as i32);
     let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
