@@ -1,20 +1,13 @@
-// Debug lines (skeleton, trajectory, contacts, target direction).
-struct VsIn {
-    @location(0) position: vec3<f32>,
-    @location(1) color: vec4<f32>,
-};
-
+// Debug lines (skeleton, trajectory, contacts, target direction): a colour
+// per vertex, drawn as it is.
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) color: vec4<f32>,
 };
 
 @vertex
-fn vs_main(v: VsIn) -> VsOut {
-    var out: VsOut;
-    out.clip = g.view_proj * vec4<f32>(v.position, 1.0);
-    out.color = v.color;
-    return out;
+fn vs_main(@location(0) position: vec3<f32>, @location(1) color: vec4<f32>) -> VsOut {
+    return VsOut(g.view_proj * vec4<f32>(position, 1.0), color);
 }
 
 @fragment

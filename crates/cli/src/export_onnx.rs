@@ -33,7 +33,7 @@ use prost::Message;
 
 use crate::model::GatingIndexArgs;
 
-/// The ONNX messages, compiled by build.rs from proto/onnx.proto.
+/// The ONNX messages, compiled by build.rs from third_party/onnx/onnx.proto.
 #[allow(clippy::all, clippy::pedantic, missing_docs)]
 pub mod pb {
     include!(concat!(env!("OUT_DIR"), "/onnx.rs"));

@@ -87,6 +87,17 @@ pub(crate) fn round_up(n: usize, m: usize) -> usize {
     n.div_ceil(m) * m
 }
 
+/// The shape of one product for the safe kernels (portable, SIMD128):
+/// `rows × cols` packed (padded) weights, `chars` inputs of `cols` values
+/// each, outputs `z_stride` apart.
+#[derive(Clone, Copy)]
+struct Product {
+    rows: usize,
+    cols: usize,
+    chars: usize,
+    z_stride: usize,
+}
+
 impl PackedMatrix {
     /// Packs a row-major `rows × cols` matrix.
     pub(crate) fn pack(w: &[f32], rows: usize, cols: usize, half: bool) -> Self {
@@ -172,19 +183,20 @@ impl PackedMatrix {
                 _ => {}
             }
         }
+        let product = Product { rows: rp, cols: cp, chars, z_stride };
         #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
         if kernel == Kernel::Simd128 && Kernel::Simd128.is_available() {
             match &self.data {
-                Store::F32(w) => simd128::multiply::<f32>(w, rp, cp, x, chars, z, z_stride),
-                Store::F16(w) => simd128::multiply::<f16>(w, rp, cp, x, chars, z, z_stride),
+                Store::F32(w) => simd128::multiply::<f32>(w, x, z, product),
+                Store::F16(w) => simd128::multiply::<f16>(w, x, z, product),
             }
             return;
         }
         #[cfg(not(target_arch = "x86_64"))]
         let _ = kernel;
         match &self.data {
-            Store::F32(w) => portable::multiply(w, |v| v, rp, cp, x, chars, z, z_stride),
-            Store::F16(w) => portable::multiply(w, f16::to_f32, rp, cp, x, chars, z, z_stride),
+            Store::F32(w) => portable::multiply(w, |v| v, x, z, product),
+            Store::F16(w) => portable::multiply(w, f16::to_f32, x, z, product),
         }
     }
 }
@@ -232,17 +244,18 @@ impl PackedMatrix {
         }
         let _ = kernel;
         let w = p0 * PANEL * cp..p1 * PANEL * cp;
+        let product = Product { rows: band, cols: cp, chars: 1, z_stride: band };
         #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
         if kernel == Kernel::Simd128 && Kernel::Simd128.is_available() {
             match &self.data {
-                Store::F32(v) => simd128::multiply::<f32>(&v[w], band, cp, x, 1, z, band),
-                Store::F16(v) => simd128::multiply::<f16>(&v[w], band, cp, x, 1, z, band),
+                Store::F32(v) => simd128::multiply::<f32>(&v[w], x, z, product),
+                Store::F16(v) => simd128::multiply::<f16>(&v[w], x, z, product),
             }
             return;
         }
         match &self.data {
-            Store::F32(v) => portable::multiply(&v[w], |v| v, band, cp, x, 1, z, band),
-            Store::F16(v) => portable::multiply(&v[w], f16::to_f32, band, cp, x, 1, z, band),
+            Store::F32(v) => portable::multiply(&v[w], |v| v, x, z, product),
+            Store::F16(v) => portable::multiply(&v[w], f16::to_f32, x, z, product),
         }
     }
 }
@@ -399,7 +412,7 @@ pub fn fma_peak_flops(kernel: Kernel) -> Option<f64> {
 }
 
 mod portable {
-    use super::{CHUNK, PANEL, elu};
+    use super::{CHUNK, PANEL, Product, elu};
 
     /// The blend as plainly written: the reference of the tests.
     #[cfg(test)]
@@ -440,17 +453,8 @@ mod portable {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn multiply<T: Copy>(
-        w: &[T],
-        widen: impl Fn(T) -> f32,
-        rp: usize,
-        cp: usize,
-        x: &[f32],
-        chars: usize,
-        z: &mut [f32],
-        z_stride: usize,
-    ) {
+    pub(super) fn multiply<T: Copy>(w: &[T], widen: impl Fn(T) -> f32, x: &[f32], z: &mut [f32], p: Product) {
+        let Product { rows: rp, cols: cp, chars, z_stride } = p;
         let chunks = cp / CHUNK;
         for c in 0..chars {
             let xc = &x[c * cp..(c + 1) * cp];

@@ -15,7 +15,7 @@ use std::arch::wasm32::*;
 
 use half::f16;
 
-use super::{CHUNK, PANEL};
+use super::{CHUNK, PANEL, Product};
 
 /// f32 weights of one widened f16 panel (see [`multiply`]): 16 KB, panels
 /// of up to 1024 columns.
@@ -99,21 +99,15 @@ fn reduce4(a: [v128; PANEL]) -> v128 {
     f32x4_add(i32x4_shuffle::<0, 1, 4, 5>(t01, t23), i32x4_shuffle::<2, 3, 6, 7>(t01, t23))
 }
 
-/// `z[c * z_stride + r] = dot(x[c * cp ..][..cp], w[r])` for `chars` inputs
-/// and every padded row `r < rp` of the packed `w` (`rp × cp` values).
+/// `z[c * z_stride + r] = dot(x[c * cols ..][..cols], w[r])` for `chars`
+/// inputs and every padded row `r < rows` of the packed `w` (`rows × cols`
+/// values).
 /// Characters go two at a time over each panel (8 accumulators, 4 inputs
 /// and 2 weights: the 16 vector registers engines map `v128` to on
 /// x86-64); a batch over f16 weights widens each panel once, into a tile,
 /// for all its characters.
-pub(super) fn multiply<T: Lanes>(
-    w: &[T],
-    rp: usize,
-    cp: usize,
-    x: &[f32],
-    chars: usize,
-    z: &mut [f32],
-    z_stride: usize,
-) {
+pub(super) fn multiply<T: Lanes>(w: &[T], x: &[f32], z: &mut [f32], p: Product) {
+    let Product { rows: rp, cols: cp, chars, z_stride } = p;
     assert!(w.len() >= rp * cp && x.len() >= chars * cp, "kernel buffers too small");
     let panel = PANEL * cp;
     if T::HALF && chars > 2 && panel <= TILE {
