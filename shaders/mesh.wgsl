@@ -44,7 +44,15 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f
     let h = normalize(l + v);
     let shadow = shadow_factor(in.world, n);
     let diffuse = max(dot(n, l), 0.0) * shadow;
-    let specular = pow(max(dot(n, h), 0.0), 24.0) * 0.06 * shadow;
+    var specular = pow(max(dot(n, h), 0.0), 24.0) * 0.06 * shadow;
+    if (material.params.w >= 0.0) {
+        // Normalised Blinn-Phong from the roughness (exponent 2/r^4 - 2, a
+        // dielectric's 4 %): matte fur gets a broad dim sheen, a wet nose a
+        // small bright highlight.
+        let r = clamp(material.params.w * textureSample(roughness_texture, base_sampler, in.uv).g, 0.05, 1.0);
+        let e = clamp(2.0 / (r * r * r * r) - 2.0, 2.0, 512.0);
+        specular = pow(max(dot(n, h), 0.0), e) * (e + 2.0) / 8.0 * 0.04 * shadow;
+    }
     // A faint rim keeps dark coats readable against the ground.
     let rim = pow(1.0 - max(dot(n, v), 0.0), 3.0) * 0.08;
     let color = base.rgb * (g.light_color.rgb * diffuse + ambient(n)) + g.light_color.rgb * specular + g.sky_color.rgb * rim;

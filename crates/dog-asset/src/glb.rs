@@ -39,8 +39,16 @@ pub fn encode_glb(skel: &SkeletonDesc, mesh: &DogMesh) -> Result<Vec<u8>, DogErr
     }
     let v_nrm = glb.view(&buf, Some(34962));
     buf.clear();
-    for c in &mesh.colors {
-        f32s(&mut buf, &c.to_array());
+    // A baked coat replaces the vertex colours (glTF multiplies the two).
+    let coat = mesh.coat.as_ref().filter(|_| !mesh.uvs.is_empty());
+    if coat.is_some() {
+        for uv in &mesh.uvs {
+            f32s(&mut buf, &uv.to_array());
+        }
+    } else {
+        for c in &mesh.colors {
+            f32s(&mut buf, &c.to_array());
+        }
     }
     let v_col = glb.view(&buf, Some(34962));
     buf.clear();
@@ -65,6 +73,19 @@ pub fn encode_glb(skel: &SkeletonDesc, mesh: &DogMesh) -> Result<Vec<u8>, DogErr
         f32s(&mut buf, &m.inverse().to_cols_array());
     }
     let v_ibm = glb.view(&buf, None);
+    buf.clear();
+    let mut images = Vec::new();
+    if let Some(coat) = coat {
+        for t in &mesh.tangents {
+            f32s(&mut buf, &t.to_array());
+        }
+        let v_tan = glb.view(&buf, Some(34962));
+        buf.clear();
+        images.push(glb.view(&jpeg(coat.size, &coat.albedo)?, None));
+        images.push(glb.view(&jpeg(coat.size, &coat.normal)?, None));
+        images.push(glb.view(&png(coat.size, &coat.roughness)?, None));
+        images.push(v_tan);
+    }
 
     let (lo, hi) = mesh
         .positions
@@ -78,7 +99,10 @@ pub fn encode_glb(skel: &SkeletonDesc, mesh: &DogMesh) -> Result<Vec<u8>, DogErr
             arr(hi)
         ),
         format!("{{\"bufferView\":{v_nrm},\"componentType\":5126,\"count\":{count},\"type\":\"VEC3\"}}"),
-        format!("{{\"bufferView\":{v_col},\"componentType\":5126,\"count\":{count},\"type\":\"VEC4\"}}"),
+        format!(
+            "{{\"bufferView\":{v_col},\"componentType\":5126,\"count\":{count},\"type\":\"{}\"}}",
+            if coat.is_some() { "VEC2" } else { "VEC4" }
+        ),
         format!("{{\"bufferView\":{v_jnt},\"componentType\":5123,\"count\":{count},\"type\":\"VEC4\"}}"),
         format!("{{\"bufferView\":{v_wgt},\"componentType\":5126,\"count\":{count},\"type\":\"VEC4\"}}"),
         format!(
@@ -87,6 +111,39 @@ pub fn encode_glb(skel: &SkeletonDesc, mesh: &DogMesh) -> Result<Vec<u8>, DogErr
         ),
         format!("{{\"bufferView\":{v_ibm},\"componentType\":5126,\"count\":{},\"type\":\"MAT4\"}}", skel.names.len()),
     ];
+    let mut accessors = accessors.to_vec();
+    // The coat: tangents (accessor 7), three PNG maps, one sampler that
+    // mipmaps, and a material that reads them.
+    let (attributes, material, textures) = match images.as_slice() {
+        [albedo, normal, rough, v_tan] => {
+            accessors
+                .push(format!("{{\"bufferView\":{v_tan},\"componentType\":5126,\"count\":{count},\"type\":\"VEC4\"}}"));
+            let image = |v: &usize, mime: &str| format!("{{\"bufferView\":{v},\"mimeType\":\"image/{mime}\"}}");
+            (
+                "\"POSITION\":0,\"NORMAL\":1,\"TEXCOORD_0\":2,\"TANGENT\":7,\"JOINTS_0\":3,\"WEIGHTS_0\":4",
+                concat!(
+                    "{\"name\":\"Coat\",\"pbrMetallicRoughness\":{\"baseColorTexture\":{\"index\":0},",
+                    "\"metallicFactor\":1,\"roughnessFactor\":1,\"metallicRoughnessTexture\":{\"index\":2}},",
+                    "\"normalTexture\":{\"index\":1}}"
+                ),
+                format!(
+                    concat!(
+                        ",\"images\":[{},{},{}],",
+                        "\"samplers\":[{{\"magFilter\":9729,\"minFilter\":9987,\"wrapS\":33071,\"wrapT\":33071}}],",
+                        "\"textures\":[{{\"sampler\":0,\"source\":0}},{{\"sampler\":0,\"source\":1}},{{\"sampler\":0,\"source\":2}}]"
+                    ),
+                    image(albedo, "jpeg"),
+                    image(normal, "jpeg"),
+                    image(rough, "png")
+                ),
+            )
+        }
+        _ => (
+            "\"POSITION\":0,\"NORMAL\":1,\"COLOR_0\":2,\"JOINTS_0\":3,\"WEIGHTS_0\":4",
+            "{\"name\":\"Coat\",\"pbrMetallicRoughness\":{\"baseColorFactor\":[1,1,1,1],\"metallicFactor\":0,\"roughnessFactor\":0.9}}",
+            String::new(),
+        ),
+    };
 
     let mut nodes = Vec::new();
     for (j, name) in skel.names.iter().enumerate() {
@@ -123,8 +180,8 @@ pub fn encode_glb(skel: &SkeletonDesc, mesh: &DogMesh) -> Result<Vec<u8>, DogErr
             "\"scene\":0,\"scenes\":[{{\"name\":\"Dog\",\"nodes\":[{roots}]}}],",
             "\"nodes\":[{nodes}],",
             "\"skins\":[{{\"name\":\"MANN\",\"joints\":[{joints}],\"inverseBindMatrices\":6,\"skeleton\":{root}}}],",
-            "\"meshes\":[{{\"name\":\"Dog\",\"primitives\":[{{\"attributes\":{{\"POSITION\":0,\"NORMAL\":1,\"COLOR_0\":2,\"JOINTS_0\":3,\"WEIGHTS_0\":4}},\"indices\":5,\"material\":0}}]}}],",
-            "\"materials\":[{{\"name\":\"Coat\",\"pbrMetallicRoughness\":{{\"baseColorFactor\":[1,1,1,1],\"metallicFactor\":0,\"roughnessFactor\":0.9}}}}],",
+            "\"meshes\":[{{\"name\":\"Dog\",\"primitives\":[{{\"attributes\":{{{attributes}}},\"indices\":5,\"material\":0}}]}}],",
+            "\"materials\":[{material}]{textures},",
             "\"accessors\":[{accessors}],",
             "\"bufferViews\":[{views}],",
             "\"buffers\":[{{\"byteLength\":{bin_len}}}]}}"
@@ -134,6 +191,9 @@ pub fn encode_glb(skel: &SkeletonDesc, mesh: &DogMesh) -> Result<Vec<u8>, DogErr
         joints = joint_list.join(","),
         root = roots[0],
         accessors = accessors.join(","),
+        attributes = attributes,
+        material = material,
+        textures = textures,
         views = glb.views_json(),
         bin_len = glb.bin_len(),
     );
@@ -195,6 +255,37 @@ impl GlbBuilder {
     }
 }
 
+/// An RGBA8 map's colour as a JPEG (alpha is 255 everywhere): fur noise
+/// takes 2–3 MB as PNG, a tenth as a JPEG at a quality where the eye and
+/// the lighting see no difference.
+fn jpeg(size: u32, rgba: &[u8]) -> Result<Vec<u8>, DogError> {
+    use image::ImageEncoder;
+    let rgb: Vec<u8> = rgba.chunks_exact(4).flat_map(|t| [t[0], t[1], t[2]]).collect();
+    let mut out = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, JPEG_QUALITY)
+        .write_image(&rgb, size, size, image::ExtendedColorType::Rgb8)
+        .map_err(|e| DogError::Coat { problem: e.to_string() })?;
+    Ok(out)
+}
+
+/// The coat's JPEG quality (1–100).
+const JPEG_QUALITY: u8 = 90;
+
+/// One RGBA8 map as a PNG (best compression: the file is written once and
+/// shipped in the binary).
+fn png(size: u32, rgba: &[u8]) -> Result<Vec<u8>, DogError> {
+    use image::ImageEncoder;
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut out,
+        image::codecs::png::CompressionType::Best,
+        image::codecs::png::FilterType::Adaptive,
+    )
+    .write_image(rgba, size, size, image::ExtendedColorType::Rgba8)
+    .map_err(|e| DogError::Coat { problem: e.to_string() })?;
+    Ok(out)
+}
+
 fn check_mesh(skel: &SkeletonDesc, mesh: &DogMesh) -> Result<(), DogError> {
     let vertices = mesh.positions.len();
     for (attribute, count) in [
@@ -205,6 +296,22 @@ fn check_mesh(skel: &SkeletonDesc, mesh: &DogMesh) -> Result<(), DogError> {
     ] {
         if count != vertices {
             return Err(DogError::AttributeCount { attribute, count, vertices });
+        }
+    }
+    for (attribute, count) in [("texture coordinates", mesh.uvs.len()), ("tangents", mesh.tangents.len())] {
+        if count != 0 && count != vertices {
+            return Err(DogError::AttributeCount { attribute, count, vertices });
+        }
+    }
+    if let Some(coat) = &mesh.coat {
+        let texels = coat.size as usize * coat.size as usize * 4;
+        if mesh.uvs.is_empty() || mesh.tangents.is_empty() {
+            return Err(DogError::Coat { problem: "the coat's maps need texture coordinates and tangents".into() });
+        }
+        if coat.size == 0 || [&coat.albedo, &coat.normal, &coat.roughness].iter().any(|m| m.len() != texels) {
+            return Err(DogError::Coat {
+                problem: format!("every map must hold {} × {} RGBA texels", coat.size, coat.size),
+            });
         }
     }
     let indices = mesh.indices.len();

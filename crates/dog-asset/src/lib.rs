@@ -40,12 +40,15 @@
 //! ```
 
 pub mod animation;
+mod atlas;
+pub mod coat;
 pub mod glb;
 pub mod mesh;
 mod sculpt;
 pub mod skeleton;
 
 pub use animation::{AnimationError, Take};
+pub use coat::{COAT_SIZE, CoatMaps};
 pub use glb::{encode_glb, make_dog_glb};
 pub use mesh::{CELL_M, DogMesh, build_mesh};
 pub use skeleton::{SkeletonDesc, mann_standing_skeleton};
@@ -73,6 +76,8 @@ pub enum DogError {
         "the mesh has {indices} indices (a positive multiple of 3 is needed) or one beyond its {vertices} vertices"
     )]
     Indices { indices: usize, vertices: usize },
+    #[error("the coat: {problem}")]
+    Coat { problem: String },
     #[error("a vertex is weighted to joint {joint}, but the skeleton has {joints}")]
     JointIndex { joint: u16, joints: usize },
 }

@@ -1,9 +1,10 @@
 //! Surface nets over the sculpted field, then colours and skin weights per
-//! vertex.
+//! vertex, the atlas and the baked coat.
 
-use glam::{Vec3, Vec4};
+use glam::{Vec2, Vec3, Vec4};
 
-use crate::sculpt::{Body, Region, Sdf, sculpt};
+use crate::coat::{COAT_SIZE, CoatMaps, pattern};
+use crate::sculpt::{Body, Sdf, sculpt};
 use crate::skeleton::SkeletonDesc;
 use crate::{DogError, MAX_CELLS};
 
@@ -12,11 +13,18 @@ use crate::{DogError, MAX_CELLS};
 pub struct DogMesh {
     pub positions: Vec<Vec3>,
     pub normals: Vec<Vec3>,
-    /// Linear RGBA.
+    /// Linear RGBA: the coat at the vertex (written as `COLOR_0` only by a
+    /// mesh without [`Self::coat`]).
     pub colors: Vec<Vec4>,
     pub joints: Vec<[u16; 4]>,
     pub weights: Vec<[f32; 4]>,
     pub indices: Vec<u32>,
+    /// Atlas coordinates in [0, 1] (V down) and tangents (xyz, bitangent
+    /// sign): empty, or one per position.
+    pub uvs: Vec<Vec2>,
+    pub tangents: Vec<Vec4>,
+    /// The coat's maps over the atlas, if baked.
+    pub coat: Option<CoatMaps>,
 }
 
 /// Grid cell size of the polygonisation (m): about 15 k triangles.
@@ -155,7 +163,10 @@ pub fn build_mesh(skel: &SkeletonDesc) -> Result<DogMesh, DogError> {
         joints.push(j);
         weights.push(w);
     }
-    Ok(DogMesh { positions, normals, colors, joints, weights, indices })
+    let mut mesh = DogMesh { positions, normals, colors, joints, weights, indices, ..Default::default() };
+    crate::atlas::unwrap(&mut mesh, &crate::atlas::parts(&skel.parents), COAT_SIZE);
+    mesh.coat = Some(crate::coat::bake(&body, &mesh, COAT_SIZE));
+    Ok(mesh)
 }
 
 fn bounds(body: &Body) -> (Vec3, Vec3) {
@@ -173,82 +184,12 @@ fn bounds(body: &Body) -> (Vec3, Vec3) {
     (lo - margin, hi + margin)
 }
 
-/// Smooth value noise in [0, 1] on the unit lattice (trilinear, smoothstep
-/// weights), lattice values from SplitMix64: deterministic on every platform.
-fn value_noise(p: Vec3) -> f32 {
-    let cell = p.floor();
-    let f = p - cell;
-    let f = f * f * (Vec3::splat(3.0) - 2.0 * f);
-    // A lattice point's value: the project's generator seeded by the point.
-    let hash = |x: i32, y: i32, z: i32| {
-        let mut seed = (u64::from(x as u32) << 42) ^ (u64::from(y as u32) << 21) ^ u64::from(z as u32);
-        splitmix::unit(splitmix::next(&mut seed))
-    };
-    let (x, y, z) = (cell.x as i32, cell.y as i32, cell.z as i32);
-    let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
-    let plane = |z: i32| {
-        lerp(lerp(hash(x, y, z), hash(x + 1, y, z), f.x), lerp(hash(x, y + 1, z), hash(x + 1, y + 1, z), f.x), f.y)
-    };
-    lerp(plane(z), plane(z + 1), f.z)
-}
-
 /// Colour and skin weights of one surface point.
 fn shade_and_weight(body: &Body, p: Vec3, n: Vec3) -> (Vec4, [u16; 4], [f32; 4]) {
     let dists: Vec<f32> = body.shapes.iter().map(|s| s.sdf.eval(p)).collect();
     let dmin = dists.iter().copied().fold(f32::INFINITY, f32::min);
 
-    // Colour: regions blended by how close each shape is, then belly/chest
-    // lightening and a darker back.
-    let coat = Vec3::new(0.30, 0.14, 0.05);
-    let saddle = Vec3::new(0.014, 0.010, 0.007);
-    let light = Vec3::new(0.78, 0.60, 0.40);
-    let dark = Vec3::new(0.018, 0.015, 0.014);
-    let mut color = Vec3::ZERO;
-    let mut total = 0.0;
-    for (s, &d) in body.shapes.iter().zip(&dists) {
-        // Nose, eyes and pads are small: let them win their surface.
-        let sharp = if s.region == Region::Dark { 0.0015 } else { 0.004 };
-        let w = (-(d - dmin) / sharp).exp();
-        if w < 1e-4 {
-            continue;
-        }
-        let c = match s.region {
-            Region::Coat => coat,
-            Region::Saddle => saddle,
-            Region::Light => light,
-            Region::Dark => dark,
-            // Light socks with dark pads underneath.
-            Region::Paw => {
-                if p.y < 0.012 && n.y < -0.3 {
-                    dark
-                } else {
-                    light
-                }
-            }
-        };
-        color += c * w;
-        total += w;
-    }
-    color /= total.max(1e-6);
-    let torso = p.y > 0.25;
-    if torso {
-        // Underside and chest front lighter; a dark saddle along the back.
-        let under = ((-n.y - 0.2) / 0.5).clamp(0.0, 1.0);
-        let front = ((n.z - 0.4) / 0.4).clamp(0.0, 1.0)
-            * ((0.45 - p.y) / 0.1).clamp(0.0, 1.0)
-            * ((0.06 - p.x.abs()) / 0.03).clamp(0.0, 1.0);
-        color = color.lerp(light, under.max(front) * 0.85);
-        // The saddle is a blanket over the back and upper flanks, from the
-        // croup to the withers, as on a German Shepherd.
-        let back = ((n.y + 0.4) / 0.3).clamp(0.0, 1.0)
-            * ((p.z + 0.12) / 0.06).clamp(0.0, 1.0)
-            * ((0.36 - p.z) / 0.08).clamp(0.0, 1.0)
-            * ((p.y - 0.36) / 0.04).clamp(0.0, 1.0);
-        color = color.lerp(saddle, back * 0.9);
-    }
-    // Fur is never one flat colour: a soft brightness mottle of ±8 % at a
-    // few centimetres.
-    color *= 1.0 + 0.16 * (value_noise(p * 40.0) - 0.5);
+    let (color, _) = pattern(body, p, n);
 
     // Weights: bones of the shapes near this point, by inverse distance to
     // the bone segment.

@@ -1,7 +1,8 @@
 //! The project's generated dog: its skeleton agrees with the motion crate's
 //! MANN skeleton, generation is deterministic and matches the committed
-//! `assets/dog.glb`, the model has a dog's shape, colours and smooth
-//! weights, and bad input is a typed error.
+//! `assets/dog.glb`, the model has a dog's shape, a baked coat (an atlas
+//! without overlaps, albedo, normal and roughness maps) and smooth weights,
+//! and bad input is a typed error.
 
 use std::path::PathBuf;
 
@@ -98,10 +99,75 @@ fn dog_mesh_has_the_mann_skeleton_smooth_weights_and_a_dog_shape() {
     let belly = underside(0.05, 0.12);
     assert!(belly - chest > 0.04, "chest bottom {chest:.3} m is not well below belly bottom {belly:.3} m");
 
-    // Colour regions: dark nose and pads, light belly, darker coat.
-    let colors: Vec<f32> = verts.iter().map(|v| v.color[0] + v.color[1] + v.color[2]).collect();
+    // Colour regions, read from the coat's albedo where each vertex maps:
+    // dark nose and pads, light belly, darker coat.
+    let material = &model.materials[model.primitives[0].material.expect("the dog has a material")];
+    let albedo = &model.textures[material.base_color_texture.expect("the coat has an albedo map")];
+    let linear = |b: u8| (f32::from(b) / 255.0).powf(2.2);
+    let colors: Vec<f32> = verts
+        .iter()
+        .map(|v| {
+            let x = ((v.uv[0] * albedo.width as f32) as u32).min(albedo.width - 1);
+            let y = ((v.uv[1] * albedo.height as f32) as u32).min(albedo.height - 1);
+            let i = ((y * albedo.width + x) * 4) as usize;
+            (0..3).map(|c| linear(albedo.rgba[i + c])).sum()
+        })
+        .collect();
     assert!(colors.iter().any(|&c| c < 0.1), "no dark (nose/pad) vertices");
     assert!(colors.iter().any(|&c| c > 1.5), "no light (belly/muzzle) vertices");
+}
+
+#[test]
+fn the_coat_is_an_atlas_without_overlaps_and_maps_that_read_as_fur() {
+    let mesh = dog_asset::build_mesh(&mann_standing_skeleton()).expect("build dog");
+    let coat = mesh.coat.as_ref().expect("the generated dog has a coat");
+    assert_eq!((coat.size, coat.albedo.len()), (dog_asset::COAT_SIZE, (coat.size * coat.size * 4) as usize));
+    assert_eq!(mesh.uvs.len(), mesh.positions.len());
+    for (t, n) in mesh.tangents.iter().zip(&mesh.normals) {
+        assert!((t.truncate().length() - 1.0).abs() < 1e-3 && t.truncate().dot(*n).abs() < 1e-3, "tangent {t}");
+        assert!(t.w.abs() == 1.0, "bitangent sign {}", t.w);
+    }
+    // Every texel centre lies in at most one triangle (charts neither
+    // overlap nor fold), and the charts fill a good part of the atlas.
+    let side = coat.size as usize;
+    let mut hits = vec![0u8; side * side];
+    for t in mesh.indices.chunks_exact(3) {
+        let uv = [0, 1, 2].map(|k| mesh.uvs[t[k] as usize] * coat.size as f32);
+        assert!(
+            uv.iter().all(|p| p.cmpge(glam::Vec2::ZERO).all() && p.cmple(glam::Vec2::splat(coat.size as f32)).all())
+        );
+        let area = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]);
+        let (lo, hi) = (uv[0].min(uv[1]).min(uv[2]).floor(), uv[0].max(uv[1]).max(uv[2]).ceil());
+        for y in lo.y as usize..(hi.y as usize).min(side) {
+            for x in lo.x as usize..(hi.x as usize).min(side) {
+                let q = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let w0 = (uv[1] - q).perp_dot(uv[2] - q) / area;
+                let w1 = (uv[2] - q).perp_dot(uv[0] - q) / area;
+                if w0 > 1e-3 && w1 > 1e-3 && 1.0 - w0 - w1 > 1e-3 {
+                    hits[y * side + x] += 1;
+                }
+            }
+        }
+    }
+    let covered = hits.iter().filter(|&&h| h > 0).count();
+    let overlapping = hits.iter().filter(|&&h| h > 1).count();
+    assert!(covered * 5 > side * side * 2, "the charts cover {covered} of {} texels", side * side);
+    assert!(overlapping * 1000 < covered, "{overlapping} of {covered} texels lie in two triangles");
+    // The normal map tilts the light across strands (not flat), around the
+    // surface normal (its mean points out of the surface).
+    let normals: Vec<Vec3> = coat
+        .normal
+        .chunks_exact(4)
+        .map(|t| Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32) / 127.5 - Vec3::ONE)
+        .collect();
+    let tilted = normals.iter().filter(|n| n.z < 0.985).count();
+    let mean: Vec3 = normals.iter().copied().sum::<Vec3>() / normals.len() as f32;
+    assert!(tilted * 10 > covered, "only {tilted} texels tilt the normal more than 10°");
+    assert!(mean.z > 0.95 && mean.x.abs() < 0.05 && mean.y.abs() < 0.05, "mean normal {mean}");
+    // Fur is rough; the nose and pads are glossier.
+    let rough: Vec<u8> = coat.roughness.chunks_exact(4).map(|t| t[1]).collect();
+    assert!(rough.iter().filter(|&&r| r == 255).count() * 2 > covered, "most of the coat is fully rough");
+    assert!(rough.iter().any(|&r| r < 180), "no glossy (nose, pad) texels");
 }
 
 fn two_joints() -> SkeletonDesc {
@@ -120,6 +186,7 @@ fn triangle(joint: u16) -> DogMesh {
         joints: vec![[joint, 0, 0, 0]; 3],
         weights: vec![[1.0, 0.0, 0.0, 0.0]; 3],
         indices: vec![0, 1, 2],
+        ..Default::default()
     }
 }
 

@@ -190,6 +190,7 @@ impl Layouts {
                     texture_entry(1, color),
                     sampler_entry(2, wgpu::SamplerBindingType::Filtering),
                     texture_entry(3, color),
+                    texture_entry(4, color),
                 ],
             ),
             upscale: layout(

@@ -74,6 +74,12 @@ pub struct Material {
     pub normal_texture: Option<usize>,
     /// glTF `normalTexture.scale`: scales the map's X and Y.
     pub normal_scale: f32,
+    /// glTF `metallicRoughnessTexture` (roughness in G): index into
+    /// [`Model::textures`]. With one, the highlight follows the roughness;
+    /// without, every material keeps the renderer's one fixed highlight.
+    pub metallic_roughness_texture: Option<usize>,
+    /// glTF `roughnessFactor`.
+    pub roughness: f32,
 }
 
 impl Default for Material {
@@ -86,6 +92,8 @@ impl Default for Material {
             double_sided: false,
             normal_texture: None,
             normal_scale: 1.0,
+            metallic_roughness_texture: None,
+            roughness: 1.0,
         }
     }
 }
@@ -243,6 +251,8 @@ impl Model {
                     double_sided: m.double_sided(),
                     normal_scale: normal.as_ref().map_or(1.0, |t| t.scale()),
                     normal_texture: normal.map(|t| t.texture().source().index()),
+                    metallic_roughness_texture: pbr.metallic_roughness_texture().map(|t| t.texture().source().index()),
+                    roughness: pbr.roughness_factor(),
                 }
             })
             .collect();
@@ -324,9 +334,13 @@ impl Model {
                 };
                 let material = prim.material().index();
                 if let Some(m) = material
-                    && [materials[m].base_color_texture, materials[m].normal_texture]
-                        .iter()
-                        .any(|t| t.is_some_and(|t| t >= textures.len()))
+                    && [
+                        materials[m].base_color_texture,
+                        materials[m].normal_texture,
+                        materials[m].metallic_roughness_texture,
+                    ]
+                    .iter()
+                    .any(|t| t.is_some_and(|t| t >= textures.len()))
                 {
                     return Err(bad(format!("{what}: material {m} names a missing texture")));
                 }

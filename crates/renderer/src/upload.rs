@@ -212,6 +212,7 @@ fn upload_materials(
     for m in model.materials.iter().chain([&default_material]) {
         let base = m.base_color_texture.map_or_else(|| defaults.white.clone(), |t| view(t, true));
         let normal = m.normal_texture.map_or_else(|| defaults.flat_normal.clone(), |t| view(t, false));
+        let rough = m.metallic_roughness_texture.map_or_else(|| defaults.white_linear.clone(), |t| view(t, false));
         let cutoff = match m.alpha_mode {
             AlphaMode::Mask { cutoff } => cutoff,
             // Blended surfaces cast the shadow of their half-opaque texels.
@@ -219,8 +220,18 @@ fn upload_materials(
             AlphaMode::Opaque => 0.0,
         };
         let has_normal = if m.normal_texture.is_some() { 1.0 } else { 0.0 };
-        let uniform: [f32; 8] =
-            [m.base_color.x, m.base_color.y, m.base_color.z, m.base_color.w, cutoff, m.normal_scale, has_normal, 0.0];
+        // −1: no roughness map, the fixed highlight (material.wgsl).
+        let roughness = if m.metallic_roughness_texture.is_some() { m.roughness.clamp(0.0, 1.0) } else { -1.0 };
+        let uniform: [f32; 8] = [
+            m.base_color.x,
+            m.base_color.y,
+            m.base_color.z,
+            m.base_color.w,
+            cutoff,
+            m.normal_scale,
+            has_normal,
+            roughness,
+        ];
         let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("material"),
             contents: bytemuck::cast_slice(&uniform),
@@ -234,6 +245,7 @@ fn upload_materials(
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&base) },
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&defaults.sampler) },
                 wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&normal) },
+                wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::TextureView(&rough) },
             ],
         }));
     }
@@ -245,6 +257,7 @@ fn upload_materials(
 pub(crate) struct MaterialDefaults {
     sampler: wgpu::Sampler,
     white: wgpu::TextureView,
+    white_linear: wgpu::TextureView,
     flat_normal: wgpu::TextureView,
 }
 
@@ -256,14 +269,24 @@ impl MaterialDefaults {
             address_mode_v: wgpu::AddressMode::Repeat,
             mag_filter: wgpu::FilterMode::Linear,
             min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
             ..Default::default()
         });
         let white =
             upload_texture(device, queue, 1, 1, &[255, 255, 255, 255], wgpu::TextureFormat::Rgba8UnormSrgb, "white");
+        let white_linear = upload_texture(
+            device,
+            queue,
+            1,
+            1,
+            &[255, 255, 255, 255],
+            wgpu::TextureFormat::Rgba8Unorm,
+            "white (linear)",
+        );
         // (0, 0, 1) in tangent space: the normal a missing normal map leaves.
         let flat_normal =
             upload_texture(device, queue, 1, 1, &[128, 128, 255, 255], wgpu::TextureFormat::Rgba8Unorm, "flat normal");
-        MaterialDefaults { sampler, white, flat_normal }
+        MaterialDefaults { sampler, white, white_linear, flat_normal }
     }
 }
 
@@ -308,24 +331,96 @@ fn upload_texture(
     format: wgpu::TextureFormat,
     label: &str,
 ) -> wgpu::TextureView {
-    let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
-    let texture = crate::gpu::texture_2d(
-        device,
-        label,
-        size,
+    let levels = 32 - width.max(height).max(1).leading_zeros();
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+        mip_level_count: levels,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
         format,
-        wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-    );
-    queue.write_texture(
-        wgpu::TexelCopyTextureInfo {
-            texture: &texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        rgba,
-        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(width * 4), rows_per_image: Some(height) },
-        size,
-    );
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let srgb = format.is_srgb();
+    let (mut w, mut h, mut level) = (width, height, rgba.to_vec());
+    for mip in 0..levels {
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: mip,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            &level,
+            wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(w * 4), rows_per_image: Some(h) },
+            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        );
+        if mip + 1 < levels {
+            (level, w, h) = half_size(&level, w, h, srgb);
+        }
+    }
     texture.create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+/// The next mipmap of an RGBA8 image: each texel the mean of (up to) 2 × 2,
+/// colour averaged as light (in linear space) when the image is sRGB.
+fn half_size(rgba: &[u8], w: u32, h: u32, srgb: bool) -> (Vec<u8>, u32, u32) {
+    let to_linear = |b: u8| {
+        let v = f32::from(b) / 255.0;
+        if v <= 0.040_45 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
+    };
+    let lut: Vec<f32> = (0..=255u8).map(|b| if srgb { to_linear(b) } else { f32::from(b) / 255.0 }).collect();
+    let encode = |v: f32| {
+        let v = v.clamp(0.0, 1.0);
+        let s = if !srgb {
+            v
+        } else if v <= 0.003_130_8 {
+            v * 12.92
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        };
+        (s * 255.0).round() as u8
+    };
+    let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
+    let mut out = Vec::with_capacity((nw * nh * 4) as usize);
+    for y in 0..nh {
+        for x in 0..nw {
+            for c in 0..4 {
+                let mut sum = 0.0;
+                let mut n = 0.0;
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let (sx, sy) = ((2 * x + dx).min(w - 1), (2 * y + dy).min(h - 1));
+                    let b = rgba[((sy * w + sx) * 4 + c) as usize];
+                    // Alpha is coverage, averaged as it is.
+                    sum += if c == 3 { f32::from(b) / 255.0 } else { lut[b as usize] };
+                    n += 1.0;
+                }
+                let mean = sum / n;
+                out.push(if c == 3 { (mean * 255.0).round() as u8 } else { encode(mean) });
+            }
+        }
+    }
+    (out, nw, nh)
+}
+
+#[cfg(test)]
+mod mip_tests {
+    use super::half_size;
+
+    #[test]
+    fn a_mipmap_averages_light_not_bytes() {
+        // Black and white texels: half the light is sRGB 188, not 128.
+        let rgba = [0, 0, 0, 255, 255, 255, 255, 255, 0, 0, 0, 0, 255, 255, 255, 0];
+        let (srgb, w, h) = half_size(&rgba, 2, 2, true);
+        assert_eq!((w, h), (1, 1));
+        assert_eq!(srgb, vec![188, 188, 188, 128]);
+        // Linear data (normals, roughness) averages as it is.
+        assert_eq!(half_size(&rgba, 2, 2, false).0, vec![128, 128, 128, 128]);
+        // Odd sizes keep their last row and column; 1 × N halves to 1 × N/2.
+        let (_, w, h) = half_size(&[7; 4 * 3 * 5], 3, 5, true);
+        assert_eq!((w, h), (1, 2));
+        let (_, w, h) = half_size(&[7; 4 * 4], 1, 4, false);
+        assert_eq!((w, h), (1, 2));
+    }
 }

@@ -1,5 +1,5 @@
 //! glTF materials as their authors made them: alpha MASK (in the shadow
-//! too), BLEND, doubleSided and normal maps, each on a small quad built
+//! too), BLEND, doubleSided, normal and roughness maps, each on a small quad built
 //! here as a GLB and checked on pixels read back offscreen.
 
 mod common;
@@ -22,6 +22,8 @@ struct Quad {
     normal_map: Option<(RgbaImage, f32)>,
     /// A TANGENT attribute (the same for all four vertices).
     tangent: Option<[f32; 4]>,
+    /// A metallic-roughness map and the roughness factor.
+    roughness_map: Option<(RgbaImage, f32)>,
 }
 
 impl Default for Quad {
@@ -34,6 +36,7 @@ impl Default for Quad {
             texture: None,
             normal_map: None,
             tangent: None,
+            roughness_map: None,
         }
     }
 }
@@ -91,6 +94,12 @@ impl Quad {
         let mut pbr = format!(r#""baseColorFactor":[{r},{g},{b},{a}]"#);
         if let Some(t) = &self.texture {
             pbr += &format!(r#","baseColorTexture":{{"index":{}}}"#, image(t, &mut views));
+        }
+        if let Some((map, factor)) = &self.roughness_map {
+            pbr += &format!(
+                r#","metallicFactor":0,"roughnessFactor":{factor},"metallicRoughnessTexture":{{"index":{}}}"#,
+                image(map, &mut views)
+            );
         }
         let mut material = format!(
             r#""pbrMetallicRoughness":{{{pbr}}},"alphaMode":"{}","doubleSided":{}"#,
@@ -275,6 +284,38 @@ fn a_normal_map_changes_the_shading() {
     // normalTexture.scale 0 flattens the map's x and y: the plain normal again.
     let unscaled = shade(Quad { normal_map: Some((along_tangent, 0.0)), ..Quad::default() });
     assert!((unscaled - flat).abs() < 0.01, "scale 0 {unscaled:.3}, flat {flat:.3}");
+}
+
+#[test]
+fn a_roughness_map_sets_the_highlight() {
+    // Over the flat quad, the camera where the sun's mirror image lies: the
+    // centre shows the highlight's peak.
+    let to_light = Vec3::new(0.45, 0.8, 0.35).normalize();
+    let camera = OrbitCamera {
+        target: Vec3::new(0.0, 0.5, 0.0),
+        yaw_rad: (-to_light.x).atan2(-to_light.z),
+        pitch_rad: to_light.y.asin(),
+        distance_m: 2.0,
+        ..OrbitCamera::default()
+    };
+    let centre = Vec3::new(0.0, 0.5, 0.0);
+    let base_color = [0.2, 0.1, 0.05, 1.0];
+    let shade = |roughness_map: Option<(RgbaImage, f32)>| {
+        let (with, _) =
+            render(Quad { flat: true, base_color, roughness_map, ..Quad::default() }.model(), &camera, false);
+        common::luminance(pixel(&with, &camera, centre))
+    };
+    let map = |roughness: u8| strip(1, |_| [0, roughness, 0, 255]);
+    let glossy = shade(Some((map(255), 0.2)));
+    let rough = shade(Some((map(255), 1.0)));
+    let rough_by_map = shade(Some((map(51), 1.0)));
+    let fixed = shade(None);
+    assert!(glossy > rough + 0.3, "roughness 0.2: {glossy:.3}, 1: {rough:.3}");
+    // The map's G channel scales the factor: 0.2 either way.
+    assert!((rough_by_map - glossy).abs() < 0.02, "map 0.2: {rough_by_map:.3}, factor 0.2: {glossy:.3}");
+    // A material without a map keeps the renderer's one fixed highlight,
+    // brighter at its peak than fully rough fur.
+    assert!(fixed > rough + 0.01 && fixed < glossy, "no map {fixed:.3}, rough {rough:.3}, glossy {glossy:.3}");
 }
 
 /// Blended upright quads: the near one (red, z = 0.5) first in the file,
