@@ -1,58 +1,39 @@
-//! Texture coordinates for the generated mesh: box-projection charts packed
-//! into one square atlas.
+//! Texture coordinates for the generated mesh: one cylindrical chart per
+//! body part, packed into one square atlas.
 //!
-//! Every triangle is assigned the axis (±X, ±Y, ±Z of the bind posture)
-//! its smooth normal faces most, islands are smoothed away, and each
-//! connected patch of one axis becomes a chart, projected orthographically
-//! along that axis (so within a chart the texture is undistorted up to
-//! 1/cos 55° ≈ 1.7×). Charts are packed on shelves with a gutter, at one
-//! texel density for the whole dog. Vertices on chart borders are split.
-//! The coat is baked from 3-D positions ([`crate::coat`]), so both sides of
-//! a border show the same colour: a box projection's seams are invisible.
+//! Each triangle belongs to the body part of its heaviest joint (a leg,
+//! the tail, the neck and head, the spine, the hips: [`parts`]); each
+//! part is unrolled around its long axis (the principal axis of its
+//! vertices): U the angle around it times the part's mean radius, V the
+//! distance along it. So seams are few (a ring where parts meet, one line
+//! along each part, on its underside or behind), which keeps the split
+//! vertices few: the renderer's simplified levels of detail keep every
+//! seam, and on a software rasteriser a crowd's cost is its vertices.
+//! Charts are packed by their shapes with a gutter, at one texel density
+//! for the whole dog. The coat is baked from 3-D positions
+//! ([`crate::coat`]), so both sides of a seam show the same colour.
 
 use std::collections::HashMap;
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Mat3, Vec2, Vec3, Vec4};
 
 use crate::mesh::DogMesh;
 
-/// Texels left empty around every chart (filled by dilation when baking,
-/// so bilinear filtering and mipmaps never read the background).
+/// Texels left empty around every chart (filled from the chart when
+/// baking, so bilinear filtering and mipmaps never read a neighbour).
 const GUTTER: f32 = 8.0;
-/// Passes of the majority filter that folds small islands into their
-/// neighbours' axis.
-const SMOOTHING_PASSES: usize = 3;
 /// The packer's cell (texels): charts are placed on this grid.
 const CELL: u32 = 2;
-
-/// The six projection axes: index = 2·axis + (negative ? 1 : 0).
-fn axis_of(n: Vec3) -> usize {
-    let a = n.abs();
-    let axis = if a.x >= a.y && a.x >= a.z {
-        0
-    } else if a.y >= a.z {
-        1
-    } else {
-        2
-    };
-    2 * axis + usize::from(n[axis] < 0.0)
-}
-
-/// The chart plane's two world directions (u, v) for a projection axis,
-/// with u × v the axis (outwards); v is down on the side and front charts,
-/// so a chart's picture is upright.
-fn plane_axes(class: usize) -> (Vec3, Vec3) {
-    let s = if class.is_multiple_of(2) { 1.0 } else { -1.0 };
-    match class / 2 {
-        0 => (Vec3::new(0.0, 0.0, s), Vec3::NEG_Y),
-        1 => (Vec3::new(s, 0.0, 0.0), Vec3::NEG_Z),
-        _ => (Vec3::new(-s, 0.0, 0.0), Vec3::NEG_Y),
-    }
-}
+/// A triangle faces its part's axis (a cap, an ear's face) below this
+/// cosine between its normal and the radial direction, and is charted by
+/// a plane instead.
+const FACING_AXIS: f32 = 0.4;
+/// The spacing at which cylinder charts are checked for folds (m).
+const FOLD_SAMPLE_M: f32 = 0.0015;
 
 /// The body part of every joint, for charts: the first joint of its
 /// unbranched chain (a leg, the tail, the neck and head, the spine), so a
-/// side chart holds one part, not the whole silhouette with its legs.
+/// chart holds one limb-like part.
 pub(crate) fn parts(parents: &[Option<usize>]) -> Vec<usize> {
     let children = |j: usize| parents.iter().filter(|&&p| p == Some(j)).count();
     (0..parents.len())
@@ -68,7 +49,73 @@ pub(crate) fn parts(parents: &[Option<usize>]) -> Vec<usize> {
         .collect()
 }
 
-/// Splits `mesh` along chart borders and gives it `uvs` (in [0, 1], V down
+/// A part's cylinder: centre, long axis, the zero-angle direction (away
+/// from the seam) and its mean radius.
+struct Cylinder {
+    centre: Vec3,
+    axis: Vec3,
+    e1: Vec3,
+    e2: Vec3,
+    radius: f32,
+}
+
+impl Cylinder {
+    fn fit(points: &[Vec3]) -> Cylinder {
+        let n = points.len().max(1) as f32;
+        let centre = points.iter().copied().sum::<Vec3>() / n;
+        let mut cov = Mat3::ZERO;
+        for p in points {
+            let d = *p - centre;
+            cov += Mat3::from_cols(d * d.x, d * d.y, d * d.z);
+        }
+        // The principal axis by power iteration (the covariance is small
+        // and symmetric; 64 steps settle it to far below a degree).
+        let mut axis = Vec3::new(0.3, 0.5, 0.8).normalize();
+        for _ in 0..64 {
+            axis = (cov * axis).normalize_or(axis);
+        }
+        // The seam goes underneath (a leg's: behind it).
+        let down = if (Vec3::NEG_Y - axis * axis.dot(Vec3::NEG_Y)).length() > 0.5 { Vec3::NEG_Y } else { Vec3::NEG_Z };
+        let e1 = -(down - axis * axis.dot(down)).normalize();
+        let e2 = axis.cross(e1);
+        let radius = points.iter().map(|p| (*p - centre - axis * axis.dot(*p - centre)).length()).sum::<f32>() / n;
+        Cylinder { centre, axis, e1, e2, radius: radius.max(1e-3) }
+    }
+
+    /// The unit direction from the axis to `p`.
+    fn radial(&self, p: Vec3) -> Vec3 {
+        let d = p - self.centre;
+        (d - self.axis * self.axis.dot(d)).normalize_or(self.e1)
+    }
+
+    fn radial_distance(&self, p: Vec3) -> f32 {
+        let d = p - self.centre;
+        (d - self.axis * self.axis.dot(d)).length()
+    }
+
+    /// A triangle's corners: vertex, whether it is the copy once round the
+    /// seam, chart coordinates (angle · radius, −along the axis). A
+    /// triangle across the seam takes its negative angles once round.
+    fn corners(&self, positions: &[Vec3], vs: [usize; 3]) -> [Corner; 3] {
+        let angles = vs.map(|v| self.angle(positions[v]));
+        let spread = angles.iter().copied().fold(f32::NEG_INFINITY, f32::max)
+            - angles.iter().copied().fold(f32::INFINITY, f32::min);
+        std::array::from_fn(|k| {
+            let wrapped = spread > std::f32::consts::PI && angles[k] < 0.0;
+            let a = angles[k] + if wrapped { std::f32::consts::TAU } else { 0.0 };
+            let d = positions[vs[k]] - self.centre;
+            (vs[k], wrapped, Vec2::new(a * self.radius, -d.dot(self.axis)))
+        })
+    }
+
+    /// The angle around the axis, in (−π, π] (±π on the seam).
+    fn angle(&self, p: Vec3) -> f32 {
+        let d = p - self.centre;
+        d.dot(self.e2).atan2(d.dot(self.e1))
+    }
+}
+
+/// Splits `mesh` along chart seams and gives it `uvs` (in [0, 1], V down
 /// as glTF has it) and `tangents` (xyz along +U on the surface, w the
 /// bitangent sign), for a square atlas of `size` texels. `part` is
 /// [`parts`] of the skeleton the mesh is weighted to.
@@ -76,10 +123,6 @@ pub(crate) fn unwrap(mesh: &mut DogMesh, part: &[usize], size: u32) {
     let tris = mesh.indices.len() / 3;
     let tri =
         |t: usize| [mesh.indices[3 * t] as usize, mesh.indices[3 * t + 1] as usize, mesh.indices[3 * t + 2] as usize];
-
-    // Axis per triangle from its vertices' smooth normals.
-    let mut class: Vec<usize> =
-        (0..tris).map(|t| axis_of(tri(t).iter().map(|&v| mesh.normals[v]).sum::<Vec3>())).collect();
     // Body part per triangle: that of its vertices' heaviest joint, by vote.
     let tri_part: Vec<usize> = (0..tris)
         .map(|t| {
@@ -91,101 +134,81 @@ pub(crate) fn unwrap(mesh: &mut DogMesh, part: &[usize], size: u32) {
             if ps[1] == ps[2] { ps[1] } else { ps[0] }
         })
         .collect();
+    let mut part_ids: Vec<usize> = tri_part.clone();
+    part_ids.sort_unstable();
+    part_ids.dedup();
+    let normal_of = |t: usize| tri(t).iter().map(|&v| mesh.normals[v]).sum::<Vec3>().normalize_or(Vec3::Y);
+    let centroid = |t: usize| tri(t).iter().map(|&v| mesh.positions[v]).sum::<Vec3>() / 3.0;
 
-    // Triangles sharing an edge.
-    let mut edge_tris: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
-    for t in 0..tris {
+    let mut laid: Vec<Chart> = Vec::new();
+    // Triangles no cylinder maps one to one (facing along its axis, or
+    // hidden behind an outer layer at the same angle and height), for
+    // planar charts.
+    let mut planar: Vec<usize> = Vec::new();
+    for &part_id in &part_ids {
+        let members: Vec<usize> = (0..tris).filter(|&t| tri_part[t] == part_id).collect();
+        let mut points: Vec<Vec3> = members.iter().flat_map(|&t| tri(t)).map(|v| mesh.positions[v]).collect();
+        points.sort_unstable_by(|a, b| a.to_array().partial_cmp(&b.to_array()).expect("finite positions"));
+        points.dedup();
+        let cyl = Cylinder::fit(&points);
+        let (round, flat): (Vec<usize>, Vec<usize>) =
+            members.iter().partition(|&&t| normal_of(t).dot(cyl.radial(centroid(t))) >= FACING_AXIS);
+        planar.extend(flat);
+        let hidden = {
+            let corners: Vec<ChartTriangle> =
+                round.iter().map(|&t| (t, cyl.corners(&mesh.positions, tri(t)))).collect();
+            hidden_triangles(&corners, |t| cyl.radial_distance(centroid(t)))
+        };
+        planar.extend(hidden.iter().copied());
+        let mapping = Mapping::Cylinder(cyl);
+        let corners = round
+            .iter()
+            .filter(|t| hidden.binary_search(t).is_err())
+            .map(|&t| (t, mapping.corners(&mesh.positions, tri(t))))
+            .collect();
+        laid.push(Chart::new(mapping, corners));
+    }
+
+    // Planar charts: connected patches of one axis and part, projected along it.
+    let class: HashMap<usize, (usize, usize)> =
+        planar.iter().map(|&t| (t, (axis_of(normal_of(t)), tri_part[t]))).collect();
+    let mut by_edge: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+    for &t in &planar {
         let [a, b, c] = tri(t);
         for (x, y) in [(a, b), (b, c), (c, a)] {
-            edge_tris.entry((x.min(y), x.max(y))).or_default().push(t);
+            by_edge.entry((x.min(y), x.max(y))).or_default().push(t);
         }
     }
-    let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); tris];
-    let mut edges: Vec<_> = edge_tris.into_iter().collect();
-    edges.sort_unstable_by_key(|(e, _)| *e);
-    for (_, ts) in &edges {
-        for &t in ts {
-            neighbours[t].extend(ts.iter().copied().filter(|&o| o != t));
-        }
-    }
-
-    // Majority filter: a triangle whose neighbours mostly chose one other
-    // axis that it also faces takes it (no ragged borders, few tiny charts).
-    for _ in 0..SMOOTHING_PASSES {
-        let before = class.clone();
-        for t in 0..tris {
-            let mut votes = [0usize; 6];
-            for &o in &neighbours[t] {
-                votes[before[o]] += 1;
-            }
-            let (best, &count) = votes.iter().enumerate().max_by_key(|&(c, &v)| (v, usize::MAX - c)).expect("6 axes");
-            let n: Vec3 = tri(t).iter().map(|&v| mesh.normals[v]).sum::<Vec3>().normalize_or_zero();
-            let (u, v) = plane_axes(best);
-            if best != before[t] && count * 2 > neighbours[t].len() && n.dot(u.cross(v)) > 0.2 {
-                class[t] = best;
-            }
-        }
-    }
-
-    // Charts: connected patches of one axis (flood fill over shared edges).
-    let mut chart = vec![usize::MAX; tris];
-    let mut charts: Vec<Vec<usize>> = Vec::new();
-    for seed in 0..tris {
-        if chart[seed] != usize::MAX {
+    planar.sort_unstable();
+    let mut seen = std::collections::HashSet::new();
+    for &seed in &planar {
+        if !seen.insert(seed) {
             continue;
         }
-        let id = charts.len();
         let mut members = vec![seed];
-        chart[seed] = id;
         let mut i = 0;
         while i < members.len() {
-            let t = members[i];
+            let [a, b, c] = tri(members[i]);
             i += 1;
-            for &o in &neighbours[t] {
-                if chart[o] == usize::MAX && class[o] == class[seed] && tri_part[o] == tri_part[seed] {
-                    chart[o] = id;
-                    members.push(o);
+            for (x, y) in [(a, b), (b, c), (c, a)] {
+                for &o in &by_edge[&(x.min(y), x.max(y))] {
+                    if class[&o] == class[&seed] && seen.insert(o) {
+                        members.push(o);
+                    }
                 }
             }
         }
-        charts.push(members);
+        let (u, v) = plane_axes(class[&seed].0);
+        let mapping = Mapping::Plane { u, v };
+        let corners = members.iter().map(|&t| (t, mapping.corners(&mesh.positions, tri(t)))).collect();
+        laid.push(Chart::new(mapping, corners));
     }
-
-    // Each chart's vertices projected (m) and its extent.
-    struct Chart {
-        class: usize,
-        verts: Vec<usize>,
-        lo: Vec2,
-        hi: Vec2,
-        offset: Vec2,
-    }
-    let mut laid: Vec<Chart> = charts
-        .iter()
-        .map(|members| {
-            let class = class[members[0]];
-            let (u, v) = plane_axes(class);
-            let mut verts: Vec<usize> = members.iter().flat_map(|&t| tri(t)).collect();
-            verts.sort_unstable();
-            verts.dedup();
-            let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-            for &x in &verts {
-                let p = Vec2::new(mesh.positions[x].dot(u), mesh.positions[x].dot(v));
-                lo = lo.min(p);
-                hi = hi.max(p);
-            }
-            Chart { class, verts, lo, hi, offset: Vec2::ZERO }
-        })
-        .collect();
 
     // Charts placed by their shapes (not their boxes) at the largest
     // density that fits: largest first, each at the first free spot.
     let mut order: Vec<usize> = (0..laid.len()).collect();
-    order.sort_by(|&a, &b| charts[b].len().cmp(&charts[a].len()).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| laid[b].corners.len().cmp(&laid[a].corners.len()).then(a.cmp(&b)));
     let grid = (size / CELL) as usize;
-    let project = |c: &Chart, v: usize| {
-        let (u, w) = plane_axes(c.class);
-        Vec2::new(mesh.positions[v].dot(u), mesh.positions[v].dot(w))
-    };
     let pack = |density: f32, laid: &mut [Chart]| -> bool {
         let mut used = vec![false; grid * grid];
         for &c in &order {
@@ -197,8 +220,8 @@ pub(crate) fn unwrap(mesh: &mut DogMesh, part: &[usize], size: u32) {
                 return false;
             }
             let mut mask = vec![false; w * h];
-            for &t in &charts[c] {
-                let q = tri(t).map(|v| (project(&laid[c], v) - laid[c].lo) * density + Vec2::splat(GUTTER));
+            for (_, corners) in &laid[c].corners {
+                let q = corners.map(|(_, _, p)| (p - laid[c].lo) * density + Vec2::splat(GUTTER));
                 let lo = (q[0].min(q[1]).min(q[2]) - Vec2::splat(GUTTER)) / CELL as f32;
                 let hi = (q[0].max(q[1]).max(q[2]) + Vec2::splat(GUTTER)) / CELL as f32;
                 for y in lo.y.max(0.0) as usize..(hi.y.ceil() as usize).min(h) {
@@ -232,43 +255,153 @@ pub(crate) fn unwrap(mesh: &mut DogMesh, part: &[usize], size: u32) {
     }
     assert!(pack(fits, &mut laid), "the atlas packs at its own density");
 
-    // Split the vertices: one copy per chart that uses it.
-    let mut out = DogMesh {
-        positions: Vec::new(),
-        normals: Vec::new(),
-        colors: Vec::new(),
-        joints: Vec::new(),
-        weights: Vec::new(),
-        indices: vec![0; mesh.indices.len()],
-        ..Default::default()
-    };
-    for (id, c) in laid.iter().enumerate() {
-        let (u, v) = plane_axes(c.class);
-        let mut remap = HashMap::with_capacity(c.verts.len());
-        for &x in &c.verts {
-            remap.insert(x, out.positions.len() as u32);
-            let p = mesh.positions[x];
-            let texel = c.offset + (Vec2::new(p.dot(u), p.dot(v)) - c.lo) * fits;
-            let n = mesh.normals[x];
-            // +U on the surface; glTF's bitangent, (n × t)·w, points up the
-            // image (towards −V: a normal map's green is "up").
-            let t = (u - n * n.dot(u)).normalize_or(u);
-            let w = if n.cross(t).dot(-v) >= 0.0 { 1.0 } else { -1.0 };
-            out.positions.push(p);
-            out.normals.push(n);
-            out.colors.push(mesh.colors[x]);
-            out.joints.push(mesh.joints[x]);
-            out.weights.push(mesh.weights[x]);
-            out.uvs.push(texel / side);
-            out.tangents.push(Vec4::new(t.x, t.y, t.z, w));
-        }
-        for &t in &charts[id] {
-            for k in 0..3 {
-                out.indices[3 * t + k] = remap[&(mesh.indices[3 * t + k] as usize)];
+    // Split the vertices: one copy per chart (and side of its seam) that uses it.
+    let mut out = DogMesh { indices: vec![0; mesh.indices.len()], ..Default::default() };
+    for c in &laid {
+        let mut remap: HashMap<(usize, bool), u32> = HashMap::new();
+        for (t, corners) in &c.corners {
+            for (k, &(x, wrapped, q)) in corners.iter().enumerate() {
+                let index = *remap.entry((x, wrapped)).or_insert_with(|| {
+                    let (p, n) = (mesh.positions[x], mesh.normals[x]);
+                    // glTF's bitangent, (n × t)·w, points up the image (−V).
+                    let (along_u, up) = c.mapping.directions(p);
+                    let t = (along_u - n * n.dot(along_u)).normalize_or(along_u);
+                    let w = if n.cross(t).dot(up) >= 0.0 { 1.0 } else { -1.0 };
+                    out.positions.push(p);
+                    out.normals.push(n);
+                    out.colors.push(mesh.colors[x]);
+                    out.joints.push(mesh.joints[x]);
+                    out.weights.push(mesh.weights[x]);
+                    out.uvs.push((c.offset + (q - c.lo) * fits) / side);
+                    out.tangents.push(Vec4::new(t.x, t.y, t.z, w));
+                    (out.positions.len() - 1) as u32
+                });
+                out.indices[3 * t + k] = index;
             }
         }
     }
     *mesh = out;
+}
+
+/// A triangle of a chart: its index and its corners ([`Corner`]).
+type ChartTriangle = (usize, [Corner; 3]);
+/// A corner: the vertex, whether it is the copy once round a cylinder's
+/// seam, and its chart coordinates (m).
+type Corner = (usize, bool, Vec2);
+
+/// How a chart maps the surface to the plane (m).
+enum Mapping {
+    /// Unrolled round a part's axis: (angle · radius, −along the axis).
+    Cylinder(Cylinder),
+    /// Projected along an axis: (p · u, p · v).
+    Plane { u: Vec3, v: Vec3 },
+}
+
+impl Mapping {
+    fn corners(&self, positions: &[Vec3], vs: [usize; 3]) -> [Corner; 3] {
+        match self {
+            Mapping::Cylinder(c) => c.corners(positions, vs),
+            Mapping::Plane { u, v } => {
+                std::array::from_fn(|k| (vs[k], false, Vec2::new(positions[vs[k]].dot(*u), positions[vs[k]].dot(*v))))
+            }
+        }
+    }
+
+    /// At `p`: the direction +U runs on the surface, and "up the image" (−V).
+    fn directions(&self, p: Vec3) -> (Vec3, Vec3) {
+        match self {
+            Mapping::Cylinder(c) => (c.axis.cross(c.radial(p)), c.axis),
+            Mapping::Plane { u, v } => (*u, -*v),
+        }
+    }
+}
+
+/// A chart: its triangles' corners (see [`Cylinder::corners`]), their
+/// extent and where the packer put it (texels).
+struct Chart {
+    mapping: Mapping,
+    corners: Vec<ChartTriangle>,
+    lo: Vec2,
+    hi: Vec2,
+    offset: Vec2,
+}
+
+impl Chart {
+    fn new(mapping: Mapping, corners: Vec<ChartTriangle>) -> Chart {
+        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        for (_, c) in &corners {
+            for (_, _, q) in c {
+                lo = lo.min(*q);
+                hi = hi.max(*q);
+            }
+        }
+        Chart { mapping, corners, lo, hi, offset: Vec2::ZERO }
+    }
+}
+
+/// The triangles of a chart that lie over another's spot (sampled every
+/// [`FOLD_SAMPLE_M`]) and are not the outermost there (`radius`), sorted.
+fn hidden_triangles(corners: &[ChartTriangle], radius: impl Fn(usize) -> f32) -> Vec<usize> {
+    let mut owner: HashMap<(i32, i32), usize> = HashMap::new();
+    let mut hidden = Vec::new();
+    for (t, c) in corners {
+        let q = c.map(|(_, _, p)| p / FOLD_SAMPLE_M);
+        let area = (q[1] - q[0]).perp_dot(q[2] - q[0]);
+        if area.abs() < 1e-9 {
+            continue;
+        }
+        let (lo, hi) = (q[0].min(q[1]).min(q[2]).floor(), q[0].max(q[1]).max(q[2]).ceil());
+        for y in lo.y as i32..hi.y as i32 {
+            for x in lo.x as i32..hi.x as i32 {
+                let s = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let w0 = (q[1] - s).perp_dot(q[2] - s) / area;
+                let w1 = (q[2] - s).perp_dot(q[0] - s) / area;
+                if w0 <= 1e-3 || w1 <= 1e-3 || 1.0 - w0 - w1 <= 1e-3 {
+                    continue;
+                }
+                match owner.get(&(x, y)).copied() {
+                    None => {
+                        owner.insert((x, y), *t);
+                    }
+                    Some(o) if o != *t => {
+                        let inner = if radius(o) >= radius(*t) { *t } else { o };
+                        hidden.push(inner);
+                        if inner == o {
+                            owner.insert((x, y), *t);
+                        }
+                    }
+                    Some(_) => {}
+                }
+            }
+        }
+    }
+    hidden.sort_unstable();
+    hidden.dedup();
+    hidden
+}
+
+/// The six projection axes: index = 2·axis + (negative ? 1 : 0).
+fn axis_of(n: Vec3) -> usize {
+    let a = n.abs();
+    let axis = if a.x >= a.y && a.x >= a.z {
+        0
+    } else if a.y >= a.z {
+        1
+    } else {
+        2
+    };
+    2 * axis + usize::from(n[axis] < 0.0)
+}
+
+/// A planar chart's two world directions (u, v) for a projection axis,
+/// with u × v the axis (outwards).
+fn plane_axes(class: usize) -> (Vec3, Vec3) {
+    let s = if class.is_multiple_of(2) { 1.0 } else { -1.0 };
+    match class / 2 {
+        0 => (Vec3::new(0.0, 0.0, s), Vec3::NEG_Y),
+        1 => (Vec3::new(s, 0.0, 0.0), Vec3::NEG_Z),
+        _ => (Vec3::new(-s, 0.0, 0.0), Vec3::NEG_Y),
+    }
 }
 
 #[cfg(test)]
@@ -279,11 +412,28 @@ mod tests {
     fn every_projection_plane_faces_its_axis() {
         for class in 0..6 {
             let (u, v) = plane_axes(class);
-            let n = u.cross(v);
             let mut axis = Vec3::ZERO;
-            axis[class / 2] = if class.is_multiple_of(2) { 1.0 } else { -1.0 };
+            axis[class / 2] = if class % 2 == 0 { 1.0 } else { -1.0 };
             assert_eq!(axis_of(axis), class);
-            assert!(n.dot(axis) > 0.99, "class {class}: u × v = {n}");
+            assert!(u.cross(v).dot(axis) > 0.99, "class {class}");
         }
+    }
+
+    #[test]
+    fn a_cylinder_fits_along_a_rod_and_unrolls_it_without_overlap() {
+        // A rod along +X, radius 0.1: points round it at several stations.
+        let points: Vec<Vec3> = (0..20)
+            .flat_map(|i| (0..16).map(move |k| (i, k)))
+            .map(|(i, k)| {
+                let a = k as f32 / 16.0 * std::f32::consts::TAU;
+                Vec3::new(i as f32 * 0.05, 0.1 * a.cos(), 0.1 * a.sin())
+            })
+            .collect();
+        let c = Cylinder::fit(&points);
+        assert!(c.axis.x.abs() > 0.999, "axis {}", c.axis);
+        assert!((c.radius - 0.1).abs() < 1e-3, "radius {}", c.radius);
+        // The seam is underneath: straight down is ±π, straight up 0.
+        assert!((c.angle(c.centre + Vec3::NEG_Y * 0.1).abs() - std::f32::consts::PI).abs() < 1e-3);
+        assert!(c.angle(c.centre + Vec3::Y * 0.1).abs() < 1e-3);
     }
 }

@@ -37,7 +37,15 @@ pub(crate) struct Passes<'a> {
 /// Draws primitive `p` for the instances listed from `first` on, `counts`
 /// at each level of detail in turn, one call for each run of levels that
 /// resolve to the same mesh; returns the calls.
-fn draw_levels(pass: &mut wgpu::RenderPass<'_>, p: &GpuPrimitive, first: u32, counts: &[u32; LEVELS]) -> u32 {
+/// `materials`: the primitive's material and its baked variant, bound per
+/// level where its levels of detail are baked (`None`: leave the binding).
+fn draw_levels(
+    pass: &mut wgpu::RenderPass<'_>,
+    p: &GpuPrimitive,
+    materials: Option<(&wgpu::BindGroup, &wgpu::BindGroup)>,
+    first: u32,
+    counts: &[u32; LEVELS],
+) -> u32 {
     let mut calls = 0;
     let mut start = first;
     let mut level = 0;
@@ -51,6 +59,9 @@ fn draw_levels(pass: &mut wgpu::RenderPass<'_>, p: &GpuPrimitive, first: u32, co
         }
         if end > start {
             let (vertices, indices, index_count) = p.mesh(mesh);
+            if let Some((full, baked)) = materials {
+                pass.set_bind_group(2, if mesh > 0 && p.baked_lod { baked } else { full }, &[]);
+            }
             pass.set_vertex_buffer(0, vertices.slice(..));
             pass.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..index_count, 0, start..end);
@@ -96,10 +107,9 @@ impl Passes<'_> {
             for (draw, lists) in frame.models.iter().zip(&self.instances.draws) {
                 let Some(m) = self.models.get(draw.model.0) else { continue };
                 for p in m.primitives.iter().filter(|p| casts_masked(p.kind) == masked) {
-                    if masked && lists.shadow_levels[layer].iter().any(|&n| n > 0) {
-                        pass.set_bind_group(2, &m.materials[p.material], &[]);
-                    }
-                    calls += draw_levels(&mut pass, p, lists.shadow[layer], &lists.shadow_levels[layer]);
+                    // Masked primitives read their texture's alpha (never baked).
+                    let materials = masked.then(|| (&m.materials[p.material], &m.baked_materials[p.material]));
+                    calls += draw_levels(&mut pass, p, materials, lists.shadow[layer], &lists.shadow_levels[layer]);
                 }
             }
         }
@@ -174,8 +184,8 @@ impl Passes<'_> {
             for (draw, lists) in frame.models.iter().zip(&self.instances.draws) {
                 let Some(m) = self.models.get(draw.model.0).filter(|_| lists.visible_count > 0) else { continue };
                 for p in m.primitives.iter().filter(|p| p.kind == kind) {
-                    pass.set_bind_group(2, &m.materials[p.material], &[]);
-                    calls += draw_levels(pass, p, lists.visible, &lists.levels);
+                    let materials = (&m.materials[p.material], &m.baked_materials[p.material]);
+                    calls += draw_levels(pass, p, Some(materials), lists.visible, &lists.levels);
                 }
             }
         }

@@ -30,6 +30,9 @@ pub(crate) struct GpuPrimitive {
     /// The coarse level (about a sixteenth of the triangles), for
     /// instances a triangle budget leaves no more for.
     pub coarse: Option<Lod>,
+    /// The levels of detail carry the base colour texture in their vertex
+    /// colours: drawn with [`GpuModel::baked_materials`].
+    pub baked_lod: bool,
 }
 
 /// A primitive's reduced level of detail.
@@ -61,6 +64,10 @@ impl Lod {
 pub(crate) struct GpuModel {
     pub primitives: Vec<GpuPrimitive>,
     pub materials: Vec<wgpu::BindGroup>,
+    /// Per material, the same without its maps: what the levels of detail
+    /// of a textured opaque primitive are drawn with (their vertex colours
+    /// carry the texture, see [`lod_mesh`]).
+    pub baked_materials: Vec<wgpu::BindGroup>,
     pub palette_len: usize,
     /// Per palette slot, the bind-space sphere of the vertices it moves
     /// (for [`palette_sphere`](crate::instances::palette_sphere)).
@@ -102,14 +109,15 @@ impl GpuModel {
         defaults: &MaterialDefaults,
         model: &Model,
     ) -> GpuModel {
-        let materials = upload_materials(device, queue, layouts, defaults, model);
+        let materials = upload_materials(device, queue, layouts, defaults, model, false);
+        let baked_materials = upload_materials(device, queue, layouts, defaults, model, true);
         let default_material = Material::default();
         let primitives: Vec<GpuPrimitive> =
             model.primitives.iter().map(|p| GpuPrimitive::upload(device, model, p, &default_material)).collect();
         let palette_len = model.palette.len().max(1);
         let slot_spheres = slot_spheres(palette_len, model.primitives.iter().map(|p| &p.vertices[..]));
         let has_blend = primitives.iter().any(|p| p.kind.alpha == Alpha::Blend);
-        GpuModel { primitives, materials, palette_len, slot_spheres, has_blend }
+        GpuModel { primitives, materials, baked_materials, palette_len, slot_spheres, has_blend }
     }
 
     /// Primitives drawn blended (sorted back to front each frame).
@@ -139,6 +147,14 @@ impl GpuPrimitive {
     fn upload(device: &wgpu::Device, model: &Model, p: &Primitive, default_material: &Material) -> GpuPrimitive {
         let material = p.material.unwrap_or(model.materials.len());
         let kind = MeshKind::of(model.materials.get(material).unwrap_or(default_material));
+        // An opaque textured primitive's levels of detail carry its base
+        // colour texture in their vertex colours.
+        let texture = model
+            .materials
+            .get(material)
+            .filter(|_| kind.alpha == Alpha::Opaque)
+            .and_then(|m| m.base_color_texture)
+            .and_then(|t| model.textures.get(t));
         let centroid =
             p.vertices.iter().map(|v| Vec3::from_array(v.position)).sum::<Vec3>() / p.vertices.len().max(1) as f32;
         // The slot with the most weight on the vertex nearest the centroid.
@@ -169,12 +185,13 @@ impl GpuPrimitive {
             kind,
             centroid,
             anchor,
+            baked_lod: texture.is_some(),
             lod: (kind.alpha != Alpha::Blend)
-                .then(|| lod_mesh(&p.vertices, &p.indices, 4, 0.02))
+                .then(|| lod_mesh(&p.vertices, &p.indices, 4, 0.02, texture))
                 .flatten()
                 .map(|(vertices, indices)| Lod::upload(device, &vertices, &indices, "reduced detail")),
             coarse: (kind.alpha != Alpha::Blend)
-                .then(|| lod_mesh(&p.vertices, &p.indices, 16, 0.08))
+                .then(|| lod_mesh(&p.vertices, &p.indices, 16, 0.08, texture))
                 .flatten()
                 .map(|(vertices, indices)| Lod::upload(device, &vertices, &indices, "coarse detail")),
         }
@@ -189,6 +206,7 @@ fn upload_materials(
     layouts: &Layouts,
     defaults: &MaterialDefaults,
     model: &Model,
+    baked: bool,
 ) -> Vec<wgpu::BindGroup> {
     // Base colour textures are sRGB-encoded, normal maps linear: each
     // image is uploaded in the encodings its materials read it with.
@@ -210,16 +228,25 @@ fn upload_materials(
     let default_material = Material::default();
     let mut materials: Vec<wgpu::BindGroup> = Vec::new();
     for m in model.materials.iter().chain([&default_material]) {
-        let base = m.base_color_texture.map_or_else(|| defaults.white.clone(), |t| view(t, true));
-        let normal = m.normal_texture.map_or_else(|| defaults.flat_normal.clone(), |t| view(t, false));
-        let rough = m.metallic_roughness_texture.map_or_else(|| defaults.white_linear.clone(), |t| view(t, false));
+        let (base, normal) = if baked {
+            (defaults.white.clone(), defaults.flat_normal.clone())
+        } else {
+            (
+                m.base_color_texture.map_or_else(|| defaults.white.clone(), |t| view(t, true)),
+                m.normal_texture.map_or_else(|| defaults.flat_normal.clone(), |t| view(t, false)),
+            )
+        };
+        let rough = match m.metallic_roughness_texture {
+            Some(t) if !baked => view(t, false),
+            _ => defaults.white_linear.clone(),
+        };
         let cutoff = match m.alpha_mode {
             AlphaMode::Mask { cutoff } => cutoff,
             // Blended surfaces cast the shadow of their half-opaque texels.
             AlphaMode::Blend => 0.5,
             AlphaMode::Opaque => 0.0,
         };
-        let has_normal = if m.normal_texture.is_some() { 1.0 } else { 0.0 };
+        let has_normal = if m.normal_texture.is_some() && !baked { 1.0 } else { 0.0 };
         // −1: no roughness map, the fixed highlight (material.wgsl).
         let roughness = if m.metallic_roughness_texture.is_some() { m.roughness.clamp(0.0, 1.0) } else { -1.0 };
         let uniform: [f32; 8] = [
@@ -300,26 +327,101 @@ const LOD_MIN_TRIANGLES: usize = 512;
 /// not save at least 40 % of the triangles. meshoptimizer is C++, which the
 /// web build does not compile (no clang for wasm32 here): there the reduced
 /// and coarse levels are the full mesh.
+///
+/// With a base colour `texture` the mesh is simplified as if its texture
+/// seams were not there (vertices at one position welded): seams kept
+/// vertex for vertex were most of a coarse dog's vertices, and on a
+/// software rasteriser a crowd pays per vertex. The texture then cannot be
+/// sampled across the welded seams, so it goes into the vertex colours
+/// instead (the mean of the texels around each vertex, as light), and the
+/// level is drawn with the material's maps left out.
 #[cfg(not(target_family = "wasm"))]
-fn lod_mesh(vertices: &[Vertex], indices: &[u32], divisor: usize, error: f32) -> Option<(Vec<Vertex>, Vec<u32>)> {
+fn lod_mesh(
+    vertices: &[Vertex],
+    indices: &[u32],
+    divisor: usize,
+    error: f32,
+    texture: Option<&crate::model::TextureImage>,
+) -> Option<(Vec<Vertex>, Vec<u32>)> {
     if indices.len() < 3 * LOD_MIN_TRIANGLES {
         return None;
     }
-    let adapter = meshopt::VertexDataAdapter::new(bytemuck::cast_slice(vertices), size_of::<Vertex>(), 0).ok()?;
     let target = indices.len() / divisor / 3 * 3;
-    let mut lod = meshopt::simplify(indices, &adapter, target, error, meshopt::SimplifyOptions::empty(), None);
+    // With a texture: one vertex per position (meshoptimizer keeps every
+    // position two vertices share as a seam, even an unused one).
+    let welded: Option<(Vec<Vertex>, Vec<u32>)> = texture.map(|_| {
+        let mut first = std::collections::HashMap::with_capacity(vertices.len());
+        let mut unique = Vec::new();
+        let canonical: Vec<u32> = vertices
+            .iter()
+            .map(|v| {
+                *first.entry(v.position.map(f32::to_bits)).or_insert_with(|| {
+                    unique.push(*v);
+                    (unique.len() - 1) as u32
+                })
+            })
+            .collect();
+        (unique, indices.iter().map(|&i| canonical[i as usize]).collect())
+    });
+    let (vertices, source) = match &welded {
+        Some((v, i)) => (&v[..], &i[..]),
+        None => (vertices, indices),
+    };
+    let adapter = meshopt::VertexDataAdapter::new(bytemuck::cast_slice(vertices), size_of::<Vertex>(), 0).ok()?;
+    let mut lod = meshopt::simplify(source, &adapter, target, error, meshopt::SimplifyOptions::empty(), None);
     if lod.len() < 3 || lod.len() * 10 > indices.len() * 6 {
         return None;
     }
     let mut used = vertices.to_vec();
     let n = meshopt::optimize_vertex_fetch_in_place(&mut lod, &mut used);
     used.truncate(n);
+    if let Some(t) = texture {
+        // About the texels a vertex of this level stands for.
+        let reach = (divisor as f32).sqrt() as i64;
+        for v in &mut used {
+            let c = texel_mean(t, v.uv, reach);
+            for (channel, c) in v.color.iter_mut().zip(c) {
+                *channel *= c;
+            }
+        }
+    }
+    tracing::debug!(divisor, triangles = lod.len() / 3, vertices = n, of_vertices = vertices.len(), "level of detail");
     Some((used, lod))
 }
 
+/// The mean linear colour of `t`'s texels within `reach` of `uv` (wrapping).
+#[cfg(not(target_family = "wasm"))]
+fn texel_mean(t: &crate::model::TextureImage, uv: [f32; 2], reach: i64) -> [f32; 3] {
+    let (w, h) = (i64::from(t.width.max(1)), i64::from(t.height.max(1)));
+    let (cx, cy) = ((uv[0] * w as f32).floor() as i64, (uv[1] * h as f32).floor() as i64);
+    let mut sum = [0.0f32; 3];
+    let mut n = 0.0;
+    for y in cy - reach..=cy + reach {
+        for x in cx - reach..=cx + reach {
+            let i = ((y.rem_euclid(h) * w + x.rem_euclid(w)) * 4) as usize;
+            for (k, s) in sum.iter_mut().enumerate() {
+                *s += srgb_to_linear(t.rgba.get(i + k).copied().unwrap_or(255));
+            }
+            n += 1.0;
+        }
+    }
+    sum.map(|s| s / n)
+}
+
 #[cfg(target_family = "wasm")]
-fn lod_mesh(_: &[Vertex], _: &[u32], _: usize, _: f32) -> Option<(Vec<Vertex>, Vec<u32>)> {
+fn lod_mesh(
+    _: &[Vertex],
+    _: &[u32],
+    _: usize,
+    _: f32,
+    _: Option<&crate::model::TextureImage>,
+) -> Option<(Vec<Vertex>, Vec<u32>)> {
     None
+}
+
+fn srgb_to_linear(b: u8) -> f32 {
+    let v = f32::from(b) / 255.0;
+    if v <= 0.040_45 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
 }
 
 fn upload_texture(
@@ -366,11 +468,7 @@ fn upload_texture(
 /// The next mipmap of an RGBA8 image: each texel the mean of (up to) 2 × 2,
 /// colour averaged as light (in linear space) when the image is sRGB.
 fn half_size(rgba: &[u8], w: u32, h: u32, srgb: bool) -> (Vec<u8>, u32, u32) {
-    let to_linear = |b: u8| {
-        let v = f32::from(b) / 255.0;
-        if v <= 0.040_45 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
-    };
-    let lut: Vec<f32> = (0..=255u8).map(|b| if srgb { to_linear(b) } else { f32::from(b) / 255.0 }).collect();
+    let lut: Vec<f32> = (0..=255u8).map(|b| if srgb { srgb_to_linear(b) } else { f32::from(b) / 255.0 }).collect();
     let encode = |v: f32| {
         let v = v.clamp(0.0, 1.0);
         let s = if !srgb {
@@ -422,5 +520,72 @@ mod mip_tests {
         assert_eq!((w, h), (1, 2));
         let (_, w, h) = half_size(&[7; 4 * 4], 1, 4, false);
         assert_eq!((w, h), (1, 2));
+    }
+}
+
+#[cfg(all(test, not(target_family = "wasm")))]
+mod lod_tests {
+    use super::{Vertex, lod_mesh};
+    use crate::model::TextureImage;
+
+    /// A 32 × 32 quad grid over x, z in [−1, 1], its left and right halves
+    /// separate charts (the seam's vertices doubled), left on the red half
+    /// of a 64 × 1 texture, right on the blue half.
+    fn seamed_grid() -> (Vec<Vertex>, Vec<u32>) {
+        let n = 32;
+        let mut vertices = Vec::new();
+        let mut index = std::collections::HashMap::new();
+        let mut indices = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let right = i >= n / 2;
+                let mut corner = |ci: usize, cj: usize| {
+                    *index.entry((ci, cj, right)).or_insert_with(|| {
+                        let (x, z) = (ci as f32 / n as f32 * 2.0 - 1.0, cj as f32 / n as f32 * 2.0 - 1.0);
+                        vertices.push(Vertex {
+                            position: [x, (3.0 * x).sin() * 0.2 + (2.0 * z).cos() * 0.2, z],
+                            normal: [0.0, 1.0, 0.0],
+                            uv: [if right { 0.75 } else { 0.25 }, 0.5],
+                            color: [1.0; 4],
+                            joints: [0; 4],
+                            weights: [1.0, 0.0, 0.0, 0.0],
+                            tangent: [1.0, 0.0, 0.0, 1.0],
+                        });
+                        vertices.len() as u32 - 1
+                    })
+                };
+                let (a, b, c, d) = (corner(i, j), corner(i + 1, j), corner(i + 1, j + 1), corner(i, j + 1));
+                indices.extend_from_slice(&[a, b, c, a, c, d]);
+            }
+        }
+        (vertices, indices)
+    }
+
+    #[test]
+    fn a_textured_level_of_detail_is_welded_and_carries_the_texture_in_its_colours() {
+        let (vertices, indices) = seamed_grid();
+        let rgba = (0..64).flat_map(|x| if x < 32 { [255, 0, 0, 255] } else { [0, 0, 255, 255] }).collect();
+        let texture = TextureImage { width: 64, height: 1, rgba };
+        let (plain, _) = lod_mesh(&vertices, &indices, 4, 0.02, None).expect("a reduced level");
+        let (baked, lod) = lod_mesh(&vertices, &indices, 4, 0.02, Some(&texture)).expect("a reduced level");
+        assert!(lod.iter().all(|&i| (i as usize) < baked.len()));
+        // No position twice: the seam is gone, and with it its doubled vertices.
+        let mut positions: Vec<[u32; 3]> = baked.iter().map(|v| v.position.map(f32::to_bits)).collect();
+        positions.sort_unstable();
+        positions.dedup();
+        assert_eq!(positions.len(), baked.len(), "a position appears twice");
+        assert!(baked.len() < plain.len(), "welded {} vertices, seamed {}", baked.len(), plain.len());
+        // Each side has its chart's colour (the seam's vertices, one of
+        // either chart's, whichever came first).
+        for v in &baked {
+            let [r, _, b, _] = v.color;
+            if v.position[0] < -0.1 {
+                assert!(r > 0.9 && b < 0.1, "left vertex {:?}: {:?}", v.position, v.color);
+            } else if v.position[0] > 0.1 {
+                assert!(b > 0.9 && r < 0.1, "right vertex {:?}: {:?}", v.position, v.color);
+            }
+        }
+        // Without a texture the colours are left alone.
+        assert!(plain.iter().all(|v| v.color == [1.0; 4]));
     }
 }
