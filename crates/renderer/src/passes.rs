@@ -38,7 +38,7 @@ pub(crate) struct Passes<'a> {
 /// at each level of detail in turn, one call for each run of levels that
 /// resolve to the same mesh; returns the calls.
 /// `materials`: the primitive's material and its baked variant, bound per
-/// level where its levels of detail are baked (`None`: leave the binding).
+/// level where its coarse level is baked (`None`: leave the binding).
 fn draw_levels(
     pass: &mut wgpu::RenderPass<'_>,
     p: &GpuPrimitive,
@@ -60,7 +60,7 @@ fn draw_levels(
         if end > start {
             let (vertices, indices, index_count) = p.mesh(mesh);
             if let Some((full, baked)) = materials {
-                pass.set_bind_group(2, if mesh > 0 && p.baked_lod { baked } else { full }, &[]);
+                pass.set_bind_group(2, if mesh == 2 && p.baked_lod { baked } else { full }, &[]);
             }
             pass.set_vertex_buffer(0, vertices.slice(..));
             pass.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);

@@ -30,7 +30,7 @@ pub(crate) struct GpuPrimitive {
     /// The coarse level (about a sixteenth of the triangles), for
     /// instances a triangle budget leaves no more for.
     pub coarse: Option<Lod>,
-    /// The levels of detail carry the base colour texture in their vertex
+    /// The coarse level carries the base colour texture in its vertex
     /// colours: drawn with [`GpuModel::baked_materials`].
     pub baked_lod: bool,
 }
@@ -64,9 +64,9 @@ impl Lod {
 pub(crate) struct GpuModel {
     pub primitives: Vec<GpuPrimitive>,
     pub materials: Vec<wgpu::BindGroup>,
-    /// Per material, the same without its maps: what the levels of detail
-    /// of a textured opaque primitive are drawn with (their vertex colours
-    /// carry the texture, see [`lod_mesh`]).
+    /// Per material, the same without its maps: what the coarse level of a
+    /// textured opaque primitive is drawn with (its vertex colours carry
+    /// the texture, see [`lod_mesh`]).
     pub baked_materials: Vec<wgpu::BindGroup>,
     pub palette_len: usize,
     /// Per palette slot, the bind-space sphere of the vertices it moves
@@ -147,8 +147,9 @@ impl GpuPrimitive {
     fn upload(device: &wgpu::Device, model: &Model, p: &Primitive, default_material: &Material) -> GpuPrimitive {
         let material = p.material.unwrap_or(model.materials.len());
         let kind = MeshKind::of(model.materials.get(material).unwrap_or(default_material));
-        // An opaque textured primitive's levels of detail carry its base
-        // colour texture in their vertex colours.
+        // An opaque textured primitive's coarse level carries its base
+        // colour texture in its vertex colours (the reduced level, seen
+        // nearer, keeps the texture and its seams).
         let texture = model
             .materials
             .get(material)
@@ -187,7 +188,7 @@ impl GpuPrimitive {
             anchor,
             baked_lod: texture.is_some(),
             lod: (kind.alpha != Alpha::Blend)
-                .then(|| lod_mesh(&p.vertices, &p.indices, 4, 0.02, texture))
+                .then(|| lod_mesh(&p.vertices, &p.indices, 4, 0.02, None))
                 .flatten()
                 .map(|(vertices, indices)| Lod::upload(device, &vertices, &indices, "reduced detail")),
             coarse: (kind.alpha != Alpha::Blend)
