@@ -470,17 +470,22 @@ fn upload_texture(
 /// colour averaged as light (in linear space) when the image is sRGB.
 fn half_size(rgba: &[u8], w: u32, h: u32, srgb: bool) -> (Vec<u8>, u32, u32) {
     let lut: Vec<f32> = (0..=255u8).map(|b| if srgb { srgb_to_linear(b) } else { f32::from(b) / 255.0 }).collect();
-    let encode = |v: f32| {
-        let v = v.clamp(0.0, 1.0);
-        let s = if !srgb {
-            v
-        } else if v <= 0.003_130_8 {
-            v * 12.92
-        } else {
-            1.055 * v.powf(1.0 / 2.4) - 0.055
-        };
-        (s * 255.0).round() as u8
-    };
+    // Where each byte's rounding interval ends, as light: encoding is a
+    // search in these (a powf per texel made a 1024² map's chain take a
+    // noticeable moment in a web page).
+    let edges: Vec<f32> = (0..255u16)
+        .map(|b| {
+            let v = (f32::from(b) + 0.5) / 255.0;
+            if !srgb {
+                v
+            } else if v <= 0.040_45 {
+                v / 12.92
+            } else {
+                ((v + 0.055) / 1.055).powf(2.4)
+            }
+        })
+        .collect();
+    let encode = |v: f32| edges.partition_point(|&e| e <= v) as u8;
     let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
     let mut out = Vec::with_capacity((nw * nh * 4) as usize);
     for y in 0..nh {
