@@ -230,6 +230,20 @@ fn bad_skeletons_and_meshes_are_typed_errors() {
     mesh.indices[2] = 3;
     assert!(matches!(encode_glb(&two_joints(), &mesh), Err(DogError::Indices { indices: 3, vertices: 3 })));
     assert!(matches!(encode_glb(&two_joints(), &triangle(2)), Err(DogError::JointIndex { joint: 2, joints: 2 })));
+    // A coat without texture coordinates, or with maps of the wrong size.
+    let coat = dog_asset::CoatMaps { size: 2, albedo: vec![0; 16], normal: vec![0; 16], roughness: vec![0; 16] };
+    let mut mesh = DogMesh { coat: Some(coat.clone()), ..triangle(1) };
+    let e = encode_glb(&two_joints(), &mesh).unwrap_err();
+    assert!(matches!(e, DogError::Coat { .. }) && e.to_string().contains("texture coordinates"), "{e}");
+    mesh.uvs = vec![glam::Vec2::ZERO; 3];
+    mesh.tangents = vec![Vec4::X; 3];
+    assert!(encode_glb(&two_joints(), &mesh).is_ok(), "a well-formed coat encodes");
+    mesh.coat = Some(dog_asset::CoatMaps { normal: vec![0; 12], ..coat });
+    let e = encode_glb(&two_joints(), &mesh).unwrap_err();
+    assert!(e.to_string().contains("2 × 2 RGBA texels"), "{e}");
+    mesh.uvs.pop();
+    let e = encode_glb(&two_joints(), &mesh).unwrap_err();
+    assert!(matches!(e, DogError::AttributeCount { attribute: "texture coordinates", count: 2, vertices: 3 }), "{e}");
 
     // A skeleton kilometres across would need a grid too large to allocate.
     let mut skel = mann_standing_skeleton();

@@ -377,7 +377,8 @@ fn lod_mesh(
     let n = meshopt::optimize_vertex_fetch_in_place(&mut lod, &mut used);
     used.truncate(n);
     if let Some(t) = texture {
-        // About the texels a vertex of this level stands for.
+        // A few texels round the vertex (±√divisor): the texture's colour
+        // there without its finest noise.
         let reach = (divisor as f32).sqrt() as i64;
         for v in &mut used {
             let c = texel_mean(t, v.uv, reach);
